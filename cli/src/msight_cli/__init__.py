@@ -1,0 +1,1 @@
+"""The ``msight`` command line: a dispatcher whose subcommands come from installed packages."""

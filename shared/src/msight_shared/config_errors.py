@@ -1,0 +1,63 @@
+"""Configuration errors that name the file, the field and the fix (and never need a traceback)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, TypeVar
+
+import yaml
+from pydantic import BaseModel, ValidationError
+
+T = TypeVar("T", bound=BaseModel)
+
+
+class ConfigError(Exception):
+    """A configuration that cannot be used. ``str()`` is one message meant for a person."""
+
+    def __init__(self, file: Path | str, field: str, problem: str, fix: str) -> None:
+        self.file, self.field, self.problem, self.fix = str(file), field, problem, fix
+        super().__init__(f"{self.file}: {field}: {problem}. Fix: {fix}")
+
+
+def _fix_for(error: dict[str, Any]) -> str:
+    kind = error.get("type", "")
+    if kind == "missing":
+        return "add this field"
+    if kind == "extra_forbidden":
+        return "remove this field or check its spelling"
+    if "ctx" in error and "expected" in error["ctx"]:
+        return f"use one of {error['ctx']['expected']}"
+    return "correct the value as described"
+
+
+def validation_to_config_error(path: Path | str, exc: ValidationError) -> ConfigError:
+    """The first pydantic error as a ConfigError (field as a dotted path with [indices])."""
+    err = exc.errors()[0]
+    field = ""
+    for part in err.get("loc", ()):
+        field += f"[{part}]" if isinstance(part, int) else (f".{part}" if field else str(part))
+    extra = f" ({len(exc.errors()) - 1} more)" if len(exc.errors()) > 1 else ""
+    return ConfigError(path, field or "<root>", f"{err['msg']}{extra}", _fix_for(dict(err)))
+
+
+def load_yaml_model(path: Path | str, model: type[T], context: dict[str, Any] | None = None) -> T:
+    """Read a YAML file into ``model``; every failure becomes a ConfigError."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigError(path, "<file>", "file not found", "check the path") from None
+    except OSError as exc:
+        raise ConfigError(path, "<file>", f"cannot read ({exc.strerror})", "check permissions") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f"line {mark.line + 1}" if mark is not None else "<yaml>"
+        raise ConfigError(path, where, "not valid YAML", "fix the YAML syntax") from None
+    if not isinstance(data, dict):
+        raise ConfigError(path, "<root>", "expected a mapping at the top level", "write key: value pairs")
+    try:
+        return model.model_validate(data, context=context)
+    except ValidationError as exc:
+        raise validation_to_config_error(path, exc) from None
