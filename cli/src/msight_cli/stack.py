@@ -1,0 +1,119 @@
+"""Start, watch and stop the child processes of a local stack, leaving no orphan behind.
+
+Each child gets its own process group (so a terminal's Ctrl-C reaches only ``msight up``, which
+then stops the children in reverse start order) and, on Linux, PR_SET_PDEATHSIG so that even a
+``kill -9`` of ``msight up`` takes its children down with it.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import logging
+import os
+import signal
+import subprocess
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+log = logging.getLogger("msight.up")
+
+_PR_SET_PDEATHSIG = 1
+
+
+def _die_with_parent() -> None:
+    try:
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
+    except OSError:  # not Linux: process groups and the stop path still apply
+        pass
+
+
+class ChildFailed(RuntimeError):
+    def __init__(self, name: str, reason: str, log_path: Path) -> None:
+        tail = ""
+        try:
+            tail = "\n".join(log_path.read_text(errors="replace").splitlines()[-15:])
+        except OSError:
+            pass
+        super().__init__(f"{name} {reason} (log: {log_path})" + (f"\n--- last lines of its log ---\n{tail}" if tail else ""))
+        self.name = name
+
+
+@dataclass
+class Child:
+    name: str
+    argv: list[str]
+    ready: Callable[[], bool]
+    log_path: Path
+    listens: str = ""  # what to print once ready
+    env: dict[str, str] | None = None
+    proc: subprocess.Popen[bytes] | None = field(default=None, repr=False)
+
+    @property
+    def pid(self) -> int | None:
+        return self.proc.pid if self.proc else None
+
+
+class Stack:
+    """An ordered set of children: ``start`` each and wait until it is ready; ``stop`` all."""
+
+    def __init__(self) -> None:
+        self.children: list[Child] = []
+
+    def start(self, child: Child, timeout_s: float = 60.0) -> None:
+        child.log_path.parent.mkdir(parents=True, exist_ok=True)
+        with open(child.log_path, "ab") as logf:
+            child.proc = subprocess.Popen(
+                child.argv,
+                stdin=subprocess.DEVNULL,
+                stdout=logf,
+                stderr=subprocess.STDOUT,
+                start_new_session=True,
+                preexec_fn=_die_with_parent,
+                env={**os.environ, **(child.env or {})},
+            )
+        self.children.append(child)
+        log.info("started %s (pid %d)", child.name, child.proc.pid)
+        deadline = time.monotonic() + timeout_s
+        while True:
+            code = child.proc.poll()
+            if code is not None:
+                raise ChildFailed(child.name, f"exited with status {code} while starting", child.log_path)
+            try:
+                if child.ready():
+                    log.info("%s is ready%s", child.name, f": {child.listens}" if child.listens else "")
+                    return
+            except Exception as exc:  # a health probe that errors just means "not yet"
+                log.debug("%s not ready yet: %s", child.name, exc)
+            if time.monotonic() > deadline:
+                raise ChildFailed(child.name, f"was not ready within {timeout_s:.0f} s", child.log_path)
+            time.sleep(0.1)
+
+    def first_dead(self) -> Child | None:
+        for child in self.children:
+            if child.proc is not None and child.proc.poll() is not None:
+                return child
+        return None
+
+    def stop(self, grace_s: float = 10.0) -> None:
+        """SIGTERM in reverse order, wait, then SIGKILL each process group still there."""
+        for child in reversed(self.children):
+            if child.proc is not None and child.proc.poll() is None:
+                _signal_group(child.proc, signal.SIGTERM)
+                try:
+                    child.proc.wait(timeout=grace_s)
+                except subprocess.TimeoutExpired:
+                    log.warning("%s did not stop within %.0f s: killing it", child.name, grace_s)
+                    _signal_group(child.proc, signal.SIGKILL)
+                    child.proc.wait(timeout=5)
+            if child.proc is not None:
+                _signal_group(child.proc, signal.SIGKILL)  # stragglers of its group, if any
+                log.info("stopped %s (status %s)", child.name, child.proc.returncode)
+
+
+def _signal_group(proc: subprocess.Popen[bytes], sig: signal.Signals) -> None:
+    try:
+        os.killpg(proc.pid, sig)
+    except (ProcessLookupError, PermissionError):
+        pass

@@ -1,0 +1,237 @@
+"""``msight up``: the whole MSight stack on one machine, without Docker.
+
+Two zenoh routers (roadside and cloud, pure-Python router sessions), SeaweedFS (``weed mini``)
+as S3, and the five services as child processes, each logging to ``<run>/logs/<name>.log``.
+Children start in dependency order and each must be healthy before the next starts. If a child
+dies, ``msight up`` names it, shows its last log lines and stops the rest: a partial stack
+misbehaves silently, and restarts belong to the deployment (docker compose restart policies).
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import logging
+import secrets
+import signal
+import sys
+import threading
+import time
+from datetime import UTC, datetime
+from importlib.metadata import entry_points
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from msight_cli.ports import PortInUseError, check_free, free_ports, is_listening
+from msight_cli.seaweed import PORT_NAMES, RAW_BUCKET, TRAJECTORY_BUCKET, SeaweedPlan, create_buckets, s3_ready
+from msight_cli.stack import Child, ChildFailed, Stack
+from msight_shared.site import find_site, load_site
+
+log = logging.getLogger("msight.up")
+
+EDGE_SERVICES = ("rsu-bridge", "edge-perception")
+CLOUD_ZENOH_SERVICES = ("archiver",)
+
+
+def repo_root() -> Path:
+    """The repository this (editable) install lives in: the first parent holding ``sites/``."""
+    for parent in Path(__file__).resolve().parents:
+        if (parent / "sites").is_dir():
+            return parent
+    return Path.cwd()
+
+
+def register(parser: argparse.ArgumentParser) -> None:
+    """Run the whole stack on this machine (zenoh, SeaweedFS, all services) until Ctrl-C."""
+    parser.add_argument("--site", default="state-ellsworth", help="site id under sites/, or a site.yaml path")
+    parser.add_argument("--sites-dir", type=Path, default=None, help="folder of site configs (default: the repo's sites/)")
+    parser.add_argument("--for", dest="duration_s", type=float, default=None, help="stop after this many seconds")
+    parser.add_argument("--run-dir", type=Path, default=None, help="where logs, data and configs go (default .msight/runs/<time>)")
+    parser.add_argument("--zenoh-port", type=int, default=None, help="roadside zenoh router port (default: a free one)")
+    parser.add_argument("--cloud-zenoh-port", type=int, default=None)
+    parser.add_argument("--gateway-port", type=int, default=None)
+    parser.add_argument("--api-port", type=int, default=None, help="trajectory API port")
+    parser.add_argument("--s3-port", type=int, default=None)
+    parser.add_argument("--start-timeout", type=float, default=90.0, help="seconds each child may take to become healthy")
+    parser.set_defaults(handler=run)
+
+
+def _ports(args: argparse.Namespace) -> dict[str, int]:
+    chosen = {
+        "zenoh_edge": args.zenoh_port, "zenoh_cloud": args.cloud_zenoh_port,
+        "gateway": args.gateway_port, "api": args.api_port, "s3": args.s3_port,
+    }  # fmt: skip
+    for name, port in chosen.items():
+        if port is not None:
+            check_free(port, name)
+    names = [n for n, p in chosen.items() if p is None] + list(PORT_NAMES) + ["rsu_emulator", "vehicle"]
+    auto = dict(zip(names, free_ports(len(names)), strict=True))
+    return {**auto, **{n: p for n, p in chosen.items() if p is not None}}
+
+
+def _http_ok(url: str) -> bool:
+    import httpx
+
+    return httpx.get(url, timeout=1.0).status_code == 200
+
+
+def _sha256(text: str) -> str:
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _write_yaml(path: Path, doc: dict[str, Any]) -> Path:
+    path.write_text(yaml.safe_dump(doc, sort_keys=False))
+    path.chmod(0o600)  # holds credentials
+    return path
+
+
+def _has_command(name: str) -> bool:
+    return any(ep.name == name for ep in entry_points(group="msight.commands"))
+
+
+class _ZenohProbe:
+    """One client session per router, opened lazily, for liveliness health checks."""
+
+    def __init__(self) -> None:
+        self.sessions: dict[int, Any] = {}
+
+    def alive(self, port: int, scope: str, service: str) -> bool:
+        from msight_shared.presence import is_alive
+        from msight_shared.zenoh_config import ZenohSettings, open_session
+
+        if port not in self.sessions:
+            self.sessions[port] = open_session(ZenohSettings(mode="client", connect=[f"tcp/127.0.0.1:{port}"]))
+        return is_alive(self.sessions[port], scope=scope, service=service, timeout_s=0.5)
+
+    def close(self) -> None:
+        for s in self.sessions.values():
+            s.close()
+        self.sessions.clear()
+
+
+def run(args: argparse.Namespace) -> int:
+    sites_dir = args.sites_dir or repo_root() / "sites"
+    site_path = find_site(args.site, sites_dir)
+    site = load_site(site_path)  # ConfigError -> exit 2 with file, field and fix
+    try:
+        ports = _ports(args)
+    except PortInUseError as exc:
+        sys.stderr.write(f"msight: error: {exc}\n")
+        return 2
+    run_dir = (args.run_dir or Path(".msight/runs") / datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")).resolve()
+    logs, conf = run_dir / "logs", run_dir / "config"
+    for d in (logs, conf, run_dir / "spool"):
+        d.mkdir(parents=True, exist_ok=True)
+
+    stop = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    signal.signal(signal.SIGINT, lambda *_: stop.set())
+
+    py = sys.executable
+    bindir = Path(py).parent
+    zen_edge = {"mode": "client", "connect": [f"tcp/127.0.0.1:{ports['zenoh_edge']}"]}
+    zen_cloud = {"mode": "client", "connect": [f"tcp/127.0.0.1:{ports['zenoh_cloud']}"]}
+    weed = SeaweedPlan(run_dir / "s3" / "data", ports["s3"], {n: ports[n] for n in PORT_NAMES})
+    s3_config = weed.write_config()
+    ids = weed.identities
+    edge_key, reader_key = secrets.token_urlsafe(24), secrets.token_urlsafe(24)
+    gateway_url = f"http://127.0.0.1:{ports['gateway']}"
+    api_url = f"http://127.0.0.1:{ports['api']}"
+
+    def s3(who: str, bucket: str) -> dict[str, str]:
+        return {"endpoint": weed.endpoint, "access_key": ids[who].access_key, "secret_key": ids[who].secret_key, "bucket": bucket}
+
+    configs = {
+        "cloud-gateway": {
+            "zenoh": zen_cloud, "http": {"host": "127.0.0.1", "port": ports["gateway"]},
+            "s3": s3("gateway", RAW_BUCKET), "spool_dir": str(run_dir / "spool" / "gateway"),
+            "edge_keys": [{"site": site.id, "key_sha256": _sha256(edge_key)}],
+            "reader_keys_sha256": [_sha256(reader_key)],
+        },
+        "archiver": {"zenoh": zen_cloud, "s3": s3("archiver", TRAJECTORY_BUCKET), "spool_dir": str(run_dir / "spool" / "archiver")},
+        "trajectory-api": {"http": {"host": "127.0.0.1", "port": ports["api"]}, "s3": s3("trajectory-api", TRAJECTORY_BUCKET)},
+        "rsu-bridge": {"site": str(site_path.resolve()), "zenoh": zen_edge, "rsus": [{"name": "emulator", "host": "127.0.0.1", "port": ports["rsu_emulator"]}]},
+        "edge-perception": {
+            "site": str(site_path.resolve()), "zenoh": zen_edge,
+            "gateway": {"url": gateway_url, "api_key": edge_key, "spool_dir": str(run_dir / "spool" / "edge")},
+        },
+    }  # fmt: skip
+    paths = {name: _write_yaml(conf / f"{name}.yaml", doc) for name, doc in configs.items()}
+
+    probe = _ZenohProbe()
+    stack = Stack()
+
+    def child(name: str, argv: list[str], ready, listens: str = "") -> Child:  # noqa: ANN001
+        return Child(name, argv, ready, logs / f"{name}.log", listens)
+
+    def service(name: str, ready, listens: str = "") -> Child:  # noqa: ANN001
+        return child(name, [str(bindir / f"msight-{name}"), "--config", str(paths[name])], ready, listens)
+
+    plan: list[Child] = [
+        child("zenoh-edge", [py, "-m", "msight_cli.zenoh_router", "--listen", f"tcp/127.0.0.1:{ports['zenoh_edge']}"],
+              lambda: is_listening(ports["zenoh_edge"]), f"tcp/127.0.0.1:{ports['zenoh_edge']} (roadside pub/sub)"),
+        child("zenoh-cloud", [py, "-m", "msight_cli.zenoh_router", "--listen", f"tcp/127.0.0.1:{ports['zenoh_cloud']}"],
+              lambda: is_listening(ports["zenoh_cloud"]), f"tcp/127.0.0.1:{ports['zenoh_cloud']} (cloud fan-out)"),
+        child("seaweedfs", weed.argv(s3_config), lambda: s3_ready(weed.endpoint, ids["admin"]), f"{weed.endpoint} (S3)"),
+        service("cloud-gateway", lambda: _http_ok(f"{gateway_url}/healthz"), f"{gateway_url} (ingest, stream; docs at /docs)"),
+        service("archiver", lambda: probe.alive(ports["zenoh_cloud"], "cloud", "archiver")),
+        service("trajectory-api", lambda: _http_ok(f"{api_url}/healthz"), f"{api_url} (trajectories; docs at /docs)"),
+    ]  # fmt: skip
+    if _has_command("v2x.emulate"):
+        plan.append(child("rsu-emulator",
+                          [str(bindir / "msight"), "v2x", "emulate", "--listen", f"127.0.0.1:{ports['rsu_emulator']}",
+                           "--forward", f"127.0.0.1:{ports['vehicle']}"],
+                          lambda: True, f"udp/127.0.0.1:{ports['rsu_emulator']} (Immediate Forward) -> udp/127.0.0.1:{ports['vehicle']}"))  # fmt: skip
+    plan += [
+        service("rsu-bridge", lambda: probe.alive(ports["zenoh_edge"], site.id, "rsu-bridge")),
+        service("edge-perception", lambda: probe.alive(ports["zenoh_edge"], site.id, "edge-perception")),
+    ]
+    status = 0
+    try:
+        for c in plan:
+            if stop.is_set():
+                break
+            stack.start(c, timeout_s=args.start_timeout)
+            if c.name == "seaweedfs":
+                create_buckets(weed.endpoint, ids["admin"])
+        probe.close()
+        endpoints = {c.name: c.listens for c in plan if c.listens}
+        endpoints["edge_api_key"] = f"see {paths['edge-perception']}"
+        (run_dir / "endpoints.json").write_text(json.dumps({**endpoints, "reader_key": reader_key}, indent=2))
+        if not stop.is_set():
+            _print_ready(site.id, plan, run_dir, reader_key, site_path)
+        deadline = time.monotonic() + args.duration_s if args.duration_s else None
+        while not stop.is_set():
+            dead = stack.first_dead()
+            if dead is not None:
+                raise ChildFailed(dead.name, f"died (status {dead.proc.returncode if dead.proc else '?'})", dead.log_path)
+            if deadline is not None and time.monotonic() >= deadline:
+                break
+            stop.wait(0.5)
+    except ChildFailed as exc:
+        sys.stderr.write(f"msight: error: {exc}\nmsight: stopping the rest of the stack\n")
+        status = 1
+    finally:
+        probe.close()
+        stack.stop()
+    sys.stdout.write(f"stack stopped; logs in {logs}\n")
+    return status
+
+
+def _print_ready(site_id: str, plan: list[Child], run_dir: Path, reader_key: str, site_path: Path) -> None:
+    out = [f"MSight is up for site {site_id} ({site_path})", ""]
+    width = max(len(c.name) for c in plan)
+    for c in plan:
+        out.append(f"  {c.name:<{width}}  pid {c.pid:<7} {c.listens}")
+    out += [
+        "",
+        f"  run folder: {run_dir} (logs/, config/, s3/, spool/)",
+        f"  third-party stream key (read-only): {reader_key}",
+        "  Ctrl-C stops everything.",
+        "",
+    ]
+    sys.stdout.write("\n".join(out))
+    sys.stdout.flush()
