@@ -40,8 +40,46 @@ def validation_to_config_error(path: Path | str, exc: ValidationError) -> Config
     return ConfigError(path, field or "<root>", f"{err['msg']}{extra}", _fix_for(dict(err)))
 
 
-def load_yaml_model(path: Path | str, model: type[T], context: dict[str, Any] | None = None) -> T:
-    """Read a YAML file into ``model``; every failure becomes a ConfigError."""
+def env_overrides(prefix: str, environ: dict[str, str]) -> dict[str, Any]:
+    """``PREFIX_A__B=v`` -> ``{"a": {"b": v}}``; values are parsed as YAML scalars (so 8080 is an int).
+
+    This is how deployments pass secrets (docker compose ``env_file``) without writing them into
+    the mounted YAML.
+    """
+    tree: dict[str, Any] = {}
+    for name, raw in environ.items():
+        if not name.startswith(prefix) or name == prefix:
+            continue
+        parts = name[len(prefix):].lower().split("__")
+        node = tree
+        for part in parts[:-1]:
+            node = node.setdefault(part, {})
+        try:
+            node[parts[-1]] = yaml.safe_load(raw) if raw.strip() else raw
+        except yaml.YAMLError:
+            node[parts[-1]] = raw
+    return tree
+
+
+def _merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
+    out = dict(base)
+    for k, v in over.items():
+        out[k] = _merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out
+
+
+def load_yaml_model(
+    path: Path | str,
+    model: type[T],
+    context: dict[str, Any] | None = None,
+    env_prefix: str | None = None,
+    environ: dict[str, str] | None = None,
+) -> T:
+    """Read a YAML file into ``model``; every failure becomes a ConfigError.
+
+    With ``env_prefix`` (e.g. ``"MSIGHT_CLOUD_GATEWAY_"``), environment variables override the
+    file's fields, nested with ``__``.
+    """
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
@@ -57,6 +95,10 @@ def load_yaml_model(path: Path | str, model: type[T], context: dict[str, Any] | 
         raise ConfigError(path, where, "not valid YAML", "fix the YAML syntax") from None
     if not isinstance(data, dict):
         raise ConfigError(path, "<root>", "expected a mapping at the top level", "write key: value pairs")
+    if env_prefix:
+        import os
+
+        data = _merge(data, env_overrides(env_prefix, dict(os.environ if environ is None else environ)))
     try:
         return model.model_validate(data, context=context)
     except ValidationError as exc:

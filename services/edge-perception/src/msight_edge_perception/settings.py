@@ -35,4 +35,4 @@ class EdgeSettings(BaseModel):
 
 
 def load_settings(path: Path) -> EdgeSettings:
-    return load_yaml_model(path, EdgeSettings)
+    return load_yaml_model(path, EdgeSettings, env_prefix="MSIGHT_EDGE_PERCEPTION_")

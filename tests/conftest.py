@@ -1,0 +1,66 @@
+"""Fixtures that start real infrastructure on loopback and stop it by PID."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from msight_cli.ports import free_ports, is_listening
+
+REPO = Path(__file__).resolve().parents[1]
+REAL_SITE = REPO.parent / "shared" / "real-site"
+
+
+def stop_process(proc: subprocess.Popen, grace_s: float = 10.0) -> None:
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGTERM)
+        try:
+            proc.wait(timeout=grace_s)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(timeout=5)
+
+
+@pytest.fixture
+def zenoh_router(tmp_path: Path) -> Iterator[str]:
+    """A real zenoh router (pure-Python router session) on a free loopback port; yields its endpoint."""
+    (port,) = free_ports(1)
+    endpoint = f"tcp/127.0.0.1:{port}"
+    with open(tmp_path / "zenoh-router.log", "wb") as log:
+        proc = subprocess.Popen([sys.executable, "-m", "msight_cli.zenoh_router", "--listen", endpoint],
+                                stdout=log, stderr=subprocess.STDOUT)  # fmt: skip
+    try:
+        deadline = time.monotonic() + 20
+        while not is_listening(port):
+            assert proc.poll() is None, (tmp_path / "zenoh-router.log").read_text()
+            assert time.monotonic() < deadline, "zenoh router did not start"
+            time.sleep(0.05)
+        yield endpoint
+    finally:
+        stop_process(proc)
+
+
+def pid_exists(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    # A zombie still "exists": treat it as gone when it is one.
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().split(")")[-1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+def requires_real_site() -> pytest.MarkDecorator:
+    return pytest.mark.skipif(not REAL_SITE.is_dir(), reason=f"real-site data not found at {REAL_SITE}")
