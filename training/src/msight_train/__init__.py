@@ -1,0 +1,1 @@
+"""Training code for MSight models (torch lives only here)."""
