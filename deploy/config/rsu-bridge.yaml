@@ -1,0 +1,2 @@
+site: /sites/state-ellsworth/site.yaml
+zenoh: {mode: client, connect: ["tcp/zenoh-edge:7447"]}
