@@ -1,0 +1,173 @@
+"""UPER codec for the project's J2735 subset: compile once, reuse, two-step open types.
+
+asn1tools compiles ``asn1/msight_v2x.asn`` in about 0.3 s; doing that per message would dominate
+every latency budget, so the compiled specification is built on first use and cached for the
+life of the process (``get_spec``). MessageFrame.value and BSM partII-Value are open types that
+asn1tools leaves as raw octets (it ignores table constraints): encoding is inner message first,
+then the frame; decoding is the frame first, then the inner message chosen by ``messageId``
+(and each Part II element by ``partII-Id``).
+
+Values are the plain asn1tools Python forms: dicts for SEQUENCE, ``(name, value)`` for CHOICE,
+``(bytes, nbits)`` for BIT STRING (most significant bit first), ``bytes`` for OCTET STRING.
+``to_jsonable`` turns them into the JSON layout of ``shared/v2x/test-vectors-decoded.json``.
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+from importlib import resources
+from typing import Any
+
+BSM_ID = 20
+SDSM_ID = 41
+
+MESSAGE_TYPES: dict[int, str] = {BSM_ID: "BasicSafetyMessage", SDSM_ID: "SensorDataSharingMessage"}
+PART_II_TYPES: dict[int, str] = {
+    0: "VehicleSafetyExtensions",
+    1: "SpecialVehicleExtensions",
+    2: "SupplementalVehicleExtensions",
+}
+_PART_II_IDS = {name: pid for pid, name in PART_II_TYPES.items()}
+
+
+class V2XCodecError(ValueError):
+    """A message that cannot be encoded or decoded (malformed bytes, value out of the schema)."""
+
+
+@dataclass(frozen=True)
+class DecodedFrame:
+    """A MessageFrame after both decoding steps."""
+
+    message_id: int
+    type_name: str
+    value: dict[str, Any]
+
+
+@functools.cache
+def get_spec() -> Any:
+    """The compiled UPER specification (compiled on first call, then reused)."""
+    import asn1tools
+
+    text = resources.files("msight_rsu_bridge").joinpath("asn1/msight_v2x.asn").read_text(encoding="utf-8")
+    return asn1tools.compile_string(text, "uper")
+
+
+def _asn1_errors() -> tuple[type[BaseException], ...]:
+    import asn1tools
+
+    # asn1tools raises its own Error subclasses, but a truncated buffer can surface as the
+    # bitstruct/struct/index errors of its bit reader: all mean "not a valid encoding".
+    return (asn1tools.Error, ValueError, IndexError, KeyError, TypeError, OverflowError)
+
+
+def encode_type(type_name: str, value: Any) -> bytes:
+    """UPER-encode one type of the module (no frame); raises V2XCodecError on a bad value."""
+    try:
+        return bytes(get_spec().encode(type_name, value, check_types=False, check_constraints=True))
+    except _asn1_errors() as exc:
+        raise V2XCodecError(f"cannot encode {type_name}: {exc}") from exc
+
+
+def decode_type(type_name: str, data: bytes) -> Any:
+    """UPER-decode one type of the module (no frame); raises V2XCodecError on bad bytes."""
+    try:
+        return get_spec().decode(type_name, data, check_constraints=True)
+    except _asn1_errors() as exc:
+        raise V2XCodecError(f"cannot decode {type_name}: {exc}") from exc
+
+
+def _encode_part_ii(value: dict[str, Any]) -> dict[str, Any]:
+    """Replace decoded Part II content ``(TypeName, dict)`` by its UPER octets (open type)."""
+    part_ii = value.get("partII")
+    if not part_ii:
+        return value
+    out = []
+    for item in part_ii:
+        content = item["partII-Value"]
+        if isinstance(content, tuple):
+            name, inner = content
+            if name not in _PART_II_IDS:
+                raise V2XCodecError(f"unknown Part II content type {name!r}")
+            item = {"partII-Id": item.get("partII-Id", _PART_II_IDS[name]), "partII-Value": encode_type(name, inner)}
+        out.append(item)
+    return {**value, "partII": out}
+
+
+def _decode_part_ii(value: dict[str, Any]) -> dict[str, Any]:
+    """Decode each known Part II open type in place of its octets (unknown ids stay octets)."""
+    part_ii = value.get("partII")
+    if not part_ii:
+        return value
+    out = []
+    for item in part_ii:
+        name = PART_II_TYPES.get(item["partII-Id"])
+        if name is not None and isinstance(item["partII-Value"], bytes):
+            item = {**item, "partII-Value": (name, decode_type(name, item["partII-Value"]))}
+        out.append(item)
+    return {**value, "partII": out}
+
+
+def encode_message(message_id: int, value: dict[str, Any]) -> bytes:
+    """Inner message first, then the MessageFrame around its octets."""
+    type_name = MESSAGE_TYPES.get(message_id)
+    if type_name is None:
+        raise V2XCodecError(f"unsupported messageId {message_id}")
+    if message_id == BSM_ID:
+        value = _encode_part_ii(value)
+    inner = encode_type(type_name, value)
+    return encode_type("MessageFrame", {"messageId": message_id, "value": inner})
+
+
+def decode_message(data: bytes | bytearray | memoryview) -> DecodedFrame:
+    """Frame first, then the inner message by messageId; raises V2XCodecError on anything bad."""
+    frame = decode_type("MessageFrame", bytes(data))
+    message_id = frame["messageId"]
+    type_name = MESSAGE_TYPES.get(message_id)
+    if type_name is None:
+        raise V2XCodecError(f"unsupported messageId {message_id}")
+    value = decode_type(type_name, frame["value"])
+    if message_id == BSM_ID:
+        value = _decode_part_ii(value)
+    return DecodedFrame(message_id, type_name, value)
+
+
+def to_jsonable(value: Any) -> Any:
+    """asn1tools values -> JSON: octets as lower-case hex, BIT STRING as {bits, nbits}, CHOICE as [name, value]."""
+    if isinstance(value, dict):
+        return {k: to_jsonable(v) for k, v in value.items()}
+    if isinstance(value, bytes | bytearray):
+        return bytes(value).hex()
+    if isinstance(value, tuple):
+        if len(value) == 2 and isinstance(value[0], bytes | bytearray) and isinstance(value[1], int):
+            return {"bits": bytes(value[0]).hex(), "nbits": value[1]}
+        return [to_jsonable(v) for v in value]
+    if isinstance(value, list):
+        return [to_jsonable(v) for v in value]
+    return value
+
+
+def from_jsonable(value: Any) -> Any:
+    """Inverse of ``to_jsonable`` for values that came from it, guided by the schema-free layout.
+
+    Hex strings cannot be told from text by shape alone, so only the keys known to hold octets
+    in this module are converted back; it exists for the CLI and the tests, not the hot path.
+    """
+    return _from_jsonable(value, None)
+
+
+_OCTET_KEYS = {"sourceID", "id", "regExtValue", "priority"}
+
+
+def _from_jsonable(value: Any, key: str | None) -> Any:
+    if isinstance(value, dict):
+        if set(value) == {"bits", "nbits"}:
+            return (bytes.fromhex(value["bits"]), int(value["nbits"]))
+        return {k: _from_jsonable(v, k) for k, v in value.items()}
+    if isinstance(value, list):
+        if len(value) == 2 and isinstance(value[0], str) and key in ("detObjOptData", "partII-Value", "propulsion"):
+            return (value[0], _from_jsonable(value[1], value[0]))
+        return [_from_jsonable(v, key) for v in value]
+    if isinstance(value, str) and key in _OCTET_KEYS:
+        return bytes.fromhex(value)
+    return value
