@@ -14,8 +14,7 @@ import pytest
 
 from msight_cli.ports import free_ports, is_listening
 
-REPO = Path(__file__).resolve().parents[1]
-REAL_SITE = REPO.parent / "shared" / "real-site"
+from tests.support import REAL_SITE, REPO  # noqa: F401
 
 
 def stop_process(proc: subprocess.Popen, grace_s: float = 10.0) -> None:
@@ -45,22 +44,3 @@ def zenoh_router(tmp_path: Path) -> Iterator[str]:
         yield endpoint
     finally:
         stop_process(proc)
-
-
-def pid_exists(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    # A zombie still "exists": treat it as gone when it is one.
-    try:
-        with open(f"/proc/{pid}/stat") as f:
-            return f.read().split(")")[-1].split()[0] != "Z"
-    except OSError:
-        return False
-
-
-def requires_real_site() -> pytest.MarkDecorator:
-    return pytest.mark.skipif(not REAL_SITE.is_dir(), reason=f"real-site data not found at {REAL_SITE}")
