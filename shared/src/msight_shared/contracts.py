@@ -121,6 +121,8 @@ class VehicleList(WireModel):
     publish_time_ns: TimeNs
     cameras: list[Identifier] = Field(default_factory=list, max_length=16)
     objects: list[DetectedObject] = Field(default_factory=list, max_length=MAX_OBJECTS)
+    # Phase-1 latency breakdown, e.g. {"detect": 21.5, "localize": 0.2, "track": 1.1}, milliseconds.
+    stages_ms: dict[Annotated[str, Field(max_length=32)], NonNeg] | None = Field(default=None, max_length=16)
 
     @model_validator(mode="after")
     def _times_ordered(self) -> Self:
