@@ -1,0 +1,45 @@
+import sys
+import time
+
+import pytest
+
+from msight_cli.stack import Child, ChildFailed, Stack
+from tests.support import pid_exists
+
+
+def _child(tmp_path, name, code, ready=lambda: True):
+    return Child(name, [sys.executable, "-c", code], ready, tmp_path / f"{name}.log")
+
+
+def test_a_child_that_exits_while_starting_is_named_with_its_log(tmp_path):
+    stack = Stack()
+    with pytest.raises(ChildFailed, match=r"broken exited with status 3 while starting[\s\S]*boom"):
+        stack.start(_child(tmp_path, "broken", "import sys; print('boom', flush=True); sys.exit(3)", ready=lambda: False))
+    stack.stop()
+
+
+def test_not_ready_in_time_is_an_error(tmp_path):
+    stack = Stack()
+    with pytest.raises(ChildFailed, match="slow was not ready within 1 s"):
+        stack.start(_child(tmp_path, "slow", "import time; time.sleep(30)", ready=lambda: False), timeout_s=1)
+    stack.stop()
+    assert not pid_exists(stack.children[0].pid)
+
+
+def test_stop_reaches_children_that_ignore_sigterm_and_their_grandchildren(tmp_path):
+    code = (
+        "import signal, subprocess, sys, time; signal.signal(signal.SIGTERM, signal.SIG_IGN);"
+        "p = subprocess.Popen([sys.executable, '-c', 'import time; time.sleep(60)']);"
+        "open(sys.argv[1], 'w').write(str(p.pid)); time.sleep(60)"
+    )
+    pidfile = tmp_path / "grandchild.pid"
+    stack = Stack()
+    child = Child("stubborn", [sys.executable, "-c", code, str(pidfile)], pidfile.exists, tmp_path / "s.log")
+    stack.start(child)
+    grandchild = int(pidfile.read_text())
+    t0 = time.monotonic()
+    stack.stop(grace_s=1)
+    assert time.monotonic() - t0 < 10
+    time.sleep(0.3)
+    assert not pid_exists(child.pid) and not pid_exists(grandchild)
+    assert stack.first_dead() is child
