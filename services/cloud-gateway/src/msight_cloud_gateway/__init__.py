@@ -1,0 +1,3 @@
+"""MSight cloud gateway."""
+
+__version__ = "0.1.0"

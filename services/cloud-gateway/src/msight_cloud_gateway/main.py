@@ -1,0 +1,55 @@
+"""``msight-cloud-gateway --config FILE.yaml``: validate the config, then serve with uvicorn."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+
+from msight_shared.config_errors import ConfigError
+
+
+def _parse(argv: list[str] | None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(prog="msight-cloud-gateway", description=__doc__)
+    parser.add_argument("--config", required=True, help="gateway YAML (see docs/helpers/service-configs.md)")
+    return parser.parse_args(argv)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parse(argv)
+    from msight_cloud_gateway.settings import load_settings
+
+    try:
+        settings = load_settings(args.config)
+    except ConfigError as exc:
+        sys.stderr.write(f"msight-cloud-gateway: {exc}\n")
+        return 2
+    logging.basicConfig(
+        level=settings.log_level.upper(), stream=sys.stderr, format="%(asctime)s %(levelname)s %(name)s: %(message)s"
+    )
+    import uvicorn
+
+    from msight_cloud_gateway.app import create_app
+
+    try:
+        app = create_app(settings)
+    except ValueError as exc:  # e.g. one key hash bound to two sites
+        sys.stderr.write(f"msight-cloud-gateway: {args.config}: edge_keys: {exc}. Fix: give each key one site\n")
+        return 2
+    uvicorn.run(
+        app,
+        host=settings.http.host,
+        port=settings.http.port,
+        loop="auto",
+        http="auto",
+        ws="websockets",
+        ws_max_size=settings.max_ws_message_bytes + 1024,
+        log_level=settings.log_level.lower(),
+        access_log=False,
+        timeout_graceful_shutdown=2,
+    )
+    return 0
+
+
+def run() -> None:
+    sys.exit(main())

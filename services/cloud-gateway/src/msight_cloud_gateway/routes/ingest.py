@@ -1,0 +1,157 @@
+"""Edge ingest: the HTTP batch endpoint and the WebSocket stream. Only edge keys may use them.
+
+Refusals: unknown key 401; reader key, or an edge key for another site 403; body over
+``max_body_bytes`` (or more than ``max_batch_lists`` lists) 413; anything malformed 422. A
+refusal stores nothing and is counted in ``msight_gateway_rejected_total{reason}``.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import time
+from typing import Annotated, Any
+
+from fastapi import APIRouter, HTTPException, Path, Request, WebSocket, status
+from fastapi.responses import JSONResponse
+from msight_shared.contracts import ID_PATTERN
+from starlette.websockets import WebSocketDisconnect
+
+from msight_cloud_gateway.auth import Role
+from msight_cloud_gateway.deps import API_KEY_HEADER, EdgeDep, GatewayDep, StateDep
+from msight_cloud_gateway.parsing import BadInput, parse_json_batch, parse_ndjson, parse_one
+from msight_cloud_gateway.service import ClockSkewError, IngestResult
+
+log = logging.getLogger(__name__)
+router = APIRouter(tags=["ingest"])
+
+NDJSON = "application/x-ndjson"
+_BATCH_BODY: dict[str, Any] = {
+    "requestBody": {
+        "required": True,
+        "description": "Vehicle lists of this site, oldest first: NDJSON (one VehicleList per line, "
+        "preferred) or JSON {\"lists\": [...]}.",
+        "content": {
+            NDJSON: {"schema": {"type": "string", "description": "one VehicleList JSON per line"}},
+            "application/json": {"schema": {"$ref": "#/components/schemas/IngestBatch"}},
+        },
+    }
+}
+
+
+async def read_limited(request: Request, limit: int) -> bytes:
+    """The body, refusing with 413 as soon as it is known to exceed ``limit`` bytes."""
+    declared = request.headers.get("content-length")
+    if declared is not None:
+        if not declared.isdigit():
+            raise BadInput(400, "bad_length", "Content-Length is not a number")
+        if int(declared) > limit:
+            raise BadInput(413, "too_large", f"body of {declared} B exceeds the limit of {limit} B")
+    chunks: list[bytes] = []
+    total = 0
+    async for chunk in request.stream():
+        total += len(chunk)
+        if total > limit:
+            raise BadInput(413, "too_large", f"body exceeds the limit of {limit} B")
+        chunks.append(chunk)
+    return b"".join(chunks)
+
+
+@router.post(
+    "/v1/sites/{site}/vehicle-lists",
+    response_model=IngestResult,
+    openapi_extra=_BATCH_BODY,
+    responses={401: {}, 403: {}, 413: {}, 422: {}},
+    summary="Ingest a batch of vehicle lists (idempotent on site and seq)",
+)
+async def post_vehicle_lists(
+    site: Annotated[str, Path(pattern=ID_PATTERN)],
+    request: Request,
+    edge: EdgeDep,
+    state: StateDep,
+    gateway: GatewayDep,
+) -> IngestResult:
+    received_ns = time.time_ns()
+    if edge.site != site:
+        state.metrics.rejected.labels("wrong_site").inc()
+        raise HTTPException(status.HTTP_403_FORBIDDEN, f"this key publishes for site {edge.site!r} only")
+    s = state.settings
+    try:
+        body = await read_limited(request, s.max_body_bytes)
+        if request.headers.get("content-type", "").split(";")[0].strip() == NDJSON:
+            items = parse_ndjson(body, max_lists=s.max_batch_lists)
+        else:
+            items = parse_json_batch(body, max_lists=s.max_batch_lists)
+        for i, (vl, _) in enumerate(items):
+            if vl.site_id != site:
+                raise BadInput(422, "site_mismatch", f"list {i}: site_id {vl.site_id!r} differs from the path's {site!r}")
+        gateway.check_clock(items, now_ns=received_ns)
+    except BadInput as exc:
+        state.metrics.rejected.labels(exc.reason).inc()
+        raise HTTPException(exc.status_code, exc.message) from None
+    except ClockSkewError as exc:
+        state.metrics.rejected.labels("clock_skew").inc()
+        raise HTTPException(422, str(exc)) from None
+    return gateway.accept(items, received_ns=received_ns)
+
+
+def _ack(seq: int | None, status_text: str, code: int = 200, detail: str | None = None) -> str:
+    doc: dict[str, Any] = {"seq": seq, "status": status_text}
+    if code != 200:
+        doc["code"] = code
+    if detail:
+        doc["detail"] = detail
+    return json.dumps(doc, separators=(",", ":"))
+
+
+@router.websocket("/v1/ingest")
+async def ws_ingest(websocket: WebSocket, state: StateDep) -> None:
+    """One VehicleList per message (text or binary); one JSON ack per message, in order.
+
+    Ack: ``{"seq": n, "status": "accepted" | "duplicate" | "conflict"}``, or ``{"seq": n|null,
+    "status": "error", "code": 403 | 422, "detail": ...}`` for a refused message (the connection
+    stays open). A message over ``max_ws_message_bytes`` closes the socket with 1009.
+    """
+    principal = state.keyring.lookup(websocket.headers.get(API_KEY_HEADER))
+    if principal is None or principal.role is not Role.EDGE or state.gateway is None or not state.ready:
+        code = 503 if principal is not None and principal.role is Role.EDGE else (401 if principal is None else 403)
+        state.metrics.rejected.labels({401: "unauthorized", 403: "forbidden", 503: "not_ready"}[code]).inc()
+        await websocket.send_denial_response(JSONResponse({"detail": "refused"}, status_code=code))
+        return
+    gateway, limit = state.gateway, state.settings.max_ws_message_bytes
+    await websocket.accept()
+    state.metrics.ingest_connections.inc()
+    try:
+        while True:
+            message = await websocket.receive()
+            if message["type"] == "websocket.disconnect":
+                break
+            received_ns = time.time_ns()
+            raw = message.get("bytes")
+            if raw is None:
+                raw = (message.get("text") or "").encode()
+            if len(raw) > limit:
+                state.metrics.rejected.labels("too_large").inc()
+                await websocket.close(code=1009, reason=f"message exceeds {limit} B")
+                break
+            try:
+                item = parse_one(raw)
+                if item[0].site_id != principal.site:
+                    state.metrics.rejected.labels("wrong_site").inc()
+                    await websocket.send_text(_ack(item[0].seq, "error", 403, f"this key publishes for {principal.site!r} only"))
+                    continue
+                gateway.check_clock([item], now_ns=received_ns)
+            except BadInput as exc:
+                state.metrics.rejected.labels(exc.reason).inc()
+                await websocket.send_text(_ack(None, "error", exc.status_code, exc.message))
+                continue
+            except ClockSkewError as exc:
+                state.metrics.rejected.labels("clock_skew").inc()
+                await websocket.send_text(_ack(item[0].seq, "error", 422, str(exc)))
+                continue
+            result = gateway.accept([item], received_ns=received_ns)
+            await websocket.send_text(_ack(item[0].seq, result.results[0].status.value))
+    except WebSocketDisconnect:
+        pass
+    finally:
+        state.metrics.ingest_connections.dec()

@@ -1,0 +1,88 @@
+"""The stream API for third parties: WebSocket and Server-Sent Events, reader keys only.
+
+Both relay what the gateway's own zenoh subscriber sees on ``msight/cloud/sites/<site>/vehicles``.
+Each client has a bounded queue (``stream_queue_max``); a client too slow to keep up loses its
+oldest lists (counted in ``msight_gateway_stream_dropped_total``) and never slows the others.
+"""
+
+from __future__ import annotations
+
+import asyncio
+from collections.abc import AsyncIterator
+from typing import Annotated
+
+from fastapi import APIRouter, HTTPException, Query, WebSocket, status
+from fastapi.responses import JSONResponse
+from fastapi.sse import EventSourceResponse, ServerSentEvent
+from msight_shared.contracts import ID_PATTERN
+from starlette.websockets import WebSocketDisconnect
+
+from msight_cloud_gateway.auth import Role
+from msight_cloud_gateway.deps import API_KEY_HEADER, ReaderDep, StateDep
+
+router = APIRouter(tags=["stream"])
+SiteQuery = Annotated[str, Query(pattern=ID_PATTERN, description="site id")]
+KEEPALIVE_S = 15.0
+
+
+@router.get(
+    "/v1/stream",
+    response_class=EventSourceResponse,
+    summary="Live vehicle lists of one site as Server-Sent Events (event: vehicle_list)",
+    responses={401: {}, 403: {}},
+)
+async def sse_stream(site: SiteQuery, reader: ReaderDep, state: StateDep) -> AsyncIterator[ServerSentEvent]:
+    hub = state.hub
+    if hub is None:
+        raise HTTPException(status.HTTP_503_SERVICE_UNAVAILABLE, "gateway is starting")
+    client = hub.register(site, on_drop=state.metrics.stream_dropped.inc)
+    state.metrics.stream_clients.labels("sse").inc()
+    try:
+        while True:
+            try:
+                payload = await asyncio.wait_for(client.queue.get(), timeout=KEEPALIVE_S)
+            except TimeoutError:
+                yield ServerSentEvent(comment="keep-alive")
+                continue
+            yield ServerSentEvent(raw_data=payload.decode(), event="vehicle_list")
+    finally:
+        hub.unregister(client)
+        state.metrics.stream_clients.labels("sse").dec()
+
+
+@router.websocket("/v1/stream")
+async def ws_stream(websocket: WebSocket, state: StateDep, site: SiteQuery) -> None:
+    """One text message per VehicleList of ``site``; the client sends nothing."""
+    principal = state.keyring.lookup(websocket.headers.get(API_KEY_HEADER))
+    if principal is None or principal.role is not Role.READER or state.hub is None:
+        code = 401 if principal is None else (403 if principal.role is not Role.READER else 503)
+        state.metrics.rejected.labels({401: "unauthorized", 403: "forbidden", 503: "not_ready"}[code]).inc()
+        await websocket.send_denial_response(JSONResponse({"detail": "refused"}, status_code=code))
+        return
+    hub = state.hub
+    await websocket.accept()
+    client = hub.register(site, on_drop=state.metrics.stream_dropped.inc)
+    state.metrics.stream_clients.labels("websocket").inc()
+    closed = asyncio.ensure_future(_wait_closed(websocket))
+    try:
+        while not closed.done():
+            getter = asyncio.ensure_future(client.queue.get())
+            done, _ = await asyncio.wait({getter, closed}, return_when=asyncio.FIRST_COMPLETED)
+            if getter not in done:
+                getter.cancel()
+                break
+            await websocket.send_text(getter.result().decode())
+    except WebSocketDisconnect:
+        pass
+    finally:
+        closed.cancel()
+        hub.unregister(client)
+        state.metrics.stream_clients.labels("websocket").dec()
+
+
+async def _wait_closed(websocket: WebSocket) -> None:
+    """Drain client frames until it disconnects (a reader sends nothing we act on)."""
+    while True:
+        message = await websocket.receive()
+        if message["type"] == "websocket.disconnect":
+            return

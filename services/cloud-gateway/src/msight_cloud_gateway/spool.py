@@ -1,0 +1,269 @@
+"""The durable local spool behind the storage link: every accepted list is on disk before it is acked.
+
+Layout under ``root``::
+
+    open/<stem>.jsonl        segment being appended (one line = one VehicleList, canonical JSON)
+    ready/<stem>.jsonl       closed segment waiting for upload
+    ready/<stem>.idx         its index: little-endian int64 pairs (seq, capture_time_ns)
+    done/<stem>.idx          index of an uploaded segment, kept ``dedup_retention_s`` for idempotency
+
+``stem`` is ``<site>.<YYYYMMDDTHHMM>.<boot>.<part>``: one segment per site and capture minute
+(more parts if lists for that minute come late, after a restart, or past ``max_segment_bytes``).
+The object key is derived from the stem, so re-uploading a segment after an ambiguous failure
+overwrites the same object with the same bytes: nothing is doubled. ``boot`` is unique per
+gateway start, so parts of two runs never overwrite each other.
+
+Writes use unbuffered ``os.write`` (a gateway crash loses nothing it acked); ``fsync`` runs every
+``fsync_interval_s`` and at close, which bounds what a power loss can take.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import threading
+import time
+from array import array
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+from pathlib import Path
+
+log = logging.getLogger(__name__)
+
+MINUTE_NS = 60_000_000_000
+
+
+def minute_of(time_ns: int) -> int:
+    """Minutes since the Unix epoch (UTC) of a timestamp in ns."""
+    return time_ns // MINUTE_NS
+
+
+def minute_label(minute: int) -> str:
+    return datetime.fromtimestamp(minute * 60, tz=UTC).strftime("%Y%m%dT%H%M")
+
+
+@dataclass(frozen=True)
+class SegmentName:
+    site: str
+    minute_label: str  # YYYYMMDDTHHMM, UTC
+    boot: str
+    part: int
+
+    @property
+    def stem(self) -> str:
+        return f"{self.site}.{self.minute_label}.{self.boot}.{self.part:05d}"
+
+    @classmethod
+    def parse(cls, stem: str) -> SegmentName:
+        site, minute, boot, part = stem.split(".")
+        return cls(site, minute, boot, int(part))
+
+    def object_key(self, prefix: str) -> str:
+        """``<prefix>/site=<site>/date=YYYY-MM-DD/hour=HH/<stem>.jsonl`` (hive-style partitions)."""
+        m = self.minute_label
+        head = f"{prefix}/" if prefix else ""
+        return f"{head}site={self.site}/date={m[0:4]}-{m[4:6]}-{m[6:8]}/hour={m[9:11]}/{self.stem}.jsonl"
+
+
+@dataclass
+class _OpenSegment:
+    name: SegmentName
+    minute: int
+    path: Path
+    fd: int
+    size_bytes: int = 0
+    lines: int = 0
+    last_write_mono: float = field(default_factory=time.monotonic)
+    index: array = field(default_factory=lambda: array("q"))
+
+
+def _write_all(fd: int, data: bytes) -> None:
+    view = memoryview(data)
+    while view:
+        view = view[os.write(fd, view) :]
+
+
+def _write_index(path: Path, index: array) -> None:
+    tmp = path.with_suffix(".idx.tmp")
+    with open(tmp, "wb") as fh:
+        index.tofile(fh)
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+
+
+def read_index(path: Path) -> list[tuple[int, int]]:
+    """(seq, capture_time_ns) pairs of one segment index."""
+    data = array("q")
+    data.frombytes(path.read_bytes())
+    return list(zip(data[0::2], data[1::2], strict=True))
+
+
+def _index_from_lines(path: Path) -> array:
+    """Rebuild an index by reading a segment; a torn last line (crash mid-write) is cut off."""
+    raw = path.read_bytes()
+    end = raw.rfind(b"\n") + 1
+    if end != len(raw):
+        log.warning("spool: cutting a torn last line (%d bytes) from %s", len(raw) - end, path.name)
+        with open(path, "r+b") as fh:
+            fh.truncate(end)
+    index = array("q")
+    for line in raw[:end].splitlines():
+        try:
+            doc = json.loads(line)
+            index.extend((int(doc["seq"]), int(doc["capture_time_ns"])))
+        except (ValueError, KeyError, TypeError) as exc:
+            log.error("spool: unreadable line in %s (%s); kept in the object, not indexed", path.name, exc)
+    return index
+
+
+class Spool:
+    """Segments on disk. ``append`` is called from the event loop; the rest from worker threads."""
+
+    def __init__(self, root: Path, *, boot: str, max_segment_bytes: int, max_open: int) -> None:
+        self.root = root
+        self.boot = boot
+        self.max_segment_bytes = max_segment_bytes
+        self.max_open = max_open
+        self.open_dir, self.ready_dir, self.done_dir = root / "open", root / "ready", root / "done"
+        for d in (self.open_dir, self.ready_dir, self.done_dir):
+            d.mkdir(parents=True, exist_ok=True)
+        self._lock = threading.Lock()
+        self._open: dict[tuple[str, int], _OpenSegment] = {}
+        self._parts: dict[tuple[str, int], int] = {}
+        self.ready_event = threading.Event()
+
+    # --- start-up -------------------------------------------------------------------------
+    def recover(self) -> list[tuple[str, int, int]]:
+        """Close segments left open by a previous run; return every indexed (site, seq, capture_ns).
+
+        Entries come oldest first (uploaded segments by mtime, then pending ones), so that feeding
+        them to a bounded window keeps the newest.
+        """
+        for path in sorted(self.open_dir.glob("*.jsonl")):
+            index = _index_from_lines(path)
+            _write_index(self.ready_dir / f"{path.stem}.idx", index)
+            os.replace(path, self.ready_dir / path.name)
+            log.info("spool: recovered open segment %s (%d lists)", path.name, len(index) // 2)
+        for path in self.ready_dir.glob("*.jsonl"):
+            idx = self.ready_dir / f"{path.stem}.idx"
+            done = self.done_dir / f"{path.stem}.idx"
+            if done.exists() and not idx.exists():  # uploaded, crashed before deleting: re-upload
+                os.replace(done, idx)
+            elif not idx.exists():
+                _write_index(idx, _index_from_lines(path))
+        for stray in self.ready_dir.glob("*.idx"):
+            if not (self.ready_dir / f"{stray.stem}.jsonl").exists():
+                os.replace(stray, self.done_dir / stray.name)
+        entries: list[tuple[str, int, int]] = []
+        for folder in (self.done_dir, self.ready_dir):
+            for idx in sorted(folder.glob("*.idx"), key=lambda p: p.stat().st_mtime):
+                site = SegmentName.parse(idx.stem).site
+                entries.extend((site, seq, cap) for seq, cap in read_index(idx))
+        if any(self.ready_dir.glob("*.jsonl")):
+            self.ready_event.set()
+        return entries
+
+    # --- hot path ---------------------------------------------------------------------------
+    def append(self, site: str, capture_time_ns: int, seq: int, payload: bytes) -> None:
+        """Append one canonical list; returns once the bytes are in the OS (crash-safe)."""
+        minute = minute_of(capture_time_ns)
+        line = payload + b"\n"
+        finished: list[_OpenSegment] = []
+        with self._lock:
+            seg = self._open.get((site, minute))
+            if seg is None:
+                if len(self._open) >= self.max_open:
+                    oldest = min(self._open.values(), key=lambda s: s.last_write_mono)
+                    finished.append(self._open.pop((oldest.name.site, oldest.minute)))
+                seg = self._new_segment(site, minute)
+            _write_all(seg.fd, line)
+            seg.size_bytes += len(line)
+            seg.lines += 1
+            seg.index.append(seq)
+            seg.index.append(capture_time_ns)
+            seg.last_write_mono = time.monotonic()
+            if seg.size_bytes >= self.max_segment_bytes:
+                finished.append(self._open.pop((site, minute)))
+        for done in finished:
+            self._finish(done)
+
+    def _new_segment(self, site: str, minute: int) -> _OpenSegment:
+        part = self._parts.get((site, minute), 0)
+        self._parts[(site, minute)] = part + 1
+        name = SegmentName(site, minute_label(minute), self.boot, part)
+        path = self.open_dir / f"{name.stem}.jsonl"
+        fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o640)
+        seg = _OpenSegment(name=name, minute=minute, path=path, fd=fd)
+        self._open[(site, minute)] = seg
+        return seg
+
+    # --- maintenance thread -----------------------------------------------------------------
+    def close_due(self, *, now_ns: int, grace_s: float, idle_s: float) -> int:
+        """Close segments whose minute ended ``grace_s`` ago and that were idle ``idle_s``."""
+        mono = time.monotonic()
+        with self._lock:
+            due = [
+                key
+                for key, s in self._open.items()
+                if now_ns >= (s.minute + 1) * MINUTE_NS + int(grace_s * 1e9) and mono - s.last_write_mono >= idle_s
+            ]
+            segs = [self._open.pop(k) for k in due]
+        for seg in segs:
+            self._finish(seg)
+        return len(segs)
+
+    def close_all(self) -> int:
+        with self._lock:
+            segs = list(self._open.values())
+            self._open.clear()
+        for seg in segs:
+            self._finish(seg)
+        return len(segs)
+
+    def fsync_open(self) -> None:
+        with self._lock:
+            fds = [os.dup(s.fd) for s in self._open.values()]
+        for fd in fds:
+            try:
+                os.fsync(fd)
+            finally:
+                os.close(fd)
+
+    def _finish(self, seg: _OpenSegment) -> None:
+        os.fsync(seg.fd)
+        os.close(seg.fd)
+        _write_index(self.ready_dir / f"{seg.name.stem}.idx", seg.index)
+        os.replace(seg.path, self.ready_dir / seg.path.name)
+        log.debug("spool: closed %s (%d lists, %d B)", seg.name.stem, seg.lines, seg.size_bytes)
+        self.ready_event.set()
+
+    # --- uploader thread --------------------------------------------------------------------
+    def ready_segments(self) -> list[Path]:
+        return sorted(self.ready_dir.glob("*.jsonl"))
+
+    def mark_uploaded(self, path: Path) -> None:
+        """The segment is in storage: keep its index for idempotency, drop the data."""
+        os.replace(self.ready_dir / f"{path.stem}.idx", self.done_dir / f"{path.stem}.idx")
+        path.unlink()
+
+    def prune_done(self, *, max_age_s: float) -> int:
+        cutoff = time.time() - max_age_s
+        removed = 0
+        for idx in self.done_dir.glob("*.idx"):
+            if idx.stat().st_mtime < cutoff:
+                idx.unlink(missing_ok=True)
+                removed += 1
+        return removed
+
+    def pending(self) -> tuple[int, int]:
+        """(segments, bytes) not yet in storage, open ones included."""
+        count, size = 0, 0
+        for p in self.ready_dir.glob("*.jsonl"):
+            count += 1
+            size += p.stat().st_size
+        with self._lock:
+            count += len(self._open)
+            size += sum(s.size_bytes for s in self._open.values())
+        return count, size

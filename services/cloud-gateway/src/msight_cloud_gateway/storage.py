@@ -1,0 +1,140 @@
+"""The isolated storage link: the gateway alone uploads spooled segments to its raw bucket.
+
+Two threads, so that a storage outage never stalls closing segments or the event loop:
+``spool-maint`` closes finished minutes and fsyncs open segments; ``s3-uploader`` PUTs ready
+segments in name order and deletes each only after S3 answered 200. While S3 is down it retries
+the same segment with capped exponential backoff, so the spool grows on disk and drains in full
+when storage returns. Object keys come from segment names, so a retried PUT overwrites itself.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+from msight_cloud_gateway.metrics import Metrics
+from msight_cloud_gateway.settings import S3Settings, Settings
+from msight_cloud_gateway.spool import SegmentName, Spool
+
+log = logging.getLogger(__name__)
+
+
+def make_s3_client(s3: S3Settings) -> Any:
+    """A boto3 client with the gateway's own credentials; short timeouts, our own retry loop."""
+    import boto3
+    from botocore.config import Config
+
+    return boto3.client(
+        "s3",
+        endpoint_url=s3.endpoint,
+        aws_access_key_id=s3.access_key.get_secret_value(),
+        aws_secret_access_key=s3.secret_key.get_secret_value(),
+        region_name=s3.region,
+        config=Config(
+            s3={"addressing_style": "path"},
+            connect_timeout=s3.connect_timeout_s,
+            read_timeout=s3.read_timeout_s,
+            retries={"max_attempts": 1, "mode": "standard"},
+        ),
+    )
+
+
+class StorageLink:
+    """Owns the maintenance and upload threads; ``start`` / ``stop`` from the app lifespan."""
+
+    def __init__(self, *, settings: Settings, spool: Spool, metrics: Metrics, client: Any) -> None:
+        self._settings = settings
+        self._spool = spool
+        self._metrics = metrics
+        self._client = client
+        self._stop = threading.Event()
+        self._threads: list[threading.Thread] = []
+        self.up = True
+
+    def start(self) -> None:
+        for target, name in ((self._maintain, "spool-maint"), (self._upload_loop, "s3-uploader")):
+            thread = threading.Thread(target=target, name=name, daemon=True)
+            thread.start()
+            self._threads.append(thread)
+
+    def stop(self, *, flush_s: float) -> None:
+        """Close every open segment and try, for at most ``flush_s``, to upload what is ready."""
+        self._stop.set()
+        self._spool.ready_event.set()
+        for thread in self._threads:
+            thread.join(timeout=2.0)
+        self._spool.close_all()
+        deadline = time.monotonic() + flush_s
+        busy = any(t.is_alive() for t in self._threads)  # an upload still in flight: leave it spooled
+        for path in [] if busy else self._spool.ready_segments():
+            if time.monotonic() >= deadline or not self._upload_one(path):
+                break
+        pending, size = self._spool.pending()
+        if pending:
+            log.warning("storage: %d segments (%d B) stay spooled for the next start", pending, size)
+
+    # --- threads ----------------------------------------------------------------------------
+    def _maintain(self) -> None:
+        s = self._settings
+        last_fsync = time.monotonic()
+        last_prune = 0.0
+        while not self._stop.wait(0.25):
+            try:
+                self._spool.close_due(now_ns=time.time_ns(), grace_s=s.segment_grace_s, idle_s=s.segment_idle_s)
+                now = time.monotonic()
+                if now - last_fsync >= s.fsync_interval_s:
+                    self._spool.fsync_open()
+                    last_fsync = now
+                if now - last_prune >= 60.0:
+                    self._spool.prune_done(max_age_s=s.dedup_retention_s)
+                    last_prune = now
+                segments, size = self._spool.pending()
+                self._metrics.spool_segments.set(segments)
+                self._metrics.spool_bytes.set(size)
+            except OSError as exc:  # disk full or gone: keep trying, say so
+                self._metrics.spool_errors.inc()
+                log.error("spool maintenance failed: %s", exc)
+
+    def _upload_loop(self) -> None:
+        backoff = self._settings.upload_retry_initial_s
+        while not self._stop.is_set():
+            self._spool.ready_event.wait(timeout=1.0)
+            self._spool.ready_event.clear()
+            for path in self._spool.ready_segments():
+                if self._stop.is_set():
+                    return
+                while not self._upload_one(path):
+                    if self._stop.wait(backoff):
+                        return
+                    backoff = min(backoff * 2.0, self._settings.upload_retry_max_s)
+                backoff = self._settings.upload_retry_initial_s
+
+    def _upload_one(self, path: Path) -> bool:
+        """PUT one segment; True once it is in storage and removed from the spool."""
+        from botocore.exceptions import BotoCoreError, ClientError
+
+        name = SegmentName.parse(path.stem)
+        key = name.object_key(self._settings.s3.prefix)
+        try:
+            body = path.read_bytes()
+            self._client.put_object(
+                Bucket=self._settings.s3.bucket, Key=key, Body=body, ContentType="application/x-ndjson"
+            )
+        except (BotoCoreError, ClientError, OSError) as exc:
+            self._metrics.s3_uploads.labels(result="error").inc()
+            if self.up:
+                log.error("storage: upload of %s failed (%s); spooling and retrying", key, exc)
+            self.up = False
+            self._metrics.storage_up.set(0)
+            return False
+        self._spool.mark_uploaded(path)
+        self._metrics.s3_uploads.labels(result="ok").inc()
+        self._metrics.s3_uploaded_bytes.inc(len(body))
+        if not self.up:
+            log.info("storage: back up; draining the spool")
+        self.up = True
+        self._metrics.storage_up.set(1)
+        return True

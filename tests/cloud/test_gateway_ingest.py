@@ -1,0 +1,169 @@
+"""The gateway against a real zenoh router, real SeaweedFS and real uvicorn: ingest, refusals, fan-out."""
+
+from __future__ import annotations
+
+import json
+import time
+
+import httpx
+import pytest
+from cloudkit import EDGE_KEY_A, EDGE_KEY_B, READER_KEY, SITE_A, SITE_B, Collector, make_list, ndjson
+from msight_shared import keys
+from msight_shared.contracts import VehicleList
+from websockets.exceptions import ConnectionClosedError, InvalidStatus
+from websockets.sync.client import connect as ws_connect
+
+NDJSON = {"Content-Type": "application/x-ndjson"}
+
+
+def wait_for(predicate, timeout_s: float = 10.0, step_s: float = 0.05) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(step_s)
+    return predicate()
+
+
+def post(gw, site: str, body: bytes, key: str | None, content_type: str = "application/x-ndjson") -> httpx.Response:
+    headers = {"Content-Type": content_type}
+    if key is not None:
+        headers["X-API-Key"] = key
+    return httpx.post(f"{gw.url}/v1/sites/{site}/vehicle-lists", content=body, headers=headers, timeout=10)
+
+
+def metric(gw, name: str, **labels: str) -> float:
+    """The value of one sample of ``/metrics`` (labels in any order); 0 when absent."""
+    text = httpx.get(f"{gw.url}/metrics", timeout=5).text
+    want = {f'{k}="{v}"' for k, v in labels.items()}
+    for line in text.splitlines():
+        head, _, value = line.rpartition(" ")
+        metric_name, _, label_text = head.partition("{")
+        if metric_name == name and set(filter(None, label_text.rstrip("}").split(","))) == want:
+            return float(value)
+    return 0.0
+
+
+GOOD = ndjson([make_list(SITE_A, 1)])
+BAD_CASES = [
+    # (id, key, path site, body, content type, status, rejected reason)
+    ("no key", None, SITE_A, GOOD, "application/x-ndjson", 401, "unauthorized"),
+    ("wrong key", "not-a-key", SITE_A, GOOD, "application/x-ndjson", 401, "unauthorized"),
+    ("reader key ingests", READER_KEY, SITE_A, GOOD, "application/x-ndjson", 403, "forbidden"),
+    ("site A key for site B", EDGE_KEY_A, SITE_B, ndjson([make_list(SITE_B, 1)]), "application/x-ndjson", 403, "wrong_site"),
+    ("oversized", EDGE_KEY_A, SITE_A, b"x" * (70 * 1024), "application/x-ndjson", 413, "too_large"),
+    ("too many lists", EDGE_KEY_A, SITE_A, ndjson([make_list(SITE_A, i, n_objects=0) for i in range(6)]), "application/x-ndjson", 413, "too_many_lists"),
+    ("not json", EDGE_KEY_A, SITE_A, b"{not json", "application/x-ndjson", 422, "malformed"),
+    ("schema violation", EDGE_KEY_A, SITE_A, GOOD.replace(b'"lat_deg":42.3', b'"lat_deg":142.3'), "application/x-ndjson", 422, "malformed"),
+    ("extra field", EDGE_KEY_A, SITE_A, GOOD.replace(b'{"schema_version"', b'{"evil":1,"schema_version"'), "application/x-ndjson", 422, "malformed"),
+    ("body site differs from path", EDGE_KEY_B, SITE_B, GOOD, "application/x-ndjson", 422, "site_mismatch"),
+    ("empty json batch", EDGE_KEY_A, SITE_A, b'{"lists": []}', "application/json", 422, "malformed"),
+    ("future clock", EDGE_KEY_A, SITE_A, ndjson([make_list(SITE_A, 1, t_ns=time.time_ns() + 3600 * 10**9)]), "application/x-ndjson", 422, "clock_skew"),
+]  # fmt: skip
+
+
+def test_bad_input_is_refused_counted_and_harmless(gateway_factory, zenoh_client):
+    gw = gateway_factory(max_body_bytes=64 * 1024, max_batch_lists=5)
+    seen = Collector()
+    sub = zenoh_client.declare_subscriber(keys.cloud_vehicles_all(), seen)
+    time.sleep(0.5)
+    for case_id, key, site, body, ctype, status, reason in BAD_CASES:
+        before = metric(gw, "msight_gateway_rejected_total", reason=reason)
+        r = post(gw, site, body, key, ctype)
+        assert r.status_code == status, (case_id, r.text)
+        assert "detail" in r.json(), case_id
+        assert metric(gw, "msight_gateway_rejected_total", reason=reason) == before + 1, case_id
+    assert httpx.get(f"{gw.url}/healthz").status_code == 200
+    time.sleep(0.3)
+    assert seen.count() == 0  # nothing refused reached the fan-out
+    ok = post(gw, SITE_A, GOOD, EDGE_KEY_A)  # and the gateway still works
+    assert ok.status_code == 200 and ok.json()["accepted"] == 1
+    assert wait_for(lambda: seen.count() == 1)
+    sub.undeclare()
+
+
+def test_batch_is_fanned_out_once_and_resend_is_idempotent(gateway, zenoh_client):
+    seen = Collector()
+    sub = zenoh_client.declare_subscriber(keys.cloud_vehicles(SITE_A), seen)
+    time.sleep(0.5)  # let the declaration reach the router
+    lists = [make_list(SITE_A, seq) for seq in range(100, 110)]
+    first = post(gateway, SITE_A, ndjson(lists), EDGE_KEY_A)
+    assert first.status_code == 200, first.text
+    assert first.json()["accepted"] == 10 and first.json()["duplicate"] == 0
+    # A resend after a "network failure", overlapping the first batch by half, as JSON this time.
+    again = lists[5:] + [make_list(SITE_A, 110)]
+    body = json.dumps({"lists": [json.loads(vl.to_wire()) for vl in again]}).encode()
+    second = post(gateway, SITE_A, body, EDGE_KEY_A, "application/json")
+    assert second.status_code == 200, second.text
+    assert (second.json()["accepted"], second.json()["duplicate"]) == (1, 5)
+    assert [r["status"] for r in second.json()["results"]] == ["duplicate"] * 5 + ["accepted"]
+    assert wait_for(lambda: seen.count() == 11), seen.count()
+    time.sleep(0.3)
+    got = [VehicleList.from_wire(p) for p in seen.payloads]
+    assert [vl.seq for vl in got] == list(range(100, 111))
+    assert got[0] == lists[0]  # the fan-out carries the list unchanged
+    assert set(seen.keys) == {keys.cloud_vehicles(SITE_A)}
+    # Same seq, other content: a conflict, refused and not published.
+    clash = post(gateway, SITE_A, ndjson([make_list(SITE_A, 100, t_ns=time.time_ns() - 10**9)]), EDGE_KEY_A)
+    assert clash.json()["conflict"] == 1
+    time.sleep(0.3)
+    assert seen.count() == 11
+    sub.undeclare()
+
+
+def test_websocket_ingest_acks_in_order_and_survives_bad_messages(gateway, zenoh_client):
+    seen = Collector()
+    sub = zenoh_client.declare_subscriber(keys.cloud_vehicles(SITE_A), seen)
+    time.sleep(0.5)
+    with ws_connect(f"ws://127.0.0.1:{gateway.port}/v1/ingest", additional_headers={"X-API-Key": EDGE_KEY_A}) as ws:
+        acks = []
+        sent = {seq: make_list(SITE_A, seq) for seq in (1, 2, 3)}
+        for seq in (1, 2, 2, 3):
+            ws.send(sent[seq].to_wire().decode())
+            acks.append(json.loads(ws.recv(timeout=5)))
+        assert [(a["seq"], a["status"]) for a in acks] == [(1, "accepted"), (2, "accepted"), (2, "duplicate"), (3, "accepted")]
+        ws.send("{broken")
+        bad = json.loads(ws.recv(timeout=5))
+        assert bad["status"] == "error" and bad["code"] == 422
+        ws.send(make_list(SITE_B, 9).to_wire())  # another site's list on site A's key
+        other = json.loads(ws.recv(timeout=5))
+        assert other["status"] == "error" and other["code"] == 403
+        ws.send(make_list(SITE_A, 4).to_wire())  # still open and working
+        assert json.loads(ws.recv(timeout=5))["status"] == "accepted"
+    assert wait_for(lambda: seen.count() == 4)
+    assert [VehicleList.from_wire(p).seq for p in seen.payloads] == [1, 2, 3, 4]
+    sub.undeclare()
+
+
+@pytest.mark.parametrize(("key", "status"), [(None, 401), ("nope", 401), (READER_KEY, 403)])
+def test_websocket_ingest_refuses_bad_keys_at_handshake(gateway, key, status):
+    headers = {} if key is None else {"X-API-Key": key}
+    with pytest.raises(InvalidStatus) as info:
+        ws_connect(f"ws://127.0.0.1:{gateway.port}/v1/ingest", additional_headers=headers, open_timeout=5)
+    assert info.value.response.status_code == status
+    assert httpx.get(f"{gateway.url}/healthz").status_code == 200
+
+
+def test_websocket_oversized_message_closes_1009_only_that_socket(gateway_factory):
+    gw = gateway_factory(max_ws_message_bytes=16 * 1024)
+    url = f"ws://127.0.0.1:{gw.port}/v1/ingest"
+    with ws_connect(url, additional_headers={"X-API-Key": EDGE_KEY_A}) as good, \
+         ws_connect(url, additional_headers={"X-API-Key": EDGE_KEY_A}, max_size=None) as bad:  # fmt: skip
+        bad.send(make_list(SITE_A, 1, n_objects=100).to_wire())  # ~40 KiB
+        with pytest.raises(ConnectionClosedError):
+            bad.recv(timeout=5)
+        assert bad.close_code == 1009
+        good.send(make_list(SITE_A, 2).to_wire())
+        assert json.loads(good.recv(timeout=5))["status"] == "accepted"
+
+
+def test_openapi_docs_health_and_metrics(gateway):
+    spec = httpx.get(f"{gateway.url}/openapi.json").json()
+    assert {"/v1/sites/{site}/vehicle-lists", "/v1/stream", "/healthz", "/metrics"} <= set(spec["paths"])
+    body = spec["paths"]["/v1/sites/{site}/vehicle-lists"]["post"]["requestBody"]["content"]
+    assert set(body) == {"application/x-ndjson", "application/json"}
+    assert "VehicleList" in spec["components"]["schemas"] and "IngestBatch" in spec["components"]["schemas"]
+    assert httpx.get(f"{gateway.url}/docs").status_code == 200
+    assert httpx.get(f"{gateway.url}/healthz").json() == {"ready": True, "storage_up": True}
+    post(gateway, SITE_A, ndjson([make_list(SITE_A, 7)]), EDGE_KEY_A)
+    assert metric(gateway, "msight_gateway_lists_total", outcome="accepted", site=SITE_A) == 1.0
