@@ -1,0 +1,58 @@
+"""The georeferenced satellite basemap (read from ../shared at run time, never copied into the repo)."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from msight_shared.geodesy import BasemapGeoref, EnuFrame
+
+
+class BasemapError(FileNotFoundError):
+    """The basemap image or its corner file is missing or unreadable."""
+
+
+def load_basemap_georef(jpg: Path) -> BasemapGeoref:
+    """Georeference of ``jpg`` from the ``.json`` of corner coordinates beside it."""
+    import cv2
+
+    meta = jpg.with_suffix(".json")
+    if not jpg.is_file() or not meta.is_file():
+        raise BasemapError(f"basemap {jpg} (and {meta.name} beside it) not found: the twin reads it from ../shared/real-site")
+    img = cv2.imread(str(jpg), cv2.IMREAD_UNCHANGED)
+    if img is None:
+        raise BasemapError(f"basemap {jpg} could not be decoded")
+    return BasemapGeoref.from_corners(json.loads(meta.read_text()), img.shape[1], img.shape[0])
+
+
+@dataclass(frozen=True)
+class Basemap:
+    """The basemap image with an affine ENU -> pixel map (exact to << 1 px over 200 m: see BasemapGeoref)."""
+
+    image_bgr: np.ndarray
+    enu_to_px: np.ndarray  # (2, 3) affine: px = A @ (e, n, 1)
+    metres_per_px: float
+
+    def px_of(self, enu_m: np.ndarray) -> np.ndarray:
+        e = np.asarray(enu_m, float)
+        return e[..., :2] @ self.enu_to_px[:, :2].T + self.enu_to_px[:, 2]
+
+
+def load_basemap(jpg: Path, enu: EnuFrame) -> Basemap:
+    """Image and a least-squares affine fit of ENU -> basemap pixel over a 21 x 21 grid."""
+    import cv2
+
+    georef = load_basemap_georef(jpg)
+    img = cv2.imread(str(jpg), cv2.IMREAD_COLOR)
+    g = np.linspace(-0.5, georef.width - 0.5, 21)
+    px = np.stack(np.meshgrid(g, g), -1).reshape(-1, 2)
+    lat, lon = georef.pixel_to_wgs84(px)
+    e = enu.to_enu(lat, lon)[:, :2]
+    design = np.column_stack([e, np.ones(len(e))])
+    sol, *_ = np.linalg.lstsq(design, px, rcond=None)
+    a = sol.T
+    mpp = float(1.0 / np.sqrt(abs(np.linalg.det(a[:, :2]))))
+    return Basemap(img, a, mpp)
