@@ -1,0 +1,71 @@
+"""The third-party stream API (SSE and WebSocket) with reader keys, fed from the zenoh fan-out."""
+
+from __future__ import annotations
+
+import json
+import threading
+import time
+
+import httpx
+import pytest
+from cloudkit import EDGE_KEY_A, READER_KEY, SITE_A, SITE_B, make_list, ndjson
+from msight_shared.contracts import VehicleList
+from websockets.exceptions import InvalidStatus
+from websockets.sync.client import connect as ws_connect
+
+
+def post(gw, site, key, lists):
+    r = httpx.post(f"{gw.url}/v1/sites/{site}/vehicle-lists", content=ndjson(lists),
+                   headers={"X-API-Key": key, "Content-Type": "application/x-ndjson"}, timeout=10)  # fmt: skip
+    assert r.status_code == 200, r.text
+
+
+def test_sse_stream_delivers_the_sites_lists(gateway):
+    got: list[VehicleList] = []
+    events: list[str] = []
+
+    def read() -> None:
+        with httpx.stream("GET", f"{gateway.url}/v1/stream", params={"site": SITE_A},
+                          headers={"X-API-Key": READER_KEY}, timeout=10) as r:  # fmt: skip
+            assert r.status_code == 200 and r.headers["content-type"].startswith("text/event-stream")
+            for line in r.iter_lines():
+                if line.startswith("event:"):
+                    events.append(line.split(":", 1)[1].strip())
+                if line.startswith("data:"):
+                    got.append(VehicleList.from_wire(line[5:].strip()))
+                    if len(got) == 3:
+                        return
+
+    reader = threading.Thread(target=read, daemon=True)
+    reader.start()
+    time.sleep(0.5)
+    lists = [make_list(SITE_A, s) for s in range(3)]
+    post(gateway, SITE_A, EDGE_KEY_A, lists)
+    reader.join(timeout=10)
+    assert got == lists
+    assert events == ["vehicle_list"] * 3
+
+
+def test_websocket_stream_only_the_requested_site(gateway):
+    with ws_connect(f"ws://127.0.0.1:{gateway.port}/v1/stream?site={SITE_A}",
+                    additional_headers={"X-API-Key": READER_KEY}) as ws:  # fmt: skip
+        time.sleep(0.3)
+        post(gateway, SITE_B, "edge-key-site-b-0123456789", [make_list(SITE_B, 1)])
+        post(gateway, SITE_A, EDGE_KEY_A, [make_list(SITE_A, 5)])
+        first = VehicleList.from_wire(ws.recv(timeout=5))
+        assert (first.site_id, first.seq) == (SITE_A, 5)
+
+
+@pytest.mark.parametrize(("key", "status"), [(None, 401), ("wrong", 401), (EDGE_KEY_A, 403)])
+def test_stream_needs_a_reader_key(gateway, key, status):
+    headers = {} if key is None else {"X-API-Key": key}
+    r = httpx.get(f"{gateway.url}/v1/stream", params={"site": SITE_A}, headers=headers, timeout=5)
+    assert r.status_code == status
+    with pytest.raises(InvalidStatus) as info:
+        ws_connect(f"ws://127.0.0.1:{gateway.port}/v1/stream?site={SITE_A}", additional_headers=headers)
+    assert info.value.response.status_code == status
+
+
+def test_stream_rejects_a_bad_site_id(gateway):
+    r = httpx.get(f"{gateway.url}/v1/stream", params={"site": "../etc"}, headers={"X-API-Key": READER_KEY})
+    assert r.status_code == 422 and json.loads(r.text)["detail"]
