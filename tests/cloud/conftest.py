@@ -70,8 +70,8 @@ class GatewayHandle:
 def gateway_factory(tmp_path: Path, zenoh_router: str, weed: Weed) -> Iterator[Callable[..., GatewayHandle]]:
     started: list[GatewayHandle] = []
 
-    def make(*, weed_server: Weed | None = None, spool: Path | None = None, **extra: Any) -> GatewayHandle:
-        (port,) = free_ports(1)
+    def make(*, weed_server: Weed | None = None, spool: Path | None = None, port: int | None = None, **extra: Any) -> GatewayHandle:
+        port = port or free_ports(1)[0]
         cfg = gateway_config(router=zenoh_router, weed=weed_server or weed, spool=spool or tmp_path / "spool", port=port, **extra)
         handle = GatewayHandle(Service("cloud-gateway", cfg, tmp_path), port)
         handle.start()
