@@ -1,0 +1,206 @@
+"""The YOLOX-nano detector at run time: onnxruntime, the four cameras batched in one call.
+
+Contract: build one :class:`OnnxDetector` per process (it checks the model and raises
+:class:`ModelError` with a clear message when the file is missing, is not ONNX or does not match
+the expected inputs), then call :meth:`OnnxDetector.detect_frames` once per frame set from one
+thread. A bad frame (missing, empty, wrong dtype or size) never raises: it is skipped, counted in
+that camera's :class:`DetectorCounters`, and its result carries the reason.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Annotated
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from msight_edge_perception.detection.classes import CLASS_NAMES, NUM_CLASSES
+from msight_edge_perception.detection.decode import Thresholds, num_anchors, postprocess
+from msight_edge_perception.detection.detections import Detections
+from msight_edge_perception.detection.letterbox import LetterboxInfo, letterbox_into
+
+log = logging.getLogger(__name__)
+
+
+class ModelError(RuntimeError):
+    """The model file is missing, unreadable, or does not have the inputs/outputs this code expects."""
+
+
+class DetectorSettings(BaseModel):
+    """Detector configuration (a block of the service YAML)."""
+
+    model_config = ConfigDict(extra="forbid")
+    model_path: Path
+    # Below this objectness x class probability a box is dropped: higher = fewer false alarms, more misses.
+    confidence_threshold: Annotated[float, Field(ge=0.0, le=1.0)] = 0.3
+    # NMS overlap: higher keeps more of a dense queue but risks duplicate boxes on one vehicle.
+    nms_iou_threshold: Annotated[float, Field(gt=0.0, le=1.0)] = 0.45
+    max_detections: Annotated[int, Field(ge=1, le=5000)] = 300
+    # onnxruntime intra-op threads; the edge box has few cores shared with alignment and tracking.
+    num_threads: Annotated[int, Field(ge=1, le=64)] = 2
+    # Frames of any other size are skipped (a camera reconfigured behind our back breaks calibration).
+    expected_frame_hw: tuple[int, int] | None = None
+
+    def thresholds(self) -> Thresholds:
+        return Thresholds(self.confidence_threshold, self.nms_iou_threshold, self.max_detections)
+
+
+@dataclass
+class DetectorCounters:
+    """Per-camera counts for the camera status message."""
+
+    frames_detected: int = 0
+    frames_skipped: int = 0
+    last_error: str = ""
+
+
+@dataclass(frozen=True)
+class FrameResult:
+    """One camera's outcome in a frame set: detections, or ``None`` with the reason it was skipped."""
+
+    camera_id: str
+    detections: Detections | None
+    error: str = ""
+    letterbox: LetterboxInfo | None = None
+
+
+def _open_session(path: Path, num_threads: int):  # noqa: ANN202 - onnxruntime types are not exported
+    import onnxruntime as ort
+
+    if not path.is_file():
+        raise ModelError(f"detector model not found: {path}")
+    opts = ort.SessionOptions()
+    opts.intra_op_num_threads = num_threads
+    opts.inter_op_num_threads = 1
+    opts.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
+    opts.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
+    opts.log_severity_level = 3
+    try:
+        return ort.InferenceSession(str(path), sess_options=opts, providers=["CPUExecutionProvider"])
+    except Exception as exc:  # onnxruntime raises its own exception types for bad files
+        raise ModelError(f"detector model {path} could not be loaded: {exc}") from exc
+
+
+def _static_dim(dim: object) -> int | None:
+    return dim if isinstance(dim, int) and dim > 0 else None
+
+
+class OnnxDetector:
+    """YOLOX-nano through onnxruntime; see the module docstring for the contract."""
+
+    def __init__(self, settings: DetectorSettings) -> None:
+        self.settings = settings
+        self.thresholds = settings.thresholds()
+        self.session = _open_session(settings.model_path, settings.num_threads)
+        self.input_name, self.input_hw, self.fixed_batch = self._check_input()
+        self.output_name = self.session.get_outputs()[0].name
+        self._check_metadata()
+        self._buffers: dict[int, np.ndarray] = {}
+        self.counters: dict[str, DetectorCounters] = {}
+        self._check_output()
+
+    # -- model contract -------------------------------------------------------------------------
+    def _check_input(self) -> tuple[str, tuple[int, int], int | None]:
+        inputs = self.session.get_inputs()
+        if len(inputs) != 1:
+            raise ModelError(f"{self.settings.model_path}: expected 1 input, found {len(inputs)}")
+        inp = inputs[0]
+        shape = inp.shape
+        if inp.type != "tensor(float)" or len(shape) != 4 or shape[1] != 3:
+            raise ModelError(f"{self.settings.model_path}: input must be float (N, 3, H, W), got {inp.type} {shape}")
+        h, w = _static_dim(shape[2]), _static_dim(shape[3])
+        if h is None or w is None or h % 32 or w % 32:
+            raise ModelError(f"{self.settings.model_path}: input H and W must be fixed multiples of 32, got {shape}")
+        return inp.name, (h, w), _static_dim(shape[0])
+
+    def _check_metadata(self) -> None:
+        meta = self.session.get_modelmeta().custom_metadata_map
+        if "class_names" in meta:
+            try:
+                names = tuple(json.loads(meta["class_names"]))
+            except (ValueError, TypeError) as exc:
+                raise ModelError(f"{self.settings.model_path}: bad class_names metadata: {exc}") from exc
+            if names != CLASS_NAMES:
+                raise ModelError(f"{self.settings.model_path}: model classes {names} != expected {CLASS_NAMES}")
+
+    def _check_output(self) -> None:
+        """Run one blank image: the output must be (1, anchors, 5 + classes)."""
+        raw = self.session.run([self.output_name], {self.input_name: self._batch(1)})[0]
+        expected = (1, num_anchors(self.input_hw), 5 + NUM_CLASSES)
+        if raw.shape != expected:
+            raise ModelError(f"{self.settings.model_path}: output shape {raw.shape}, expected {expected}")
+
+    def _batch(self, n: int) -> np.ndarray:
+        buf = self._buffers.get(n)
+        if buf is None:
+            buf = np.full((n, 3, *self.input_hw), 114.0, np.float32)
+            self._buffers[n] = buf
+        return buf
+
+    # -- frames ---------------------------------------------------------------------------------
+    def _frame_problem(self, image: object) -> str:
+        if image is None:
+            return "no frame"
+        if not isinstance(image, np.ndarray):
+            return f"frame is {type(image).__name__}, not an image array"
+        if image.size == 0:
+            return "empty frame"
+        if image.ndim != 3 or image.shape[2] != 3 or image.dtype != np.uint8:
+            return f"frame must be (H, W, 3) uint8 BGR, got shape {image.shape} dtype {image.dtype}"
+        if image.shape[0] < 32 or image.shape[1] < 32:
+            return f"frame is too small: {image.shape[1]}x{image.shape[0]}"
+        exp = self.settings.expected_frame_hw
+        if exp is not None and tuple(image.shape[:2]) != tuple(exp):
+            return f"frame is {image.shape[1]}x{image.shape[0]}, expected {exp[1]}x{exp[0]}"
+        return ""
+
+    def run_raw(self, batch: np.ndarray) -> np.ndarray:
+        """The bare model call on a prepared (n, 3, H, W) batch -> (n, anchors, 5 + C)."""
+        if self.fixed_batch is None or self.fixed_batch == batch.shape[0]:
+            return self.session.run([self.output_name], {self.input_name: batch})[0]
+        return np.concatenate([self.session.run([self.output_name], {self.input_name: batch[i:i + 1]})[0]
+                               for i in range(batch.shape[0])])  # fmt: skip
+
+    def detect_frames(self, frames: Mapping[str, object]) -> dict[str, FrameResult]:
+        """Detect on every camera's frame in one batched model call; bad frames are skipped and counted."""
+        results: dict[str, FrameResult] = {}
+        good: list[str] = []
+        for cam, image in frames.items():
+            problem = self._frame_problem(image)
+            if problem:
+                results[cam] = self._skip(cam, problem)
+            else:
+                good.append(cam)
+        if not good:
+            return results
+        batch = self._batch(len(good))
+        infos = [letterbox_into(frames[cam], batch[i]) for i, cam in enumerate(good)]  # type: ignore[arg-type]
+        raw = self.run_raw(batch)
+        for i, cam in enumerate(good):
+            try:
+                dets = postprocess(raw[i], infos[i], self.input_hw, self.thresholds)
+            except ValueError as exc:  # non-finite model output and the like: skip, do not crash
+                results[cam] = self._skip(cam, f"post-processing failed: {exc}")
+                continue
+            self.counters.setdefault(cam, DetectorCounters()).frames_detected += 1
+            results[cam] = FrameResult(cam, dets, "", infos[i])
+        return results
+
+    def detect(self, image_bgr: np.ndarray) -> Detections:
+        """One image; raises ValueError (with the reason) when the frame is unusable."""
+        result = self.detect_frames({"_": image_bgr})["_"]
+        if result.detections is None:
+            raise ValueError(result.error)
+        return result.detections
+
+    def _skip(self, cam: str, reason: str) -> FrameResult:
+        c = self.counters.setdefault(cam, DetectorCounters())
+        c.frames_skipped += 1
+        c.last_error = reason
+        log.warning("camera %s: frame skipped by the detector: %s", cam, reason)
+        return FrameResult(cam, None, reason)
