@@ -1,0 +1,3 @@
+"""MSight archiver."""
+
+__version__ = "0.1.0"

@@ -1,0 +1,191 @@
+"""The archiver: one advanced subscriber on the fan-out, one worker thread, Parquet to S3.
+
+Recovery (choice: zenoh advanced pub/sub, plus the journal). The gateway's advanced publishers
+cache ``fanout_cache_samples`` lists per site (1000 = 400 s at 2.5 Hz); this subscriber asks for
+that history when it starts (and when a publisher appears later) and subscribes to heartbeats to
+recover gaps while running. What comes back twice (already in a journal) is dropped on
+(site, seq). So a restart loses nothing published meanwhile as long as the gateway's cache
+covers the downtime: 60 s at 2.5 Hz is 150 lists per site.
+"""
+
+from __future__ import annotations
+
+import logging
+import queue
+import threading
+import time
+from collections import OrderedDict
+from dataclasses import dataclass
+from typing import Any
+
+from msight_shared import keys
+from msight_shared.contracts import VehicleList
+from pydantic import ValidationError
+
+from msight_archiver.settings import Settings
+from msight_archiver.store import HourStore
+from msight_archiver.trajectories import to_parquet_bytes
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class Stats:
+    received: int = 0
+    archived: int = 0
+    duplicate: int = 0
+    invalid: int = 0
+    overflow: int = 0
+    objects_written: int = 0
+    write_failures: int = 0
+
+
+class SeenWindow:
+    """(site, seq) already archived: the last ``capacity`` per site."""
+
+    def __init__(self, capacity: int) -> None:
+        self.capacity = capacity
+        self._sites: dict[str, OrderedDict[int, None]] = {}
+
+    def seen(self, site: str, seq: int) -> bool:
+        return seq in self._sites.get(site, ())
+
+    def add(self, site: str, seq: int) -> None:
+        window = self._sites.setdefault(site, OrderedDict())
+        window[seq] = None
+        if len(window) > self.capacity:
+            window.popitem(last=False)
+
+
+def make_s3_client(settings: Settings) -> Any:
+    import boto3
+    from botocore.config import Config
+
+    s3 = settings.s3
+    return boto3.client(
+        "s3",
+        endpoint_url=s3.endpoint,
+        aws_access_key_id=s3.access_key.get_secret_value(),
+        aws_secret_access_key=s3.secret_key.get_secret_value(),
+        region_name=s3.region,
+        config=Config(s3={"addressing_style": "path"}, connect_timeout=2, read_timeout=30, retries={"max_attempts": 2}),
+    )
+
+
+class Archiver:
+    def __init__(self, settings: Settings, *, s3: Any) -> None:
+        self.settings = settings
+        self.stats = Stats()
+        self._s3 = s3
+        self._queue: queue.Queue[bytes] = queue.Queue(maxsize=settings.queue_max)
+        self._stop = threading.Event()
+        self._seen = SeenWindow(settings.dedup_window_lists)
+        self.store = HourStore(settings.spool_dir, prefix=settings.s3.prefix, writer=settings.writer_id,
+                               object_exists=self._object_exists)  # fmt: skip
+        for site, seq, _ in self.store.recover():
+            self._seen.add(site, seq)
+        self._worker = threading.Thread(target=self._run, name="archiver-worker", daemon=True)
+        self._subscriber: Any = None
+
+    def _object_exists(self, key: str) -> bool:
+        from botocore.exceptions import ClientError
+
+        try:
+            self._s3.head_object(Bucket=self.settings.s3.bucket, Key=key)
+            return True
+        except ClientError as exc:
+            if exc.response.get("Error", {}).get("Code") in ("404", "NoSuchKey", "NotFound"):
+                return False
+            raise
+
+    # --- zenoh side -------------------------------------------------------------------------
+    def subscribe(self, session: Any) -> None:
+        import zenoh.ext as zext
+
+        self._worker.start()
+        self._subscriber = zext.declare_advanced_subscriber(
+            session,
+            keys.cloud_vehicles_all(),
+            self._on_sample,
+            history=zext.HistoryConfig(detect_late_publishers=True, max_samples=self.settings.history_max_samples),
+            recovery=zext.RecoveryConfig(heartbeat=True),
+        )
+
+    def _on_sample(self, sample: Any) -> None:
+        """zenoh thread: hand the bytes over; parsing happens on the worker."""
+        try:
+            self._queue.put_nowait(sample.payload.to_bytes())
+        except queue.Full:
+            self.stats.overflow += 1
+
+    # --- worker -----------------------------------------------------------------------------
+    def _run(self) -> None:
+        last_flush = time.monotonic()
+        last_report = last_prune = 0.0
+        while True:
+            try:
+                payload = self._queue.get(timeout=0.1)
+            except queue.Empty:
+                payload = None
+                if self._stop.is_set():
+                    break
+            if payload is not None:
+                self._handle(payload)
+            now = time.monotonic()
+            if now - last_flush >= self.settings.flush_interval_s:
+                self.flush()
+                last_flush = now
+            if now - last_prune >= 600.0:
+                self.store.prune(retention_s=self.settings.journal_retention_h * 3600.0)
+                last_prune = now
+            if now - last_report >= 60.0:
+                log.info("archiver stats: %s", self.stats)
+                last_report = now
+        self.flush()
+
+    def _handle(self, payload: bytes) -> None:
+        self.stats.received += 1
+        try:
+            vl = VehicleList.from_wire(payload)
+        except ValidationError as exc:
+            self.stats.invalid += 1
+            log.warning("dropped an invalid list from the fan-out: %s", exc.errors()[0]["msg"])
+            return
+        if self._seen.seen(vl.site_id, vl.seq):
+            self.stats.duplicate += 1
+            return
+        self.store.add(vl, payload if b"\n" not in payload else vl.to_wire())
+        self._seen.add(vl.site_id, vl.seq)
+        self.stats.archived += 1
+
+    def flush(self) -> None:
+        """Rewrite every hour that changed; an hour that fails stays dirty and is retried."""
+        from botocore.exceptions import BotoCoreError, ClientError
+
+        self.store.fsync()
+        for h in self.store.dirty():
+            key = h.object_key(self.settings.s3.prefix)
+            try:
+                body = to_parquet_bytes(h.buffer.table(), row_group_rows=self.settings.row_group_rows)
+                self._s3.put_object(Bucket=self.settings.s3.bucket, Key=key, Body=body,
+                                    ContentType="application/vnd.apache.parquet")  # fmt: skip
+            except (BotoCoreError, ClientError) as exc:
+                self.stats.write_failures += 1
+                log.error("writing %s failed (%s); will retry", key, exc)
+                continue
+            h.dirty = False
+            self.stats.objects_written += 1
+            log.debug("wrote %s (%d points)", key, h.buffer.rows)
+        self.store.evict_closed(now_ns=time.time_ns(), grace_s=self.settings.hour_grace_s)
+
+    def close(self, timeout_s: float = 4.0) -> None:
+        """Stop receiving, archive what was received, write it out."""
+        if self._subscriber is not None:
+            try:
+                self._subscriber.undeclare()
+            except Exception as exc:  # noqa: BLE001 - zenoh's ZError
+                log.debug("undeclare: %s", exc)
+        self._stop.set()
+        if self._worker.is_alive():
+            self._worker.join(timeout=timeout_s)
+        self.store.close()
