@@ -1,0 +1,450 @@
+"""Run-time image alignment: the current frame -> the standard image, by ECC (Evangelidis 2008).
+
+What localization needs is the map from a pixel of the current frame to the pixel of the standard
+image that shows the same ground point; the standard image's calibration applies after it.
+
+* Inputs: grayscale, optionally contrast-normalised (CLAHE) to cope with season and light; the
+  current image is the temporal median of the last few frames, which removes moving vehicles.
+* Mask (template = standard image): inside the image circle minus a rim band; minus hand-drawn
+  static-clutter polygons (pole, lamp head, mast arm: they move with the camera, not with the
+  scene); minus vegetation (green, saturated: it changes with the season); minus, when a
+  calibration is given, pixels whose ground ray is invalid or lands beyond ``max_ground_range_m``.
+* ECC (``cv2.findTransformECCWithMask``) coarse to fine (``scales``, e.g. 1/4 then 1/2), homography
+  or affine. OpenCV's warp maps template -> input coordinates, i.e. standard -> frame; the
+  frame -> standard map is its inverse.
+* Convergence check: ECC must not raise, its correlation must reach ``min_correlation``, and the
+  transform must be plausible (image-centre shift, scale). Otherwise the previous good transform is
+  kept and the failure is counted and reported.
+* ``BackgroundAligner`` runs this every ``interval_s`` on a worker thread, off the frame path:
+  the frame path only hands it a reference to every ``sample_every``-th frame.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import threading
+import time
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+from msight_shared.camera import FisheyeCamera, FloatArray, ImageCircle
+from msight_shared.config_errors import load_yaml_model
+from msight_shared.contracts import AlignmentStatus
+from numpy.typing import NDArray
+from pydantic import BaseModel, ConfigDict, Field
+
+from msight_edge_perception.geometry.localize import apply_homography
+
+log = logging.getLogger(__name__)
+
+Motion = Literal["homography", "affine"]
+Image = NDArray[np.uint8]
+
+
+class AlignmentConfig(BaseModel):
+    """Per-camera alignment settings (``sites/<site>/calibration/<CAM>.alignment.yaml``).
+
+    ``clutter_polygons_px``: polygons (standard-image pixels) over things fixed to the camera
+    (pole, lamp head, mast arm), excluded from the match. ``scales``: pyramid, coarse to fine;
+    adding 1.0 gains little accuracy for ~4x the time. ``min_correlation``: below it a result is a
+    failure (raising it rejects more bad fits but also more good ones after a season change).
+    ``max_shift_px``: largest plausible move of the image centre (full-resolution pixels).
+    ``coarse_search``: on a cold start (no previous transform) start ECC from a feature-matched
+    homography (SIFT + MAGSAC, at least ``min_feature_inliers``) or a rotation search.
+    """
+
+    model_config = ConfigDict(extra="forbid")
+    motion: Motion = "homography"
+    scales: list[float] = Field(default_factory=lambda: [0.25, 0.5], min_length=1)
+    iterations: list[int] = Field(default_factory=lambda: [60, 30], min_length=1)
+    epsilon: float = 1e-5
+    rim_margin_px: float = 40.0
+    max_ground_range_m: float | None = 80.0
+    exclude_vegetation: bool = True
+    clahe: bool = True
+    blur_px: int = 5
+    clutter_polygons_px: list[list[tuple[float, float]]] = Field(default_factory=list)
+    clutter_dilate_px: int = 15
+    min_correlation: float = 0.5
+    max_shift_px: float = 80.0
+    max_scale_change: float = 0.15
+    interval_s: float = Field(default=30.0, gt=0.0)
+    median_frames: int = Field(default=9, ge=1, le=64)
+    sample_every: int = Field(default=5, ge=1)
+    coarse_search: bool = True
+    min_feature_inliers: int = 15
+
+
+def load_alignment_config(path: Path | None) -> AlignmentConfig:
+    return AlignmentConfig() if path is None or not path.exists() else load_yaml_model(path, AlignmentConfig)
+
+
+@dataclass(frozen=True)
+class Alignment:
+    """A frame -> standard-image map (3x3, full-resolution pixels) and how it was obtained."""
+
+    frame_to_standard: FloatArray
+    motion: Motion | Literal["identity"] = "identity"
+    correlation: float | None = None
+    converged: bool = True
+    time_ns: int | None = None
+
+    @classmethod
+    def identity(cls) -> Alignment:
+        return cls(np.eye(3))
+
+    def map_points(self, uv: FloatArray) -> FloatArray:
+        return apply_homography(self.frame_to_standard, uv)
+
+    def shift_px(self, centre: tuple[float, float]) -> float:
+        c = np.array([centre], dtype=float)
+        return float(np.hypot(*(self.map_points(c) - c)[0]))
+
+
+def to_gray(image: Image) -> Image:
+    import cv2
+
+    return cv2.cvtColor(image, cv2.COLOR_BGR2GRAY) if image.ndim == 3 else image
+
+
+def temporal_median(frames: list[Image]) -> Image:
+    """Per-pixel median of grayscale frames: removes vehicles that move over the stack."""
+    if not frames:
+        raise ValueError("temporal_median needs at least one frame")
+    grays = [to_gray(f) for f in frames]
+    if len(grays) == 1:
+        return grays[0]
+    return np.median(np.stack(grays), axis=0).astype(np.uint8)
+
+
+def vegetation_mask(image_bgr: Image) -> NDArray[np.bool_]:
+    """Green, saturated pixels (grass, leaves): their look changes with the season."""
+    import cv2
+
+    hsv = cv2.cvtColor(image_bgr, cv2.COLOR_BGR2HSV)
+    h, s, v = hsv[..., 0].astype(int), hsv[..., 1].astype(int), hsv[..., 2].astype(int)
+    return (h >= 28) & (h <= 95) & (s >= 45) & (v >= 30)
+
+
+def static_mask(
+    standard_bgr: Image,
+    cfg: AlignmentConfig,
+    circle: ImageCircle,
+    camera: FisheyeCamera | None = None,
+) -> Image:
+    """The template mask (uint8 0/255, standard-image size) of static, season-stable background."""
+    import cv2
+
+    h, w = standard_bgr.shape[:2]
+    yy, xx = np.mgrid[0:h, 0:w]
+    ok = np.hypot(xx - circle.cx_px, yy - circle.cy_px) < circle.radius_px - cfg.rim_margin_px
+    if cfg.exclude_vegetation and standard_bgr.ndim == 3:
+        veg = vegetation_mask(standard_bgr).astype(np.uint8)
+        # Close the speckle of a canopy into one region, then grow it a little.
+        veg = cv2.morphologyEx(veg, cv2.MORPH_CLOSE, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (15, 15)))
+        veg = cv2.dilate(veg, np.ones((7, 7), np.uint8))
+        ok &= veg == 0
+    if camera is not None and cfg.max_ground_range_m is not None:
+        step = 4
+        sub = np.column_stack([xx[::step, ::step].ravel(), yy[::step, ::step].ravel()]).astype(float)
+        hits = camera.pixels_to_ground(sub)
+        rng = np.hypot(*(hits.enu_m - camera.centre_enu_m[:2]).T)
+        good = (hits.valid & (rng <= cfg.max_ground_range_m)).reshape(xx[::step, ::step].shape).astype(np.uint8)
+        ok &= cv2.resize(good, (w, h), interpolation=cv2.INTER_NEAREST) > 0
+    if cfg.clutter_polygons_px:
+        clutter = np.zeros((h, w), np.uint8)
+        for poly in cfg.clutter_polygons_px:
+            cv2.fillPoly(clutter, [np.round(np.asarray(poly)).astype(np.int32)], 1)
+        if cfg.clutter_dilate_px > 0:
+            k = 2 * cfg.clutter_dilate_px + 1
+            clutter = cv2.dilate(clutter, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k)))
+        ok &= clutter == 0
+    return ok.astype(np.uint8) * 255
+
+
+def clutter_input_mask(shape: tuple[int, int], cfg: AlignmentConfig, circle: ImageCircle) -> Image:
+    """The input-side mask: the image circle minus the clutter (fixed to the camera, so same pixels)."""
+    import cv2
+
+    h, w = shape
+    yy, xx = np.mgrid[0:h, 0:w]
+    ok = (np.hypot(xx - circle.cx_px, yy - circle.cy_px) < circle.radius_px - cfg.rim_margin_px / 2).astype(np.uint8)
+    for poly in cfg.clutter_polygons_px:
+        cv2.fillPoly(ok, [np.round(np.asarray(poly)).astype(np.int32)], 0)
+    if cfg.clutter_polygons_px and cfg.clutter_dilate_px > 0:
+        k = 2 * cfg.clutter_dilate_px + 1
+        ok = cv2.erode(ok, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k)))
+    return ok * 255
+
+
+def _prepare(gray: Image, cfg: AlignmentConfig) -> Image:
+    import cv2
+
+    if cfg.clahe:
+        gray = cv2.createCLAHE(clipLimit=2.0, tileGridSize=(8, 8)).apply(gray)
+    return gray
+
+
+def _scale_warp(warp: FloatArray, s: float) -> FloatArray:
+    """A full-resolution 3x3 warp expressed at scale ``s`` (or back, with 1/s)."""
+    sm = np.diag([s, s, 1.0])
+    return sm @ warp @ np.linalg.inv(sm)
+
+
+@dataclass
+class EccResult:
+    alignment: Alignment | None  # None: failed
+    correlation: float | None
+    message: str
+    elapsed_ms: float
+
+
+class EccAligner:
+    """ECC alignment of frames to one standard image. Not thread-safe; one per camera."""
+
+    def __init__(self, standard_bgr: Image, cfg: AlignmentConfig, circle: ImageCircle, camera: FisheyeCamera | None = None) -> None:
+        import cv2
+
+        if len(cfg.iterations) != len(cfg.scales):
+            raise ValueError("alignment config: iterations must have one entry per scale")
+        self.cfg = cfg
+        self.circle = circle
+        self.size = (standard_bgr.shape[1], standard_bgr.shape[0])
+        template = _prepare(to_gray(standard_bgr), cfg)
+        mask = static_mask(standard_bgr, cfg, circle, camera)
+        in_mask = clutter_input_mask(template.shape, cfg, circle)
+        self._levels = []
+        for s in cfg.scales:
+            size = (max(8, round(self.size[0] * s)), max(8, round(self.size[1] * s)))
+            t = cv2.resize(template, size, interpolation=cv2.INTER_AREA)
+            m = cv2.resize(mask, size, interpolation=cv2.INTER_NEAREST)
+            im = cv2.resize(in_mask, size, interpolation=cv2.INTER_NEAREST)
+            self._levels.append((s, t, m, im))
+        self.mask = mask
+        self._template = template
+        self._input_mask = in_mask
+        self._features: tuple | None = None  # type: ignore[type-arg]
+        self._sift = None
+
+    def align(self, frame_gray: Image, initial: Alignment | None = None) -> EccResult:
+        """Frame (grayscale, e.g. a temporal median) -> an alignment, or a failure with its reason."""
+        import cv2
+
+        t0 = time.perf_counter()
+        if frame_gray.shape[::-1] != self.size:
+            return EccResult(None, None, f"frame size {frame_gray.shape[::-1]} != standard image {self.size}", 0.0)
+        frame = _prepare(frame_gray, self.cfg)
+        motion = cv2.MOTION_HOMOGRAPHY if self.cfg.motion == "homography" else cv2.MOTION_AFFINE
+        # ECC's warp is standard (template) -> frame (input).
+        warp = np.eye(3) if initial is None else np.linalg.inv(initial.frame_to_standard)
+        if initial is None and self.cfg.coarse_search:
+            warp = self._coarse(frame, warp)
+        cc = None
+        for (s, tmpl, mask, in_mask), iters in zip(self._levels, self.cfg.iterations, strict=True):
+            img = cv2.resize(frame, tmpl.shape[::-1], interpolation=cv2.INTER_AREA)
+            w = _scale_warp(warp, s).astype(np.float32)
+            if motion == cv2.MOTION_AFFINE:
+                w = w[:2]
+            crit = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, iters, self.cfg.epsilon)
+            try:
+                cc, w = cv2.findTransformECCWithMask(tmpl, img, mask, in_mask, w, motion, crit, self.cfg.blur_px)
+            except cv2.error as exc:
+                msg = str(exc).strip().splitlines()[-1] if str(exc).strip() else "ECC error"
+                return EccResult(None, None, f"ECC did not converge at scale {s}: {msg}", (time.perf_counter() - t0) * 1e3)
+            w3 = np.vstack([w, [0, 0, 1]]) if w.shape[0] == 2 else w
+            warp = _scale_warp(w3.astype(np.float64), 1.0 / s)
+        elapsed = (time.perf_counter() - t0) * 1e3
+        alignment = Alignment(np.linalg.inv(warp) / np.linalg.inv(warp)[2, 2], self.cfg.motion, float(cc), True, time.time_ns())
+        problem = self._implausible(alignment, float(cc))
+        if problem:
+            return EccResult(None, float(cc), problem, elapsed)
+        return EccResult(alignment, float(cc), "ok", elapsed)
+
+    def _coarse(self, frame: Image, warp: FloatArray) -> FloatArray:
+        """Cold start: a feature-matched homography, else the best turn about the circle centre.
+
+        Why: ECC converges only from a few pixels / degrees away; a re-mounted camera moves by
+        far more (the NE camera moved ~150 px between June and October 2022).
+        """
+        h = self._feature_init(frame)
+        return h if h is not None else self._rotation_init(frame, warp)
+
+    def _feature_init(self, frame: Image) -> FloatArray | None:
+        """SIFT on the masked half-resolution images, ratio test, MAGSAC homography (standard -> frame)."""
+        import cv2
+
+        s = 0.5
+        if self._features is None:
+            tmpl = cv2.resize(self._template, None, fx=s, fy=s, interpolation=cv2.INTER_AREA)
+            m = cv2.resize(self.mask, tmpl.shape[::-1], interpolation=cv2.INTER_NEAREST)
+            self._sift = cv2.SIFT_create(3000)
+            self._features = self._sift.detectAndCompute(tmpl, m)
+        ka, da = self._features
+        img = cv2.resize(frame, None, fx=s, fy=s, interpolation=cv2.INTER_AREA)
+        im = cv2.resize(self._input_mask, img.shape[::-1], interpolation=cv2.INTER_NEAREST)
+        kb, db = self._sift.detectAndCompute(img, im)
+        if da is None or db is None or len(ka) < 8 or len(kb) < 8:
+            return None
+        pairs = cv2.BFMatcher(cv2.NORM_L2).knnMatch(da, db, k=2)
+        good = [p[0] for p in pairs if len(p) == 2 and p[0].distance < 0.8 * p[1].distance]
+        if len(good) < self.cfg.min_feature_inliers:
+            return None
+        pa = np.float32([ka[g.queryIdx].pt for g in good]) / s
+        pb = np.float32([kb[g.trainIdx].pt for g in good]) / s
+        hom, inl = cv2.findHomography(pa, pb, cv2.USAC_MAGSAC, 8.0)
+        if hom is None or inl is None or int(inl.sum()) < self.cfg.min_feature_inliers:
+            return None
+        log.info("alignment cold start: %d feature inliers of %d matches", int(inl.sum()), len(good))
+        return hom.astype(np.float64)
+
+    def _rotation_init(self, frame: Image, warp: FloatArray) -> FloatArray:
+        """Best rotation about the image-circle centre (+-30 deg, 3 deg steps) by ECC correlation."""
+        import cv2
+
+        s, tmpl, mask, _ = self._levels[0]
+        img = cv2.resize(frame, tmpl.shape[::-1], interpolation=cv2.INTER_AREA)
+        cx, cy = self.circle.cx_px * s, self.circle.cy_px * s
+        best, best_cc = warp, -2.0
+        for deg in np.arange(-30.0, 30.1, 3.0):
+            rot = np.vstack([cv2.getRotationMatrix2D((cx, cy), float(deg), 1.0), [0, 0, 1]])
+            w = rot @ _scale_warp(warp, s)
+            warped = cv2.warpPerspective(img, w, tmpl.shape[::-1], flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP)
+            cc = cv2.computeECC(tmpl, warped, mask)
+            if cc > best_cc:
+                best, best_cc = _scale_warp(w, 1.0 / s), cc
+        return best
+
+    def _implausible(self, a: Alignment, cc: float) -> str:
+        if not np.all(np.isfinite(a.frame_to_standard)):
+            return "non-finite transform"
+        if cc < self.cfg.min_correlation:
+            return f"correlation {cc:.3f} below {self.cfg.min_correlation}"
+        shift = a.shift_px((self.circle.cx_px, self.circle.cy_px))
+        if shift > self.cfg.max_shift_px:
+            return f"shift {shift:.1f} px beyond {self.cfg.max_shift_px} px"
+        j = a.frame_to_standard[:2, :2] / a.frame_to_standard[2, 2]
+        scale = math.sqrt(abs(np.linalg.det(j)))
+        if abs(scale - 1.0) > self.cfg.max_scale_change:
+            return f"scale change {scale:.3f} beyond +-{self.cfg.max_scale_change}"
+        return ""
+
+
+def warp_frame(frame: Image, alignment: Alignment, size: tuple[int, int] | None = None) -> Image:
+    """The paper's path: resample the frame into the standard image's geometry (WarpPerspective)."""
+    import cv2
+
+    h, w = frame.shape[:2]
+    return cv2.warpPerspective(frame, alignment.frame_to_standard, size or (w, h), flags=cv2.INTER_LINEAR)
+
+
+@dataclass
+class _State:
+    current: Alignment = field(default_factory=Alignment.identity)
+    has_good: bool = False
+    last_update_ns: int | None = None
+    last_correlation: float | None = None
+    failures: int = 0
+    consecutive_failures: int = 0
+    message: str = "no alignment yet"
+    last_elapsed_ms: float | None = None
+
+
+class BackgroundAligner:
+    """Keeps one camera's alignment fresh on a worker thread.
+
+    Contract: call ``submit(frame)`` from the frame path for every frame (it keeps a reference to
+    every ``sample_every``-th one; nothing is computed there) and read ``current()`` whenever a
+    frame is localized (returns the last good alignment; identity before the first success).
+    ``start()`` / ``stop()`` run the worker; ``update_now()`` runs one update synchronously.
+    A failed update keeps the previous transform, counts the failure and says why in ``status()``.
+    """
+
+    def __init__(self, aligner: EccAligner, clock_ns: Callable[[], int] = time.time_ns) -> None:
+        self.aligner = aligner
+        self.cfg = aligner.cfg
+        self._clock = clock_ns
+        self._frames: deque[Image] = deque(maxlen=self.cfg.median_frames)
+        self._count = 0
+        self._lock = threading.Lock()
+        self._state = _State()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+
+    def submit(self, frame: Image) -> None:
+        self._count += 1
+        if self._count % self.cfg.sample_every == 1 or self.cfg.sample_every == 1:
+            self._frames.append(frame)
+
+    def current(self) -> Alignment:
+        return self._state.current
+
+    def update_now(self) -> EccResult | None:
+        """One alignment update from the buffered frames; None when no frame was submitted yet."""
+        frames = list(self._frames)
+        if not frames:
+            return None
+        gray = temporal_median(frames)
+        with self._lock:
+            prev = self._state.current if self._state.has_good else None
+        result = self.aligner.align(gray, prev)
+        if result.alignment is None and prev is not None:
+            # Retry from scratch once: the last good transform may be far from the new view.
+            retry = self.aligner.align(gray, None)
+            if retry.alignment is not None:
+                result = replace(retry, elapsed_ms=result.elapsed_ms + retry.elapsed_ms)
+        now = self._clock()
+        with self._lock:
+            st = self._state
+            st.last_elapsed_ms = result.elapsed_ms
+            st.last_correlation = result.correlation
+            if result.alignment is not None:
+                st.current = replace(result.alignment, time_ns=now)
+                st.has_good, st.last_update_ns, st.consecutive_failures, st.message = True, now, 0, "ok"
+            else:
+                st.failures += 1
+                st.consecutive_failures += 1
+                st.message = f"{result.message}; keeping the previous transform"
+                log.warning("alignment failed (%d in a row): %s", st.consecutive_failures, st.message)
+        return result
+
+    def status(self) -> AlignmentStatus:
+        with self._lock:
+            st = self._state
+            corr = None if st.last_correlation is None else float(np.clip(st.last_correlation, -1.0, 1.0))
+            return AlignmentStatus(
+                converged=st.has_good and st.consecutive_failures == 0,
+                last_update_ns=st.last_update_ns,
+                correlation=corr,
+                shift_px=st.current.shift_px((self.aligner.circle.cx_px, self.aligner.circle.cy_px)),
+                failures=st.failures,
+                message=st.message[:500],
+            )
+
+    def _run(self) -> None:
+        while not self._stop.wait(self.cfg.interval_s):
+            try:
+                self.update_now()
+            except Exception:  # the worker must survive anything one update throws
+                log.exception("alignment update crashed; keeping the previous transform")
+                with self._lock:
+                    self._state.failures += 1
+                    self._state.consecutive_failures += 1
+                    self._state.message = "alignment update crashed (see log); keeping the previous transform"
+
+    def start(self) -> None:
+        if self._thread is not None:
+            return
+        self._stop.clear()
+        self._thread = threading.Thread(target=self._run, name="alignment", daemon=True)
+        self._thread.start()
+
+    def stop(self, timeout_s: float = 5.0) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout_s)
+            self._thread = None

@@ -1,0 +1,251 @@
+"""``msight eval geometry``: the geometry judged on the real site's data.
+
+1. Calibration, per camera (the paper's calibration table): landmarks, RMSE, leave-one-out RMSE, max.
+2. Alignment (the paper's alignment table): landmarks re-located in later views (``later_pixels``:
+   October 2022 standard images, December 2023 frames) are localized with the June calibration,
+   without alignment and with ECC alignment of that view to the June standard image (each motion
+   model); the reference is the same landmarks' error in June.
+3. Cross-camera consistency: (a) landmarks picked by two cameras' pickers at the same ground spot
+   (within ``SAME_SPOT_M``): distance between the two cameras' positions for them (leave-one-out,
+   so neither calibration has seen the point); (b) bird's-eye tiles: both cameras' standard images
+   resampled onto the ground (0.1 m grid) in their overlap; the shift between the two images of
+   each textured tile (phase correlation: lane markings, crosswalks) is the distance at which the
+   two cameras place the same paint.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from itertools import combinations
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from msight_shared.camera import CalibrationModel, FisheyeCamera
+from msight_shared.site import SiteConfig
+
+from msight_edge_perception.geometry.align import EccAligner, load_alignment_config, temporal_median, to_gray
+from msight_edge_perception.geometry.landmarks import LandmarkSet
+from msight_edge_perception.geometry.localize import CameraLocalizer
+from msight_edge_perception.geometry.overlay import birdseye
+from msight_edge_perception.geometry.workflow import (
+    CameraFiles,
+    current_calibration,
+    load_camera_landmarks,
+    read_image,
+    report_row,
+)
+
+log = logging.getLogger(__name__)
+
+SAME_SPOT_M = 1.0
+TILE_M = 8.0
+GRID_RES_M = 0.1
+TILE_MAX_RANGE_M = 40.0
+TILE_MIN_RESPONSE = 0.15
+TILE_MAX_SHIFT_M = 3.0
+
+
+def _rmse(err: np.ndarray) -> float | None:
+    e = err[np.isfinite(err)]
+    return None if e.size == 0 else round(float(np.sqrt(np.mean(e**2))), 3)
+
+
+def _median(err: np.ndarray) -> float | None:
+    e = err[np.isfinite(err)]
+    return None if e.size == 0 else round(float(np.median(e)), 3)
+
+
+def later_view_image(data_root: Path, rel: str, median_frames: int, sample_every: int) -> tuple[np.ndarray, np.ndarray]:
+    """A later view as (colour image, grayscale for ECC): frames from a folder are median-stacked."""
+    path = data_root / rel
+    colour = read_image(path)
+    if path.parent.parent.name != "frames":
+        return colour, to_gray(colour)
+    frames = sorted(path.parent.glob("*.jpg"))
+    i = frames.index(path) if path in frames else 0
+    pick = frames[i : i + median_frames * sample_every : sample_every]
+    if len(pick) < median_frames:
+        pick = frames[max(0, i - median_frames * sample_every) : i + 1 : sample_every][-median_frames:]
+    return colour, temporal_median([read_image(p) for p in pick])
+
+
+def evaluate_alignment(
+    model: CalibrationModel, lms: LandmarkSet, files: CameraFiles, motions: tuple[str, ...]
+) -> list[dict[str, Any]]:
+    """One row per later view of this camera."""
+    rows: list[dict[str, Any]] = []
+    cam = model.camera()
+    loc = CameraLocalizer(cam)
+    res_by_id = {r.id: r for r in model.residuals}
+    base_cfg = load_alignment_config(files.alignment)
+    std = read_image(files.data_root / model.reference_image)
+    circle = cam.circle
+    for view, rel in sorted(lms.file.later_views.items()):
+        ids, px, enu = lms.later(view)
+        if not ids:
+            continue
+        june = np.array([res_by_id[i].residual_m if res_by_id[i].residual_m is not None else np.nan for i in ids])
+        june_loo = np.array([res_by_id[i].loo_residual_m if res_by_id[i].loo_residual_m is not None else np.nan for i in ids])
+        without, _, _ = loc.pixels_to_enu(px)
+        row: dict[str, Any] = {
+            "camera": model.camera_id,
+            "view": view,
+            "image": rel,
+            "landmarks": len(ids),
+            "june_rmse_m": _rmse(june),
+            "june_loo_rmse_m": _rmse(june_loo),
+            "without_rmse_m": _rmse(np.hypot(*(without - enu).T)),
+            "with": {},
+        }
+        _, gray = later_view_image(files.data_root, rel, base_cfg.median_frames, base_cfg.sample_every)
+        for motion in motions:
+            cfg = base_cfg.model_copy(update={"motion": motion})
+            aligner = EccAligner(std, cfg, circle, cam)
+            cold = aligner.align(gray, None)
+            entry: dict[str, Any] = {"message": cold.message, "correlation": None if cold.correlation is None else round(cold.correlation, 3), "cold_ms": round(cold.elapsed_ms, 1)}
+            if cold.alignment is not None:
+                t0 = time.perf_counter()
+                warm = aligner.align(gray, cold.alignment)
+                entry["update_ms"] = round((time.perf_counter() - t0) * 1e3, 1)
+                a = warm.alignment or cold.alignment
+                with_pos, _, _ = loc.pixels_to_enu(px, a.frame_to_standard)
+                err = np.hypot(*(with_pos - enu).T)
+                entry.update({"rmse_m": _rmse(err), "median_m": _median(err), "shift_px": round(a.shift_px((circle.cx_px, circle.cy_px)), 1)})
+                entry["per_landmark_m"] = {i: (None if not math.isfinite(e) else round(float(e), 3)) for i, e in zip(ids, err, strict=True)}
+            row["with"][motion] = entry
+        rows.append(row)
+    return rows
+
+
+def _common_landmarks(sets: dict[str, tuple[CalibrationModel, LandmarkSet]]) -> list[dict[str, Any]]:
+    out = []
+    for a, b in combinations(sorted(sets), 2):
+        ma, la = sets[a]
+        mb, lb = sets[b]
+        ra = {r.id: r for r in ma.residuals}
+        rb = {r.id: r for r in mb.residuals}
+        d = np.hypot(*(la.enu_m[:, None, :] - lb.enu_m[None, :, :]).transpose(2, 0, 1))
+        for i, j in zip(*np.nonzero(d < SAME_SPOT_M), strict=True):
+            pa, pb = ra[la.ids[i]], rb[lb.ids[j]]
+            row = {"cameras": [a, b], "landmarks": [la.ids[i], lb.ids[j]], "basemap_gap_m": round(float(d[i, j]), 3)}
+            if pa.predicted_enu_m and pb.predicted_enu_m:
+                row["fit_distance_m"] = round(float(np.hypot(*np.subtract(pa.predicted_enu_m, pb.predicted_enu_m))), 3)
+            if pa.loo_predicted_enu_m and pb.loo_predicted_enu_m:
+                row["loo_distance_m"] = round(float(np.hypot(*np.subtract(pa.loo_predicted_enu_m, pb.loo_predicted_enu_m))), 3)
+            out.append(row)
+    return out
+
+
+def tile_shifts(cam_a: FisheyeCamera, img_a: np.ndarray, cam_b: FisheyeCamera, img_b: np.ndarray, extent_m: float = 70.0) -> list[dict[str, float]]:
+    """Phase-correlation shift (metres) of each textured ground tile seen well by both cameras."""
+    import cv2
+
+    box = (-extent_m, extent_m)
+    ba, va = birdseye(cam_a, img_a, box, box, GRID_RES_M)
+    bb, vb = birdseye(cam_b, img_b, box, box, GRID_RES_M)
+    n_px = ba.shape[0]
+    ee, nn = np.meshgrid(np.arange(box[0], box[1], GRID_RES_M), np.arange(box[1], box[0], -GRID_RES_M))
+    close = (np.hypot(ee - cam_a.centre_enu_m[0], nn - cam_a.centre_enu_m[1]) < TILE_MAX_RANGE_M) & (
+        np.hypot(ee - cam_b.centre_enu_m[0], nn - cam_b.centre_enu_m[1]) < TILE_MAX_RANGE_M
+    )
+    ok = va & vb & close
+    ga = cv2.cvtColor(ba, cv2.COLOR_BGR2GRAY).astype(np.float32)
+    gb = cv2.cvtColor(bb, cv2.COLOR_BGR2GRAY).astype(np.float32)
+    t = int(round(TILE_M / GRID_RES_M))
+    win = cv2.createHanningWindow((t, t), cv2.CV_32F)
+    out = []
+    for r in range(0, n_px - t + 1, t):
+        for c in range(0, ga.shape[1] - t + 1, t):
+            if ok[r : r + t, c : c + t].mean() < 0.95:
+                continue
+            pa, pb = ga[r : r + t, c : c + t], gb[r : r + t, c : c + t]
+            if min(cv2.Laplacian(pa, cv2.CV_32F).std(), cv2.Laplacian(pb, cv2.CV_32F).std()) < 6.0:
+                continue
+            (dx, dy), resp = cv2.phaseCorrelate(pa, pb, win)
+            shift = math.hypot(dx, dy) * GRID_RES_M
+            if resp < TILE_MIN_RESPONSE or shift > TILE_MAX_SHIFT_M:
+                continue
+            out.append({
+                "east_m": round(float(ee[r + t // 2, c + t // 2]), 1),
+                "north_m": round(float(nn[r + t // 2, c + t // 2]), 1),
+                "shift_m": round(shift, 3),
+                "response": round(float(resp), 3),
+            })
+    return out
+
+
+def evaluate_site(site: SiteConfig, data_root: Path, motions: tuple[str, ...] = ("homography", "affine")) -> dict[str, Any]:
+    """All three parts for every camera that has a landmark file."""
+    sets: dict[str, tuple[CalibrationModel, LandmarkSet]] = {}
+    calib_rows, align_rows = [], []
+    for cam_cfg in site.cameras:
+        files = CameraFiles.of(site, cam_cfg.id, data_root)
+        if not files.landmarks.exists():
+            continue
+        model = current_calibration(site, files)
+        lms, _, _ = load_camera_landmarks(site, files)
+        sets[cam_cfg.id] = (model, lms)
+        calib_rows.append(report_row(model))
+        align_rows += evaluate_alignment(model, lms, files, motions)
+    tiles: list[dict[str, Any]] = []
+    for a, b in combinations(sorted(sets), 2):
+        ma, mb = sets[a][0], sets[b][0]
+        ia = read_image(data_root / ma.reference_image)
+        ib = read_image(data_root / mb.reference_image)
+        shifts = tile_shifts(ma.camera(), ia, mb.camera(), ib)
+        s = np.array([x["shift_m"] for x in shifts])
+        tiles.append({
+            "cameras": [a, b],
+            "tiles": len(shifts),
+            "median_m": _median(s),
+            "p90_m": None if s.size == 0 else round(float(np.percentile(s, 90)), 3),
+            "max_m": None if s.size == 0 else round(float(s.max()), 3),
+            "detail": shifts,
+        })
+    common = _common_landmarks(sets)
+    all_tiles = np.array([x["shift_m"] for t in tiles for x in t["detail"]])
+    loo_common = np.array([c["loo_distance_m"] for c in common if "loo_distance_m" in c])
+    return {
+        "site": site.id,
+        "calibration": calib_rows,
+        "alignment": align_rows,
+        "cross_camera": {
+            "tile_pairs": tiles,
+            "tiles_median_m": _median(all_tiles) if all_tiles.size else None,
+            "common_landmarks": common,
+            "common_landmarks_loo_median_m": _median(loo_common) if loo_common.size else None,
+        },
+    }
+
+
+def to_markdown(result: dict[str, Any]) -> str:
+    """The three tables, for docs/geometry.md and the report."""
+    lines = [f"# Geometry evaluation: {result['site']}", "", "## Calibration (landmarks in the June 2022 standard images)", ""]
+    lines += ["| Camera | Landmarks | RMSE (m) | LOO RMSE (m) | Max (m) | Model | Outliers |", "|---|---|---|---|---|---|---|"]
+    for r in result["calibration"]:
+        lines.append(f"| {r['camera']} | {r.get('landmarks')} | {r.get('rmse_m')} | {r.get('loo_rmse_m')} | {r.get('max_m')} | {r.get('variant')} | {', '.join(r.get('outliers') or []) or '-'} |")
+    lines += ["", "## Alignment (June calibration applied to later views)", ""]
+    motions = sorted({m for r in result["alignment"] for m in r["with"]})
+    head = "| Camera | View | n | June RMSE (m) | June LOO (m) | w/o align (m) | " + " | ".join(f"w/ {m} (m)" for m in motions) + " |"
+    lines += [head, "|" + "---|" * (6 + len(motions))]
+    for r in result["alignment"]:
+        cells = []
+        for m in motions:
+            e = r["with"].get(m, {})
+            cells.append(str(e.get("rmse_m")) if "rmse_m" in e else f"failed ({e.get('message', '')[:40]})")
+        lines.append(f"| {r['camera']} | {r['view']} | {r['landmarks']} | {r['june_rmse_m']} | {r['june_loo_rmse_m']} | {r['without_rmse_m']} | " + " | ".join(cells) + " |")
+    cc = result["cross_camera"]
+    lines += ["", "## Cross-camera consistency", "", "| Cameras | Tiles | Median (m) | P90 (m) | Max (m) |", "|---|---|---|---|---|"]
+    for t in cc["tile_pairs"]:
+        if t["tiles"]:
+            lines.append(f"| {'-'.join(t['cameras'])} | {t['tiles']} | {t['median_m']} | {t['p90_m']} | {t['max_m']} |")
+    lines.append(f"\nAll tiles: median {cc['tiles_median_m']} m.")
+    if cc["common_landmarks"]:
+        lines += ["", "| Cameras | Landmarks | Basemap gap (m) | Fit distance (m) | LOO distance (m) |", "|---|---|---|---|---|"]
+        for c in cc["common_landmarks"]:
+            lines.append(f"| {'-'.join(c['cameras'])} | {' / '.join(c['landmarks'])} | {c['basemap_gap_m']} | {c.get('fit_distance_m')} | {c.get('loo_distance_m')} |")
+        lines.append(f"\nCommon landmarks, leave-one-out: median {cc['common_landmarks_loo_median_m']} m.")
+    return "\n".join(lines) + "\n"

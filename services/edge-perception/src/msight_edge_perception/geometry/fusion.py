@@ -1,0 +1,212 @@
+"""Multi-camera fusion: each camera keeps its region of interest, duplicates near borders merge.
+
+The paper keeps each camera's detections inside its quarter and concatenates them. Near a border
+that rule doubles a vehicle (each camera's estimate lands on its own side) or drops it (each lands
+on the other side), so a crossing vehicle flickers. Here:
+
+1. each camera keeps its valid detections inside its region grown by ``margin_m`` (a band across
+   the border, where both cameras may see the vehicle);
+2. detections of different cameras closer than ``gate_m`` (ground metres; same class when
+   ``same_class``) are merged greedily, nearest pairs first, never two of one camera in a group;
+3. a group is kept if one of its members is inside its own camera's region; a group made only of
+   band detections is kept unless a kept group lies within ``2 * gate_m`` (the owner camera saw
+   it, just not close enough to gate): it covers the owner camera missing the vehicle;
+4. a merged position is the information-weighted mean (covariances from ``localize.py``), so the
+   hand-over between cameras is smooth: weights follow the covariances, which grow with range.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from msight_shared.camera import BoolArray, FloatArray
+
+Polygon = FloatArray  # (K, 2) ENU metres
+
+
+@dataclass(frozen=True)
+class CameraDetections:
+    """One camera's localized detections in one frame: positions, covariances, class, confidence."""
+
+    enu_m: FloatArray  # (N, 2)
+    cov_enu_m2: FloatArray  # (N, 3) var_e, cov_en, var_n
+    class_id: np.ndarray  # (N,) int
+    confidence: FloatArray  # (N,)
+    valid: BoolArray | None = None  # (N,); None: all valid
+
+    def __post_init__(self) -> None:
+        n = self.enu_m.shape[0] if self.enu_m.ndim == 2 else -1
+        checks = {
+            "enu_m": (self.enu_m.shape, (n, 2)),
+            "cov_enu_m2": (self.cov_enu_m2.shape, (n, 3)),
+            "class_id": (np.shape(self.class_id), (n,)),
+            "confidence": (np.shape(self.confidence), (n,)),
+        }
+        if self.valid is not None:
+            checks["valid"] = (np.shape(self.valid), (n,))
+        bad = {k: v for k, v in checks.items() if v[0] != v[1]}
+        if bad:
+            raise ValueError("CameraDetections shapes: " + ", ".join(f"{k} got {g}, expected {e}" for k, (g, e) in bad.items()))
+
+    def __len__(self) -> int:
+        return int(self.enu_m.shape[0])
+
+    @classmethod
+    def empty(cls) -> CameraDetections:
+        return cls(np.zeros((0, 2)), np.zeros((0, 3)), np.zeros(0, dtype=int), np.zeros(0))
+
+    def valid_mask(self) -> BoolArray:
+        ok = np.isfinite(self.enu_m).all(axis=1) & np.isfinite(self.cov_enu_m2).all(axis=1)
+        return ok if self.valid is None else ok & np.asarray(self.valid, dtype=bool)
+
+
+@dataclass(frozen=True)
+class FusedDetections:
+    """Merged objects: positions, covariances, class, confidence, and where each came from.
+
+    ``sources[i]`` lists the (camera_id, detection index) pairs merged into object i.
+    """
+
+    enu_m: FloatArray
+    cov_enu_m2: FloatArray
+    class_id: np.ndarray
+    confidence: FloatArray
+    sources: list[list[tuple[str, int]]] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        n = self.enu_m.shape[0]
+        if self.cov_enu_m2.shape != (n, 3) or np.shape(self.class_id) != (n,) or np.shape(self.confidence) != (n,) or len(self.sources) != n:
+            raise ValueError("FusedDetections arrays and sources must all have one row per object")
+
+    def __len__(self) -> int:
+        return int(self.enu_m.shape[0])
+
+
+@dataclass(frozen=True)
+class FusionSettings:
+    """``margin_m``: how far past its border a camera still contributes (wider: more overlap to
+    merge, but more far, poorly localized detections). ``gate_m``: largest distance between two
+    cameras' estimates of one vehicle (wider: fewer doubles, but close vehicles may merge)."""
+
+    margin_m: float = 4.0
+    gate_m: float = 2.5
+    same_class: bool = True
+
+
+def points_in_polygon(pts: FloatArray, poly: Polygon) -> BoolArray:
+    """Even-odd rule, vectorised over points (N, 2) and edges."""
+    x, y = pts[:, 0:1], pts[:, 1:2]
+    x0, y0 = poly[:, 0], poly[:, 1]
+    x1, y1 = np.roll(x0, -1), np.roll(y0, -1)
+    crosses = (y0 > y) != (y1 > y)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        xi = x0 + (y - y0) * (x1 - x0) / (y1 - y0)
+    return (np.count_nonzero(crosses & (x < xi), axis=1) % 2) == 1
+
+
+def distance_to_polygon(pts: FloatArray, poly: Polygon) -> FloatArray:
+    """Distance (m) from each point to the polygon's boundary."""
+    a = poly[None, :, :]
+    b = np.roll(poly, -1, axis=0)[None, :, :]
+    p = pts[:, None, :]
+    ab = b - a
+    t = np.clip(((p - a) * ab).sum(-1) / np.maximum((ab * ab).sum(-1), 1e-12), 0.0, 1.0)
+    closest = a + t[..., None] * ab
+    return np.sqrt(((p - closest) ** 2).sum(-1)).min(axis=1)
+
+
+def _merge(members: list[tuple[int, int]], enu: list[FloatArray], cov: list[FloatArray]) -> tuple[FloatArray, FloatArray]:
+    info = np.zeros((2, 2))
+    vec = np.zeros(2)
+    for c, i in members:
+        ve, cen, vn = cov[c][i]
+        m = np.array([[ve, cen], [cen, vn]])
+        inv = np.linalg.inv(m + np.eye(2) * 1e-9)
+        info += inv
+        vec += inv @ enu[c][i]
+    p = np.linalg.inv(info)
+    return p @ vec, np.array([p[0, 0], p[0, 1], p[1, 1]])
+
+
+def fuse(per_camera: dict[str, CameraDetections], rois: dict[str, Polygon], settings: FusionSettings | None = None) -> FusedDetections:
+    """Merge the cameras' detections (see the module docstring for the rules)."""
+    s = settings or FusionSettings()
+    cams = sorted(per_camera)
+    missing = [c for c in cams if c not in rois]
+    if missing:
+        raise KeyError(f"no region of interest for cameras {missing}")
+    # Candidates: (camera index, detection index, core?)
+    cand: list[tuple[int, int, bool]] = []
+    enu = [per_camera[c].enu_m for c in cams]
+    cov = [per_camera[c].cov_enu_m2 for c in cams]
+    for ci, c in enumerate(cams):
+        det = per_camera[c]
+        ok = det.valid_mask()
+        if not ok.any():
+            continue
+        poly = np.asarray(rois[c], dtype=float)
+        idx = np.nonzero(ok)[0]
+        inside = points_in_polygon(det.enu_m[idx], poly)
+        near = inside | (distance_to_polygon(det.enu_m[idx], poly) <= s.margin_m)
+        cand += [(ci, int(i), bool(core)) for i, core, keep in zip(idx, inside, near, strict=True) if keep]
+    if not cand:
+        return FusedDetections(np.zeros((0, 2)), np.zeros((0, 3)), np.zeros(0, dtype=int), np.zeros(0), [])
+    pos = np.array([enu[c][i] for c, i, _ in cand])
+    cls = np.array([per_camera[cams[c]].class_id[i] for c, i, _ in cand])
+    camidx = np.array([c for c, _, _ in cand])
+    d = np.sqrt(((pos[:, None, :] - pos[None, :, :]) ** 2).sum(-1))
+    allowed = (camidx[:, None] != camidx[None, :]) & (d <= s.gate_m)
+    if s.same_class:
+        allowed &= cls[:, None] == cls[None, :]
+    group = list(range(len(cand)))
+    members: dict[int, set[int]] = {i: {i} for i in range(len(cand))}
+    ii, jj = np.nonzero(np.triu(allowed, 1))
+    for k in np.argsort(d[ii, jj], kind="stable"):
+        a, b = group[ii[k]], group[jj[k]]
+        if a == b:
+            continue
+        cams_a = {camidx[m] for m in members[a]}
+        if any(camidx[m] in cams_a for m in members[b]):
+            continue
+        members[a] |= members.pop(b)
+        for m in members[a]:
+            group[m] = a
+    groups = list(members.values())
+    merged = [_merge([(cand[m][0], cand[m][1]) for m in sorted(g)], enu, cov) for g in groups]
+    core = np.array([any(cand[m][2] for m in g) for g in groups])
+    centres = np.array([m[0] for m in merged])
+    keep = core.copy()
+    if (~core).any() and core.any():
+        dc = np.sqrt(((centres[~core][:, None, :] - centres[core][None, :, :]) ** 2).sum(-1)).min(axis=1)
+        keep[~core] = dc > 2.0 * s.gate_m
+    elif (~core).any():
+        keep[~core] = True
+    out_groups = [sorted(g) for g, k in zip(groups, keep, strict=True) if k]
+    out_merged = [m for m, k in zip(merged, keep, strict=True) if k]
+    conf = [per_camera[cams[cand[m][0]]].confidence[cand[m][1]] for m in range(len(cand))]
+    best = [max(g, key=lambda m: conf[m]) for g in out_groups]
+    return FusedDetections(
+        np.array([m[0] for m in out_merged]).reshape(-1, 2),
+        np.array([m[1] for m in out_merged]).reshape(-1, 3),
+        np.array([cls[b] for b in best], dtype=int),
+        np.array([conf[b] for b in best], dtype=float),
+        [[(cams[cand[m][0]], cand[m][1]) for m in g] for g in out_groups],
+    )
+
+
+def fuse_strict(per_camera: dict[str, CameraDetections], rois: dict[str, Polygon]) -> FusedDetections:
+    """The paper's rule, for comparison: each camera's detections inside its region, concatenated."""
+    pos, cov, cls, conf, src = [], [], [], [], []
+    for c in sorted(per_camera):
+        det = per_camera[c]
+        ok = det.valid_mask()
+        idx = np.nonzero(ok)[0]
+        inside = points_in_polygon(det.enu_m[idx], np.asarray(rois[c], dtype=float)) if idx.size else np.zeros(0, bool)
+        for i in idx[inside]:
+            pos.append(det.enu_m[i])
+            cov.append(det.cov_enu_m2[i])
+            cls.append(det.class_id[i])
+            conf.append(det.confidence[i])
+            src.append([(c, int(i))])
+    return FusedDetections(np.array(pos).reshape(-1, 2), np.array(cov).reshape(-1, 3), np.array(cls, dtype=int), np.array(conf, dtype=float), src)

@@ -1,0 +1,140 @@
+"""Detection pixels -> site ENU metres (and WGS84), with a position covariance per point.
+
+The chain, vectorised over all detections of a frame:
+frame pixel -> (alignment) standard-image pixel -> lens inverse -> ray -> ground plane -> ENU -> WGS84.
+The alignment is a 3x3 map from the current frame to the standard image (see ``align.py``), applied
+to the points, not to the image: no resampling, a few microseconds.
+
+Position covariance model (docs/geometry.md): the detection point's pixel noise ``sigma_px``
+becomes an angular noise ``sigma_px / f_local`` (``f_local``: the lens's pixels per radian at that
+point, the smaller of its radial and tangential values). A ray at angle ``nu`` from straight down,
+from height ``h``, meets the ground ``rho = h tan(nu)`` away; an angular error ``d`` moves the point
+by ``h d / cos(nu)^2`` along the bearing and ``h d / cos(nu)`` across it. So along-bearing noise
+grows like ``(h^2 + rho^2) / h`` (quadratically with distance) and across-bearing noise like the
+slant range. An isotropic floor ``sigma_floor_m`` (the calibration's leave-one-out error per axis)
+is added: ``cov = s_a^2 b b^T + s_c^2 (I - b b^T) + s_floor^2 I`` with ``b`` the unit bearing.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from msight_shared.camera import BoolArray, CalibrationModel, FisheyeCamera, FloatArray, as_points
+from msight_shared.geodesy import EnuFrame
+from numpy.typing import ArrayLike
+
+
+@dataclass(frozen=True)
+class PositionNoise:
+    """Inputs of the covariance model.
+
+    ``sigma_px``: noise of the detection's ground-contact pixel (box bottom centre); raising it
+    widens every covariance, most at long range. ``sigma_floor_m``: per-axis error that remains at
+    any range (calibration, ground not flat); set it from the calibration's leave-one-out RMSE.
+    """
+
+    sigma_px: float = 2.0
+    sigma_floor_m: float = 0.3
+
+    def __post_init__(self) -> None:
+        if not (self.sigma_px >= 0 and self.sigma_floor_m >= 0):
+            raise ValueError("noise sigmas must be >= 0")
+
+
+@dataclass(frozen=True)
+class LocalizedPoints:
+    """Localized detections of one camera and frame: ``enu_m`` (N, 2), ``cov_enu_m2`` (N, 3) as
+    (var_e, cov_en, var_n), ``valid`` (N,). Invalid rows (rim, above the horizon, out of range)
+    hold NaN. Unpacks as ``enu, cov, valid = points``."""
+
+    enu_m: FloatArray
+    cov_enu_m2: FloatArray
+    valid: BoolArray
+
+    def __post_init__(self) -> None:
+        n = self.enu_m.shape[0] if self.enu_m.ndim == 2 else -1
+        if self.enu_m.shape != (n, 2) or self.cov_enu_m2.shape != (n, 3) or self.valid.shape != (n,):
+            raise ValueError(
+                f"LocalizedPoints needs enu_m (N, 2), cov_enu_m2 (N, 3), valid (N,); got "
+                f"{self.enu_m.shape}, {self.cov_enu_m2.shape}, {self.valid.shape}"
+            )
+
+    def __iter__(self):  # type: ignore[no-untyped-def]
+        return iter((self.enu_m, self.cov_enu_m2, self.valid))
+
+    def __len__(self) -> int:
+        return int(self.enu_m.shape[0])
+
+    @classmethod
+    def empty(cls) -> LocalizedPoints:
+        return cls(np.zeros((0, 2)), np.zeros((0, 3)), np.zeros(0, dtype=bool))
+
+
+def apply_homography(h: FloatArray, uv: FloatArray) -> FloatArray:
+    """(3, 3) projective map applied to points (N, 2)."""
+    w = uv[:, 0] * h[2, 0] + uv[:, 1] * h[2, 1] + h[2, 2]
+    out = np.empty_like(uv)
+    out[:, 0] = (uv[:, 0] * h[0, 0] + uv[:, 1] * h[0, 1] + h[0, 2]) / w
+    out[:, 1] = (uv[:, 0] * h[1, 0] + uv[:, 1] * h[1, 1] + h[1, 2]) / w
+    return out
+
+
+class CameraLocalizer:
+    """Pixels of one camera -> ground positions and covariances. Stateless per call; thread-safe.
+
+    ``frame_to_standard``: the current alignment (3x3, frame pixel -> standard-image pixel), or
+    None for none; pass it per call so the tracker can read it once per frame from the aligner.
+    """
+
+    def __init__(self, calibration: CalibrationModel | FisheyeCamera, noise: PositionNoise | None = None, enu: EnuFrame | None = None) -> None:
+        if isinstance(calibration, CalibrationModel):
+            self.camera = calibration.camera()
+            self.enu = enu or EnuFrame(calibration.origin_lat_deg, calibration.origin_lon_deg, calibration.origin_h_m)
+            if noise is None and calibration.fit is not None and calibration.fit.loo_rmse_m is not None:
+                noise = PositionNoise(sigma_floor_m=calibration.fit.loo_rmse_m / math.sqrt(2.0))
+        else:
+            self.camera = calibration
+            self.enu = enu
+        self.noise = noise or PositionNoise()
+
+    def pixels_to_enu(self, uv_px: ArrayLike, frame_to_standard: FloatArray | None = None) -> LocalizedPoints:
+        """Frame pixels (N, 2) -> ``LocalizedPoints`` in site ENU metres."""
+        uv = as_points(uv_px, 2, "uv_px")
+        if frame_to_standard is not None:
+            uv = apply_homography(np.asarray(frame_to_standard, dtype=np.float64), uv)
+        hits = self.camera.pixels_to_ground(uv)
+        cov = self._covariance(hits.enu_m, hits.cos_nadir, hits.theta_rad)
+        cov[~hits.valid] = np.nan
+        return LocalizedPoints(hits.enu_m, cov, hits.valid)
+
+    def enu_to_wgs84(self, enu_m: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Ground ENU (N, 2) -> (lat_deg, lon_deg); needs the site frame."""
+        if self.enu is None:
+            raise ValueError("this localizer has no site ENU frame: construct it with enu=...")
+        lat, lon, _ = self.enu.to_wgs84(enu_m)
+        return lat, lon
+
+    def _covariance(self, enu: FloatArray, cos_nadir: FloatArray, theta: FloatArray) -> FloatArray:
+        cam, intr = self.camera, self.camera.intrinsics
+        f = 0.5 * (intr.fx + intr.fy)
+        radial = f * intr.distort_theta_derivative(theta)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            tangential = np.where(theta > 1e-6, f * intr.distort_theta(theta) / np.sin(np.maximum(theta, 1e-6)), f)
+        ang = self.noise.sigma_px / np.maximum(np.minimum(radial, tangential), 1e-6)
+        h = cam.height_m
+        cn = np.maximum(cos_nadir, 1e-3)
+        s_along = h * ang / (cn * cn)
+        s_across = h * ang / cn
+        d = enu - cam.centre_enu_m[:2]
+        rho = np.hypot(d[:, 0], d[:, 1])
+        with np.errstate(invalid="ignore", divide="ignore"):
+            be = np.where(rho > 1e-6, d[:, 0] / np.maximum(rho, 1e-6), 1.0)
+            bn = np.where(rho > 1e-6, d[:, 1] / np.maximum(rho, 1e-6), 0.0)
+        va, vc, fl = s_along * s_along, s_across * s_across, self.noise.sigma_floor_m**2
+        cov = np.empty((len(enu), 3))
+        cov[:, 0] = va * be * be + vc * bn * bn + fl
+        cov[:, 1] = (va - vc) * be * bn
+        cov[:, 2] = va * bn * bn + vc * be * be + fl
+        return cov
