@@ -19,6 +19,8 @@ from dataclasses import dataclass
 from importlib import resources
 from typing import Any
 
+from msight_rsu_bridge import fastuper
+
 BSM_ID = 20
 SDSM_ID = 41
 
@@ -45,12 +47,26 @@ class DecodedFrame:
 
 
 @functools.cache
+def parsed_module() -> dict[str, Any]:
+    """The project's ASN.1 module parsed once (asn1tools' public dict form); shared with fastuper."""
+    import asn1tools
+
+    text = resources.files("msight_rsu_bridge").joinpath("asn1/msight_v2x.asn").read_text(encoding="utf-8")
+    return asn1tools.parse_string(text)
+
+
+@functools.cache
 def get_spec() -> Any:
     """The compiled UPER specification (compiled on first call, then reused)."""
     import asn1tools
 
-    text = resources.files("msight_rsu_bridge").joinpath("asn1/msight_v2x.asn").read_text(encoding="utf-8")
-    return asn1tools.compile_string(text, "uper")
+    return asn1tools.compile_dict(parsed_module(), "uper")
+
+
+def warm_up() -> None:
+    """Parse and compile now (~0.3 s) so that the first message does not pay for it."""
+    get_spec()
+    fastuper.schema()
 
 
 def _asn1_errors() -> tuple[type[BaseException], ...]:
@@ -61,8 +77,34 @@ def _asn1_errors() -> tuple[type[BaseException], ...]:
     return (asn1tools.Error, ValueError, IndexError, KeyError, TypeError, OverflowError)
 
 
+def encode_type_reference(type_name: str, value: Any) -> bytes:
+    """asn1tools only (no fast path): the reference the fast path is tested against."""
+    try:
+        return bytes(get_spec().encode(type_name, value, check_types=False, check_constraints=True))
+    except _asn1_errors() as exc:
+        raise V2XCodecError(f"cannot encode {type_name}: {exc}") from exc
+
+
+def decode_type_reference(type_name: str, data: bytes) -> Any:
+    """asn1tools only (no fast path)."""
+    try:
+        return get_spec().decode(type_name, data, check_constraints=True)
+    except _asn1_errors() as exc:
+        raise V2XCodecError(f"cannot decode {type_name}: {exc}") from exc
+
+
 def encode_type(type_name: str, value: Any) -> bytes:
-    """UPER-encode one type of the module (no frame); raises V2XCodecError on a bad value."""
+    """UPER-encode one type of the module (no frame); raises V2XCodecError on a bad value.
+
+    The fast path (``fastuper``) is tried first for the message types it knows; anything it does
+    not handle, including every invalid value, goes to asn1tools.
+    """
+    fast = fastuper.ENCODERS.get(type_name)
+    if fast is not None:
+        try:
+            return fast(value)
+        except (fastuper.Unsupported, KeyError, TypeError, ValueError, AttributeError):
+            pass
     try:
         return bytes(get_spec().encode(type_name, value, check_types=False, check_constraints=True))
     except _asn1_errors() as exc:
@@ -70,7 +112,16 @@ def encode_type(type_name: str, value: Any) -> bytes:
 
 
 def decode_type(type_name: str, data: bytes) -> Any:
-    """UPER-decode one type of the module (no frame); raises V2XCodecError on bad bytes."""
+    """UPER-decode one type of the module (no frame); raises V2XCodecError on bad bytes.
+
+    Fast path first (extension-free SDSM/BSM); asn1tools for everything else and for every error.
+    """
+    fast = fastuper.DECODERS.get(type_name)
+    if fast is not None:
+        try:
+            return fast(data)
+        except (fastuper.Unsupported, IndexError, ValueError):
+            pass
     try:
         return get_spec().decode(type_name, data, check_constraints=True)
     except _asn1_errors() as exc:
@@ -116,17 +167,24 @@ def encode_message(message_id: int, value: dict[str, Any]) -> bytes:
     if message_id == BSM_ID:
         value = _encode_part_ii(value)
     inner = encode_type(type_name, value)
-    return encode_type("MessageFrame", {"messageId": message_id, "value": inner})
+    try:
+        return fastuper.encode_frame(message_id, inner)
+    except fastuper.Unsupported:
+        return encode_type("MessageFrame", {"messageId": message_id, "value": inner})
 
 
 def decode_message(data: bytes | bytearray | memoryview) -> DecodedFrame:
     """Frame first, then the inner message by messageId; raises V2XCodecError on anything bad."""
-    frame = decode_type("MessageFrame", bytes(data))
-    message_id = frame["messageId"]
+    data = bytes(data)
+    try:
+        message_id, inner = fastuper.decode_frame(data)
+    except fastuper.Unsupported:
+        frame = decode_type("MessageFrame", data)
+        message_id, inner = frame["messageId"], frame["value"]
     type_name = MESSAGE_TYPES.get(message_id)
     if type_name is None:
         raise V2XCodecError(f"unsupported messageId {message_id}")
-    value = decode_type(type_name, frame["value"])
+    value = decode_type(type_name, inner)
     if message_id == BSM_ID:
         value = _decode_part_ii(value)
     return DecodedFrame(message_id, type_name, value)
