@@ -1,0 +1,77 @@
+"""The learned trajectory predictor at run time: an ONNX file run by onnxruntime (no torch).
+
+The file's contract is written by ``msight_train.predictor.export``: inputs ``past_enu_m``
+float32 (1, N, n_past, 2) in site ENU metres and ``pad_mask`` bool (1, N), True = padding;
+outputs ``mean_enu_m`` and ``var_enu_m2`` (1, N, n_future, 2). The model attends across all the
+objects of a scene, so it is called once per frame with every track. The scene is padded up to a
+multiple of ``pad_multiple`` rows so onnxruntime sees few distinct shapes; the mask keeps the
+padding out of the attention, so the answer for the real rows does not depend on it.
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from msight_edge_perception.tracking.baselines import check_past
+
+log = logging.getLogger(__name__)
+FloatArray = NDArray[np.float64]
+
+INPUTS = ("past_enu_m", "pad_mask")
+OUTPUTS = ("mean_enu_m", "var_enu_m2")
+DEFAULT_MODEL = Path(__file__).resolve().parents[1] / "models" / "predictor.onnx"
+
+
+class OnnxPredictor:
+    """A ``MotionPredictor`` backed by the exported transformer.
+
+    ``intra_op_threads``: onnxruntime threads; 1 keeps a core free for the rest of the pipeline,
+    2 cut the 50-object call by about a quarter on the 2-core edge box.
+    """
+
+    name = "transformer"
+
+    def __init__(self, path: Path = DEFAULT_MODEL, *, intra_op_threads: int = 1, pad_multiple: int = 8) -> None:
+        import onnxruntime as ort
+
+        if not Path(path).is_file():
+            raise FileNotFoundError(f"predictor model not found: {path}")
+        if pad_multiple < 1:
+            raise ValueError(f"pad_multiple must be >= 1, got {pad_multiple}")
+        options = ort.SessionOptions()
+        options.intra_op_num_threads = intra_op_threads
+        options.inter_op_num_threads = 1
+        self._session = ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
+        names_in = tuple(i.name for i in self._session.get_inputs())
+        names_out = tuple(o.name for o in self._session.get_outputs())
+        if names_in != INPUTS or names_out != OUTPUTS:
+            raise ValueError(f"{path}: expected inputs {INPUTS} and outputs {OUTPUTS}, got {names_in}, {names_out}")
+        meta = self._session.get_modelmeta().custom_metadata_map
+        try:
+            self.n_past = int(meta["n_past"])
+            self.n_future = int(meta["n_future"])
+            self.dt_s = float(meta["dt_s"])
+        except (KeyError, ValueError) as exc:
+            raise ValueError(f"{path}: metadata n_past / n_future / dt_s missing or malformed") from exc
+        self.pad_multiple = pad_multiple
+        self.metadata = dict(meta)
+        log.info("predictor %s: n_past=%d n_future=%d dt=%.2fs", path, self.n_past, self.n_future, self.dt_s)
+
+    def predict(self, past_enu_m: FloatArray) -> tuple[FloatArray, FloatArray]:
+        past = check_past(past_enu_m, self.n_past)
+        n = len(past)
+        if n == 0:
+            empty = np.zeros((0, self.n_future, 2))
+            return empty, empty.copy()
+        rows = -(-n // self.pad_multiple) * self.pad_multiple
+        padded = np.zeros((1, rows, self.n_past, 2), dtype=np.float32)
+        padded[0, :n] = past
+        padded[0, n:] = past[0]  # finite, plausible filler; masked out of the attention anyway
+        mask = np.ones((1, rows), dtype=bool)
+        mask[0, :n] = False
+        mean, var = self._session.run(list(OUTPUTS), {"past_enu_m": padded, "pad_mask": mask})
+        return mean[0, :n].astype(np.float64), var[0, :n].astype(np.float64)
