@@ -185,3 +185,38 @@ class Collector:
     def count(self) -> int:
         with self.lock:
             return len(self.payloads)
+
+
+def synth_hour_table(*, hour_start_ns: int, rate_hz: float = 2.5, concurrent: int = 30, life_s: float = 60.0):
+    """One site-hour of archiver-format points: ``concurrent`` tracks alive at any time, each
+    ``life_s`` long, a new id every ``life_s / concurrent`` seconds, moving east at 10 m/s."""
+    import numpy as np
+    import pyarrow as pa
+    from msight_archiver.trajectories import SCHEMA
+
+    dt_ns = int(1e9 / rate_hz)
+    times = np.arange(hour_start_ns, hour_start_ns + 3600 * 10**9, dt_ns, dtype=np.int64)
+    spacing_ns = int(life_s * 1e9 / concurrent)
+    first_id = (hour_start_ns - int(life_s * 1e9)) // spacing_ns + 1
+    rows_t, rows_id = [], []
+    for k in range(concurrent + 1):
+        ids = (times - k * spacing_ns) // spacing_ns  # the track born k slots ago at each time
+        alive = (ids >= first_id) & ((times - ids * spacing_ns) < life_s * 1e9)
+        rows_t.append(times[alive])
+        rows_id.append(ids[alive])
+    t = np.concatenate(rows_t)
+    tid = np.concatenate(rows_id)
+    age_s = (t - tid * spacing_ns) / 1e9
+    n = len(t)
+    classes = np.array(["car", "truck_bus_trailer", "motorcyclist_cyclist_pedestrian"])[tid % 3]
+    x = -300.0 + 10.0 * age_s
+    y = (tid % 7) * 3.5
+    table = pa.table({
+        "track_id": tid, "t_ns": t, "seq": (t - hour_start_ns) // dt_ns, "object_class": classes,
+        "class_confidence": np.full(n, 0.9, np.float32), "lat_deg": 42.3 + y / 111_000.0,
+        "lon_deg": -83.7 + x / 82_000.0, "x_m": x, "y_m": y, "heading_deg": np.full(n, 90.0, np.float32),
+        "speed_mps": np.full(n, 10.0, np.float32), "length_m": np.full(n, 4.5, np.float32),
+        "width_m": np.full(n, 1.8, np.float32), "var_e_m2": np.full(n, 0.2, np.float32),
+        "cov_en_m2": np.zeros(n, np.float32), "var_n_m2": np.full(n, 0.2, np.float32),
+    }, schema=SCHEMA)  # fmt: skip
+    return table.sort_by([("track_id", "ascending"), ("t_ns", "ascending")])

@@ -1,0 +1,3 @@
+"""MSight trajectory API."""
+
+__version__ = "0.1.0"

@@ -1,0 +1,234 @@
+"""The query engine: pyarrow datasets over the archived Parquet, with partition and row-group pruning.
+
+The archiver writes ``<prefix>/site=<site>/date=YYYY-MM-DD/hour=HH/*.parquet``, each file one
+site-hour sorted by (track_id, t_ns). A query never lists the bucket: it names the hour
+partitions its time window covers (a 10-minute window touches one or two), lists only those
+prefixes, and hands the files to a dataset scan whose filter (time, bbox, class, track) is
+pushed down to Parquet row-group statistics. Listings are cached ``listing_ttl_s``, footers
+per (path, size, mtime); an unreadable object is skipped (logged, counted), not fatal.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.compute as pc
+import pyarrow.dataset as ds
+import pyarrow.fs as pafs
+
+from msight_trajectory_api.settings import S3Settings
+
+log = logging.getLogger(__name__)
+HOUR_NS = 3_600_000_000_000
+FOOTER_CACHE_MAX = 2048
+POINT_COLUMNS = ["t_ns", "lat_deg", "lon_deg", "x_m", "y_m", "heading_deg", "speed_mps"]
+READ_COLUMNS = ["track_id", "object_class", *POINT_COLUMNS]
+
+
+class StorageUnavailable(RuntimeError):
+    """The trajectories bucket could not be read (down, or credentials refused)."""
+
+
+@dataclass(frozen=True)
+class BBox:
+    """WGS84 box in GeoJSON order: min_lon, min_lat, max_lon, max_lat (degrees)."""
+
+    min_lon_deg: float
+    min_lat_deg: float
+    max_lon_deg: float
+    max_lat_deg: float
+
+    @classmethod
+    def parse(cls, text: str) -> BBox:
+        parts = text.split(",")
+        if len(parts) != 4:
+            raise ValueError("bbox must be min_lon,min_lat,max_lon,max_lat")
+        try:
+            v = [float(p) for p in parts]
+        except ValueError:
+            raise ValueError("bbox values must be numbers") from None
+        if not all(np.isfinite(v)):
+            raise ValueError("bbox values must be finite")
+        box = cls(*v)
+        if not (-180 <= box.min_lon_deg < box.max_lon_deg <= 180 and -90 <= box.min_lat_deg < box.max_lat_deg <= 90):
+            raise ValueError("bbox needs -180 <= min_lon < max_lon <= 180 and -90 <= min_lat < max_lat <= 90")
+        return box
+
+
+@dataclass(frozen=True)
+class Query:
+    site: str
+    start_ns: int
+    end_ns: int  # exclusive
+    bbox: BBox | None = None
+    classes: tuple[str, ...] = ()
+    track_id: int | None = None
+
+    def expression(self) -> ds.Expression:
+        f = (pc.field("t_ns") >= self.start_ns) & (pc.field("t_ns") < self.end_ns)
+        if self.bbox is not None:
+            b = self.bbox
+            f &= (pc.field("lon_deg") >= b.min_lon_deg) & (pc.field("lon_deg") <= b.max_lon_deg)
+            f &= (pc.field("lat_deg") >= b.min_lat_deg) & (pc.field("lat_deg") <= b.max_lat_deg)
+        if self.classes:
+            f &= pc.field("object_class").isin(list(self.classes))
+        if self.track_id is not None:
+            f &= pc.field("track_id") == self.track_id
+        return f
+
+
+def hour_prefixes(prefix: str, site: str, start_ns: int, end_ns: int) -> list[str]:
+    """The partition folders (relative to the bucket) a time window touches, oldest first."""
+    head = f"{prefix}/" if prefix else ""
+    out = []
+    for hour in range(start_ns // HOUR_NS, (end_ns - 1) // HOUR_NS + 1):
+        d = datetime.fromtimestamp(hour * 3600, tz=UTC)
+        out.append(f"{head}site={site}/date={d:%Y-%m-%d}/hour={d:%H}")
+    return out
+
+
+class TrajectoryStore:
+    """Thread-safe: FastAPI runs the (sync) query routes in its thread pool."""
+
+    def __init__(self, s3: S3Settings, *, listing_ttl_s: float) -> None:
+        scheme, _, host = s3.endpoint.partition("://")
+        self.bucket, self.prefix = s3.bucket, s3.prefix
+        self.fs = pafs.S3FileSystem(
+            access_key=s3.access_key.get_secret_value(),
+            secret_key=s3.secret_key.get_secret_value(),
+            region=s3.region,
+            endpoint_override=host.rstrip("/"),
+            scheme=scheme,
+            connect_timeout=s3.connect_timeout_s,
+            request_timeout=s3.request_timeout_s,
+            retry_strategy=pafs.AwsStandardS3RetryStrategy(max_attempts=2),
+        )
+        self._ttl_s = listing_ttl_s
+        self._listings: dict[str, tuple[float, list[tuple[str, int, int]]]] = {}
+        self._footer_cache: dict[tuple[str, int, int], ds.ParquetFileFragment] = {}
+        self._format = ds.ParquetFileFormat()
+        self._lock = threading.Lock()
+
+    def _list(self, folder: str) -> list[tuple[str, int, int]]:
+        now = time.monotonic()
+        with self._lock:
+            cached = self._listings.get(folder)
+        if cached is not None and now - cached[0] < self._ttl_s:
+            return cached[1]
+        try:
+            infos = self.fs.get_file_info(pafs.FileSelector(f"{self.bucket}/{folder}", allow_not_found=True))
+        except OSError as exc:
+            raise StorageUnavailable(str(exc)) from exc
+        files = sorted(
+            (i.path, i.size or 0, i.mtime_ns or 0)
+            for i in infos
+            if i.type == pafs.FileType.File and i.path.endswith(".parquet")
+        )
+        with self._lock:
+            self._listings[folder] = (now, files)
+        return files
+
+    def files_for(self, query: Query) -> list[tuple[str, int, int]]:
+        """(path, size, mtime_ns) of the objects in the hour partitions the query's window covers."""
+        files: list[tuple[str, int, int]] = []
+        for folder in hour_prefixes(self.prefix, query.site, query.start_ns, query.end_ns):
+            files.extend(self._list(folder))
+        return files
+
+    def points(self, query: Query) -> tuple[pa.Table, int]:
+        """Matching points sorted by (track_id, t_ns), and how many unreadable objects were skipped."""
+        fragments, skipped = self._fragments(self.files_for(query))
+        if not fragments:
+            return _empty(), skipped
+        try:
+            dataset = ds.FileSystemDataset(fragments, schema=fragments[0].physical_schema,
+                                           format=self._format, filesystem=self.fs)  # fmt: skip
+            table = dataset.to_table(columns=READ_COLUMNS, filter=query.expression(), use_threads=True)
+        except (OSError, pa.ArrowException) as exc:
+            raise StorageUnavailable(str(exc)) from exc
+        return table.sort_by([("track_id", "ascending"), ("t_ns", "ascending")]), skipped
+
+    def _fragments(self, files: list[tuple[str, int, int]]) -> tuple[list[ds.ParquetFileFragment], int]:
+        """Fragments with their footers read once and cached per (path, size, mtime)."""
+        out, skipped = [], 0
+        for entry in files:
+            with self._lock:
+                frag = self._footer_cache.get(entry)
+            if frag is None:
+                frag = self._format.make_fragment(entry[0], filesystem=self.fs)
+                try:
+                    frag.ensure_complete_metadata()
+                except pa.ArrowInvalid as exc:
+                    log.error("skipping unreadable object %s: %s", entry[0], exc)
+                    skipped += 1
+                    continue
+                except OSError as exc:
+                    raise StorageUnavailable(str(exc)) from exc
+                with self._lock:
+                    if len(self._footer_cache) >= FOOTER_CACHE_MAX:
+                        self._footer_cache.pop(next(iter(self._footer_cache)))
+                    self._footer_cache[entry] = frag
+            out.append(frag)
+        return out, skipped
+
+    def check(self) -> None:
+        """Raise StorageUnavailable unless the bucket can be listed."""
+        try:
+            self.fs.get_file_info(pafs.FileSelector(f"{self.bucket}/{self.prefix}", allow_not_found=True))
+        except OSError as exc:
+            raise StorageUnavailable(str(exc)) from exc
+
+
+def _empty() -> pa.Table:
+    return pa.table(
+        {
+            "track_id": pa.array([], pa.int64()),
+            "object_class": pa.array([], pa.string()),
+            **{c: pa.array([], pa.int64() if c == "t_ns" else pa.float64()) for c in POINT_COLUMNS},
+        }
+    )
+
+
+@dataclass
+class Track:
+    track_id: int
+    object_class: str
+    columns: dict[str, list[Any]]
+
+
+def group_tracks(table: pa.Table, *, after_track: int | None, limit: int) -> tuple[list[Track], int | None]:
+    """Tracks of a sorted point table, ``limit`` at a time after ``after_track``; and the next cursor."""
+    if table.num_rows == 0:
+        return [], None
+    ids = table.column("track_id").to_numpy()
+    if after_track is not None:
+        first = int(np.searchsorted(ids, after_track, side="right"))
+        table, ids = table.slice(first), ids[first:]
+    if len(ids) == 0:
+        return [], None
+    starts = np.flatnonzero(np.r_[True, ids[1:] != ids[:-1]])
+    more = len(starts) > limit
+    bounds = np.r_[starts[: limit + 1], len(ids)] if not more else starts[: limit + 1]
+    end_row = int(bounds[-1]) if more else len(ids)
+    page = table.slice(0, end_row)
+    cols = {c: page.column(c).to_pylist() for c in POINT_COLUMNS}
+    classes = page.column("object_class").to_pylist()
+    tracks = []
+    for a, b in zip(bounds[:-1], bounds[1:], strict=True):
+        a, b = int(a), int(b)
+        tracks.append(Track(int(ids[a]), _majority(classes[a:b]), {c: v[a:b] for c, v in cols.items()}))
+    return tracks, (tracks[-1].track_id if more else None)
+
+
+def _majority(values: list[str]) -> str:
+    counts: dict[str, int] = {}
+    for v in values:
+        counts[v] = counts.get(v, 0) + 1
+    return max(counts, key=counts.__getitem__)
