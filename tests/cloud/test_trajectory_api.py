@@ -180,7 +180,7 @@ def test_partition_pruning_never_opens_other_hours(dataset, weed, api):
     # Only a window over the hour of the unreadable object opens it (skipped and counted, not fatal).
     def skipped() -> float:
         text = httpx.get(f"{api}/metrics").text
-        return float(next(l.split()[-1] for l in text.splitlines() if l.startswith("msight_trajapi_objects_skipped_total")))
+        return float(next(ln.split()[-1] for ln in text.splitlines() if ln.startswith("msight_trajapi_objects_skipped_total")))
 
     before = skipped()
     ok = httpx.get(f"{api}/v1/trajectories", params={"site": SITE_A, "start": iso(H0), "end": iso(H0 + 2 * HOUR_NS - 1)},
