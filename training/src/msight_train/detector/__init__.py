@@ -1,0 +1,1 @@
+"""YOLOX-nano detector training, written in the project (torch; never imported at run time)."""

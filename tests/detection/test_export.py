@@ -1,0 +1,74 @@
+"""ONNX export: onnxruntime agrees with torch, the runtime accepts the file, the size fits the budget."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch", reason="torch is the train extra: pip install torch==2.13.0")
+pytest.importorskip("onnx", reason="export writes ONNX with the onnx package")
+
+import onnxruntime as ort  # noqa: E402
+from msight_edge_perception.detection.decode import anchor_grid, decode_boxes_xyxy  # noqa: E402
+from msight_edge_perception.detection.detector import DetectorSettings, OnnxDetector  # noqa: E402
+from msight_train.detector.export import export_onnx  # noqa: E402
+from msight_train.detector.losses import decode_levels  # noqa: E402
+from msight_train.detector.model import YOLOX, ExportModel  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def trained_like(tmp_path_factory: pytest.TempPathFactory) -> tuple[YOLOX, Path]:
+    """A model whose BatchNorm statistics are not the identity (so BN folding is exercised)."""
+    torch.manual_seed(0)
+    model = YOLOX()
+    for m in model.modules():
+        if isinstance(m, torch.nn.BatchNorm2d):
+            m.running_mean.uniform_(-1, 1)
+            m.running_var.uniform_(0.5, 2)
+            m.weight.data.uniform_(0.5, 1.5)
+            m.bias.data.uniform_(-0.5, 0.5)
+    model.eval()
+    path = export_onnx(model, tmp_path_factory.mktemp("export") / "m.onnx", (96, 128), {"note": "test"})
+    return model, path
+
+
+def test_onnxruntime_matches_torch(trained_like: tuple[YOLOX, Path]) -> None:
+    model, path = trained_like
+    x = torch.rand(2, 3, 96, 128) * 255  # batch 2: the batch axis is dynamic
+    with torch.no_grad():
+        ref = ExportModel(model)(x).numpy()
+    sess = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+    out = sess.run(None, {"images": x.numpy()})[0]
+    assert out.shape == ref.shape == (2, 252, 8)
+    assert float(np.abs(out - ref).max()) < 1e-3
+    assert float(np.abs(out[..., 4:] - ref[..., 4:]).max()) < 1e-5  # probabilities
+
+
+def test_numpy_decode_equals_torch_decode(trained_like: tuple[YOLOX, Path]) -> None:
+    model, _ = trained_like
+    with torch.no_grad():
+        levels = model(torch.rand(1, 3, 96, 128) * 255)
+        raw, boxes, _, _ = decode_levels(levels)
+    grid, stride = anchor_grid((96, 128))
+    xyxy = decode_boxes_xyxy(raw[0, :, :4].numpy(), grid, stride)
+    b = boxes[0].numpy()
+    np.testing.assert_allclose(xyxy, np.concatenate([b[:, :2] - b[:, 2:] / 2, b[:, :2] + b[:, 2:] / 2], 1), rtol=1e-4, atol=1e-3)
+
+
+def test_runtime_accepts_the_export_and_reads_metadata(trained_like: tuple[YOLOX, Path]) -> None:
+    _, path = trained_like
+    det = OnnxDetector(DetectorSettings(model_path=path, confidence_threshold=0.0))
+    assert det.input_hw == (96, 128) and det.fixed_batch is None
+    meta = det.session.get_modelmeta().custom_metadata_map
+    assert json.loads(meta["class_names"]) == ["car", "truck_bus_trailer", "motorcyclist_cyclist_pedestrian"]
+    assert meta["note"] == "test" and "letterbox" in meta["preprocessing"]
+    res = det.detect_frames({c: np.full((960, 1280, 3), 90, np.uint8) for c in ("NE", "NW", "SE", "SW")})
+    assert all(r.detections is not None for r in res.values())
+
+
+def test_640_model_fits_the_size_budget(tmp_path: Path) -> None:
+    path = export_onnx(YOLOX(), tmp_path / "m640.onnx", (640, 640))
+    assert path.stat().st_size <= 4 * 1024 * 1024

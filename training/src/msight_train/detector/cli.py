@@ -1,0 +1,60 @@
+"""``msight train detector``: train YOLOX-nano on a COCO set (the twin's), export ONNX."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+
+def register(parser: argparse.ArgumentParser) -> None:
+    """Train the YOLOX-nano detector on a COCO data set (CPU or CUDA), resumable; exports ONNX."""
+    parser.add_argument("--data", type=Path, required=True, help="COCO training set (folder with one JSON, or the JSON)")
+    parser.add_argument("--val-data", type=Path, default=None, help="COCO set evaluated after training")
+    parser.add_argument("--out", type=Path, default=None, help="run folder (default: DATA/../detector-train)")
+    parser.add_argument("--img-size", type=int, default=640, help="square input size, a multiple of 32")
+    parser.add_argument("--epochs", type=int, default=150)
+    parser.add_argument("--batch", type=int, default=8)
+    parser.add_argument("--lr", type=float, default=1e-3)
+    parser.add_argument("--max-images", type=int, default=None, help="use only the first N training images")
+    parser.add_argument("--device", default="auto", help="auto (CUDA when present), cpu, cuda, cuda:1 ...")
+    parser.add_argument("--threads", type=int, default=None, help="torch CPU threads")
+    parser.add_argument("--max-minutes", type=float, default=None, help="stop after the epoch past this wall time")
+    parser.add_argument("--cache", action="store_true", help="keep letterboxed images in memory")
+    parser.add_argument("--resume", action="store_true", help="continue from OUT/last.pt")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.set_defaults(handler=_run)
+
+
+def config_from_args(args: argparse.Namespace):  # noqa: ANN201 - TrainConfig, imported lazily (torch)
+    from msight_train.detector.trainer import TrainConfig
+
+    if args.img_size % 32 or args.img_size < 64:
+        raise ValueError(f"--img-size must be a multiple of 32 and >= 64, got {args.img_size}")
+    if args.epochs < 1 or args.batch < 1:
+        raise ValueError("--epochs and --batch must be >= 1")
+    out = args.out or Path(args.data).resolve().parent / "detector-train"
+    return TrainConfig(data=args.data, out_dir=out, val_data=args.val_data, img_size=args.img_size,
+                       epochs=args.epochs, batch_size=args.batch, lr=args.lr, max_images=args.max_images,
+                       seed=args.seed, device=args.device, threads=args.threads, cache=args.cache,
+                       max_minutes=args.max_minutes, resume=args.resume)  # fmt: skip
+
+
+def _run(args: argparse.Namespace) -> int:
+    try:
+        import torch  # noqa: F401
+    except ImportError:
+        sys.stderr.write("msight train detector: torch is not installed: pip install torch==2.13.0 (train extra)\n")
+        return 2
+    from msight_edge_perception.detection.dataset import DatasetError
+
+    from msight_train.detector.trainer import train
+
+    try:
+        summary = train(config_from_args(args))
+    except (DatasetError, ValueError, OSError) as exc:
+        sys.stderr.write(f"msight train detector: error: {exc}\n")
+        return 2
+    sys.stdout.write(json.dumps({k: v for k, v in summary.items() if k != "history"}) + "\n")
+    return 0
