@@ -41,12 +41,31 @@ class Basemap:
         return e[..., :2] @ self.enu_to_px[:, :2].T + self.enu_to_px[:, 2]
 
 
-def load_basemap(jpg: Path, enu: EnuFrame) -> Basemap:
-    """Image and a least-squares affine fit of ENU -> basemap pixel over a 21 x 21 grid."""
+def remove_map_labels(img: np.ndarray) -> np.ndarray:
+    """Inpaint the map service's street names and pins (white glyphs in a black outline).
+
+    Why: the labels would be painted on the road in every rendered view, which no real camera sees.
+    Road paint is white too but has no black outline, so it survives.
+    """
+    import cv2
+
+    grey = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
+    sat = cv2.cvtColor(img, cv2.COLOR_BGR2HSV)[..., 1]
+    k = np.ones((5, 5), np.uint8)
+    dark = (grey < 50).astype(np.uint8)
+    white = ((grey > 215) & (sat < 40)).astype(np.uint8)
+    mask = cv2.dilate(cv2.dilate(dark, k) & cv2.dilate(white, k), np.ones((3, 3), np.uint8), iterations=2)
+    return cv2.inpaint(img, mask * 255, 4, cv2.INPAINT_TELEA)
+
+
+def load_basemap(jpg: Path, enu: EnuFrame, clean_labels: bool = True) -> Basemap:
+    """Image (labels inpainted) and a least-squares affine fit of ENU -> basemap pixel over a 21 x 21 grid."""
     import cv2
 
     georef = load_basemap_georef(jpg)
     img = cv2.imread(str(jpg), cv2.IMREAD_COLOR)
+    if clean_labels:
+        img = remove_map_labels(img)
     g = np.linspace(-0.5, georef.width - 0.5, 21)
     px = np.stack(np.meshgrid(g, g), -1).reshape(-1, 2)
     lat, lon = georef.pixel_to_wgs84(px)
