@@ -72,9 +72,11 @@ def warm_up() -> None:
 def _asn1_errors() -> tuple[type[BaseException], ...]:
     import asn1tools
 
-    # asn1tools raises its own Error subclasses, but a truncated buffer can surface as the
-    # bitstruct/struct/index errors of its bit reader: all mean "not a valid encoding".
-    return (asn1tools.Error, ValueError, IndexError, KeyError, TypeError, OverflowError)
+    # asn1tools raises its own Error subclasses, but corrupt input can also surface as errors of
+    # its bit reader (index, value, arithmetic) or as NotImplementedError for encodings it does
+    # not support (e.g. normally-small lengths > 64, found by the fuzz test): all mean "not a
+    # message this codec can decode".
+    return (asn1tools.Error, ValueError, IndexError, KeyError, TypeError, ArithmeticError, AttributeError, NotImplementedError)
 
 
 def encode_type_reference(type_name: str, value: Any) -> bytes:

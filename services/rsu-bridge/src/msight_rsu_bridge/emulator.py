@@ -15,6 +15,7 @@ from __future__ import annotations
 import asyncio
 import logging
 import random
+import socket
 import threading
 from dataclasses import asdict, dataclass
 from typing import Any
@@ -128,7 +129,14 @@ async def serve(emulator: RsuEmulator, listen: Address, stop: asyncio.Event, rea
     """Receive on ``listen`` until ``stop`` is set. ``bound`` gets the actual address (port 0 -> free port)."""
     codec.warm_up()  # compile before the first datagram, not on it
     loop = asyncio.get_running_loop()
-    transport, _ = await loop.create_datagram_endpoint(lambda: _Protocol(emulator), local_addr=listen)
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 * 1024 * 1024)  # bursts of a 50-object list
+    try:
+        sock.bind(listen)
+    except OSError:
+        sock.close()
+        raise
+    transport, _ = await loop.create_datagram_endpoint(lambda: _Protocol(emulator), sock=sock)
     try:
         if bound is not None:
             bound.append(transport.get_extra_info("sockname")[:2])
