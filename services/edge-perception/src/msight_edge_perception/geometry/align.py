@@ -190,6 +190,15 @@ def _prepare(gray: Image, cfg: AlignmentConfig) -> Image:
     return gray
 
 
+def _ecc(tmpl: Image, img: Image, mask: Image, in_mask: Image, warp: np.ndarray, motion: int, crit: tuple[int, int, float], blur: int) -> tuple[float, np.ndarray]:
+    """ECC with masks on both images where OpenCV has it (4.12+), else on the template only."""
+    import cv2
+
+    if hasattr(cv2, "findTransformECCWithMask"):
+        return cv2.findTransformECCWithMask(tmpl, img, mask, in_mask, warp, motion, crit, blur)
+    return cv2.findTransformECC(tmpl, img, warp, motion, crit, mask, blur)
+
+
 def _scale_warp(warp: FloatArray, s: float) -> FloatArray:
     """A full-resolution 3x3 warp expressed at scale ``s`` (or back, with 1/s)."""
     sm = np.diag([s, s, 1.0])
@@ -252,7 +261,7 @@ class EccAligner:
                 w = w[:2]
             crit = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, iters, self.cfg.epsilon)
             try:
-                cc, w = cv2.findTransformECCWithMask(tmpl, img, mask, in_mask, w, motion, crit, self.cfg.blur_px)
+                cc, w = _ecc(tmpl, img, mask, in_mask, w, motion, crit, self.cfg.blur_px)
             except cv2.error as exc:
                 msg = str(exc).strip().splitlines()[-1] if str(exc).strip() else "ECC error"
                 return EccResult(None, None, f"ECC did not converge at scale {s}: {msg}", (time.perf_counter() - t0) * 1e3)

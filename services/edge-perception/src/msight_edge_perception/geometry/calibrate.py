@@ -41,7 +41,7 @@ SIGMA_PX = 1.0  # fisheye picking noise
 ROBUST_SCALE_M = 1.0  # soft-L1 knee: residuals well below count fully, far above ~ linearly
 SIMPLER_WITHIN = 0.03  # a richer lens model must beat a simpler one's LOO RMSE by 3 %
 OUTLIER_MIN_M = 1.0  # never call a landmark an outlier below this leave-one-out error
-OUTLIER_SIGMAS = 3.5
+OUTLIER_SIGMAS = 5.0
 PRIOR_REF_M = 0.5  # a one-sigma prior deviation costs as much as one landmark 0.5 m off
 PRIOR_CENTRE_PX = 20.0  # principal point vs. image-circle centre
 PRIOR_K = 0.2  # distortion coefficients vs. 0 (equidistant)
@@ -67,7 +67,6 @@ class Variant:
 VARIANTS: tuple[Variant, ...] = (
     Variant("f", False, False, 0),
     Variant("f+k1", False, False, 1),
-    Variant("f+k1+k2", False, False, 2),
     Variant("f+c+k1", False, True, 1),
     Variant("f+c+k1+k2", False, True, 2),
     Variant("fxfy+c+k1+k2", True, True, 2),
@@ -137,16 +136,25 @@ def project_world(p: Unpacked, enu_m: FloatArray) -> FloatArray:
     return uv
 
 
+_FIT_GRID = np.linspace(0.0, 2.2, 256)
+
+
 def ground_points(p: Unpacked, uv: FloatArray) -> tuple[FloatArray, np.ndarray]:
-    """Pixels -> ground by Newton inversion of the lens (no table: this runs inside the optimiser)."""
+    """Pixels -> ground, inverting the lens on a coarse monotone table plus two Newton steps.
+
+    This runs inside the optimiser (thousands of calls), so it avoids the camera's 4096-entry table.
+    """
     intr = p.intr
     xd = (uv[:, 0] - intr.cx) / intr.fx
     yd = (uv[:, 1] - intr.cy) / intr.fy
     td = np.hypot(xd, yd)
-    th = td.copy()
-    for _ in range(12):
-        th = np.clip(th - (intr.distort_theta(th) - td) / np.maximum(intr.distort_theta_derivative(th), 1e-3), 0.0, 3.0)
-    ok = (np.abs(intr.distort_theta(th) - td) < 1e-9) & (intr.distort_theta_derivative(th) > 1e-3)
+    tdg = intr.distort_theta(_FIT_GRID)
+    turn = np.flatnonzero(np.diff(tdg) <= 0.0)
+    n = int(turn[0]) + 1 if turn.size else len(_FIT_GRID)
+    th = np.interp(td, tdg[:n], _FIT_GRID[:n])
+    for _ in range(2):
+        th = th - (intr.distort_theta(th) - td) / np.maximum(intr.distort_theta_derivative(th), 1e-3)
+    ok = td <= tdg[n - 1]
     s = np.where(td > 1e-12, np.sin(th) / np.where(td > 1e-12, td, 1.0), 1.0)
     rays = np.column_stack([xd * s, yd * s, np.cos(th)]) @ p.rot
     down = -rays[:, 2]
@@ -306,12 +314,21 @@ class VariantFit:
         return float(np.sqrt(np.nanmean(self.loo_m**2))) if np.isfinite(self.loo_m).any() else float("inf")
 
 
-def metres_per_pixel(p: Unpacked, uv: FloatArray) -> FloatArray:
-    """Ground displacement of a one-pixel error at each landmark (RMS over u and v)."""
+def metres_per_pixel(p: Unpacked, uv: FloatArray, worst: bool = False) -> FloatArray:
+    """Ground displacement of a one-pixel error at each landmark: RMS over directions, or the worst.
+
+    The worst direction is radial (along the bearing from the camera), up to ``1 / cos(nadir)``
+    times the other at grazing angles.
+    """
     g0, ok0 = ground_points(p, uv)
     gu, oku = ground_points(p, uv + [1.0, 0.0])
     gv, okv = ground_points(p, uv + [0.0, 1.0])
-    m = np.sqrt((np.sum((gu - g0) ** 2, axis=1) + np.sum((gv - g0) ** 2, axis=1)) / 2.0)
+    ju, jv = gu - g0, gv - g0
+    if worst:
+        a, b, c = (ju * ju).sum(1), (ju * jv).sum(1), (jv * jv).sum(1)
+        m = np.sqrt((a + c) / 2.0 + np.sqrt(((a - c) / 2.0) ** 2 + b * b))
+    else:
+        m = np.sqrt(((ju * ju).sum(1) + (jv * jv).sum(1)) / 2.0)
     return np.where(ok0 & oku & okv, m, 1.0)
 
 
@@ -387,14 +404,26 @@ def rim_theta(intr: KannalaBrandt, circle: ImageCircle) -> float:
     return float(min(th.max(), math.radians(120.0)))
 
 
-def flag_outliers(loo_m: FloatArray) -> list[int]:
-    """Landmarks whose leave-one-out error is far beyond the robust spread of the others."""
-    finite = loo_m[np.isfinite(loo_m)]
+def expected_sigma_m(x: FloatArray, variant: Variant, prob: Problem) -> FloatArray:
+    """Each landmark's expected ground error: basemap noise and pixel noise times metres per pixel."""
+    mpp = metres_per_pixel(unpack(variant, prob.base, x), prob.pixel, worst=True)
+    return np.sqrt(SIGMA_MAP_M**2 + (SIGMA_PX * mpp) ** 2)
+
+
+def flag_outliers(loo_m: FloatArray, sigma_m: FloatArray) -> list[int]:
+    """Landmarks whose leave-one-out error is far beyond what their range explains.
+
+    The LOO error is divided by the landmark's expected error (far landmarks are allowed more);
+    a landmark is an outlier when that ratio exceeds ``OUTLIER_SIGMAS`` times its robust spread
+    over all landmarks and the error itself exceeds ``OUTLIER_MIN_M``.
+    """
+    z = loo_m / sigma_m
+    finite = z[np.isfinite(z)]
     if finite.size < 3:
         return []
-    sigma = float(np.median(finite)) / 1.1774  # median of a 2-D Gaussian error norm = 1.1774 sigma
-    limit = max(OUTLIER_SIGMAS * sigma, OUTLIER_MIN_M)
-    return [int(i) for i in np.nonzero(~np.isfinite(loo_m) | (loo_m > limit))[0]]
+    scale = float(np.median(finite)) / 1.1774  # median of a 2-D Gaussian error norm = 1.1774 sigma
+    bad = ~np.isfinite(z) | ((z > OUTLIER_SIGMAS * scale) & (loo_m > OUTLIER_MIN_M))
+    return [int(i) for i in np.nonzero(bad)[0]]
 
 
 def calibrate(
@@ -417,4 +446,5 @@ def calibrate(
     cam = FisheyeCamera(intr, p.rot, p.centre, image_size_px, circle)
     rep = np.hypot(*(project_world(p, prob.enu_m) - prob.pixel).T)
     log.info("calibration: %s, rmse %.3f m, loo %.3f m", chosen.key, chosen.rmse_m, chosen.loo_rmse_m)
-    return CalibrationResult(cam, chosen, fits, cost, rep, flag_outliers(chosen.loo_m))
+    sigma = expected_sigma_m(chosen.x, chosen.variant, prob)
+    return CalibrationResult(cam, chosen, fits, cost, rep, flag_outliers(chosen.loo_m, sigma))

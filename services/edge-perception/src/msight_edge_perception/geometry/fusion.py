@@ -11,8 +11,10 @@ on the other side), so a crossing vehicle flickers. Here:
 3. a group is kept if one of its members is inside its own camera's region; a group made only of
    band detections is kept unless a kept group lies within ``2 * gate_m`` (the owner camera saw
    it, just not close enough to gate): it covers the owner camera missing the vehicle;
-4. a merged position is the information-weighted mean (covariances from ``localize.py``), so the
-   hand-over between cameras is smooth: weights follow the covariances, which grow with range.
+4. a merged position is the information-weighted mean (covariances from ``localize.py``); a band
+   detection's information is tapered linearly from full at its region's border to zero at the
+   band's outer edge, so the hand-over between cameras is continuous, not a jump of the two
+   cameras' disagreement when a second camera starts to count.
 """
 
 from __future__ import annotations
@@ -116,13 +118,15 @@ def distance_to_polygon(pts: FloatArray, poly: Polygon) -> FloatArray:
     return np.sqrt(((p - closest) ** 2).sum(-1)).min(axis=1)
 
 
-def _merge(members: list[tuple[int, int]], enu: list[FloatArray], cov: list[FloatArray]) -> tuple[FloatArray, FloatArray]:
+def _merge(members: list[tuple[int, int, float]], enu: list[FloatArray], cov: list[FloatArray]) -> tuple[FloatArray, FloatArray]:
+    """Information-weighted mean of (camera, index, taper) members and its covariance."""
     info = np.zeros((2, 2))
     vec = np.zeros(2)
-    for c, i in members:
+    top = max(t for _, _, t in members)  # the best-placed member counts fully
+    for c, i, taper in members:
         ve, cen, vn = cov[c][i]
         m = np.array([[ve, cen], [cen, vn]])
-        inv = np.linalg.inv(m + np.eye(2) * 1e-9)
+        inv = np.linalg.inv(m + np.eye(2) * 1e-9) * (taper / top)
         info += inv
         vec += inv @ enu[c][i]
     p = np.linalg.inv(info)
@@ -136,8 +140,8 @@ def fuse(per_camera: dict[str, CameraDetections], rois: dict[str, Polygon], sett
     missing = [c for c in cams if c not in rois]
     if missing:
         raise KeyError(f"no region of interest for cameras {missing}")
-    # Candidates: (camera index, detection index, core?)
-    cand: list[tuple[int, int, bool]] = []
+    # Candidates: (camera index, detection index, core?, taper in (0, 1])
+    cand: list[tuple[int, int, bool, float]] = []
     enu = [per_camera[c].enu_m for c in cams]
     cov = [per_camera[c].cov_enu_m2 for c in cams]
     for ci, c in enumerate(cams):
@@ -148,13 +152,15 @@ def fuse(per_camera: dict[str, CameraDetections], rois: dict[str, Polygon], sett
         poly = np.asarray(rois[c], dtype=float)
         idx = np.nonzero(ok)[0]
         inside = points_in_polygon(det.enu_m[idx], poly)
-        near = inside | (distance_to_polygon(det.enu_m[idx], poly) <= s.margin_m)
-        cand += [(ci, int(i), bool(core)) for i, core, keep in zip(idx, inside, near, strict=True) if keep]
+        dist = distance_to_polygon(det.enu_m[idx], poly)
+        near = inside | (dist <= s.margin_m)
+        taper = np.where(inside, 1.0, np.clip(1.0 - dist / max(s.margin_m, 1e-6), 1e-3, 1.0))
+        cand += [(ci, int(i), bool(c), float(t)) for i, c, k, t in zip(idx, inside, near, taper, strict=True) if k]
     if not cand:
         return FusedDetections(np.zeros((0, 2)), np.zeros((0, 3)), np.zeros(0, dtype=int), np.zeros(0), [])
-    pos = np.array([enu[c][i] for c, i, _ in cand])
-    cls = np.array([per_camera[cams[c]].class_id[i] for c, i, _ in cand])
-    camidx = np.array([c for c, _, _ in cand])
+    pos = np.array([enu[c][i] for c, i, _, _ in cand])
+    cls = np.array([per_camera[cams[c]].class_id[i] for c, i, _, _ in cand])
+    camidx = np.array([c for c, _, _, _ in cand])
     d = np.sqrt(((pos[:, None, :] - pos[None, :, :]) ** 2).sum(-1))
     allowed = (camidx[:, None] != camidx[None, :]) & (d <= s.gate_m)
     if s.same_class:
@@ -173,15 +179,15 @@ def fuse(per_camera: dict[str, CameraDetections], rois: dict[str, Polygon], sett
         for m in members[a]:
             group[m] = a
     groups = list(members.values())
-    merged = [_merge([(cand[m][0], cand[m][1]) for m in sorted(g)], enu, cov) for g in groups]
+    merged = [_merge([(cand[m][0], cand[m][1], cand[m][3]) for m in sorted(g)], enu, cov) for g in groups]
     core = np.array([any(cand[m][2] for m in g) for g in groups])
     centres = np.array([m[0] for m in merged])
-    keep = core.copy()
-    if (~core).any() and core.any():
-        dc = np.sqrt(((centres[~core][:, None, :] - centres[core][None, :, :]) ** 2).sum(-1)).min(axis=1)
-        keep[~core] = dc > 2.0 * s.gate_m
-    elif (~core).any():
-        keep[~core] = True
+    gcls = np.array([cls[min(g)] for g in groups])
+    dist = np.sqrt(((centres[:, None, :] - centres[None, :, :]) ** 2).sum(-1))
+    rival = core[None, :] & (dist <= 2.0 * s.gate_m)
+    if s.same_class:
+        rival &= gcls[:, None] == gcls[None, :]
+    keep = core | ~rival.any(axis=1)
     out_groups = [sorted(g) for g, k in zip(groups, keep, strict=True) if k]
     out_merged = [m for m, k in zip(merged, keep, strict=True) if k]
     conf = [per_camera[cams[cand[m][0]]].confidence[cand[m][1]] for m in range(len(cand))]

@@ -1,0 +1,81 @@
+"""``msight calibrate`` and ``msight eval geometry`` end to end on a synthetic site."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+
+import cv2
+import numpy as np
+import pytest
+from msight_edge_perception.geometry.cli import register_calibrate, register_eval_geometry
+from msight_shared.camera import load_calibration
+
+
+def _run(register, argv, capsys) -> tuple[int, str]:
+    parser = argparse.ArgumentParser()
+    register(parser)
+    args = parser.parse_args(argv)
+    code = args.handler(args)
+    return code, capsys.readouterr().out
+
+
+@pytest.fixture(scope="module")
+def site_copy(syn_site, tmp_path_factory):
+    site_yaml, data, truth = syn_site
+    dst = tmp_path_factory.mktemp("clisite") / "syn"
+    shutil.copytree(site_yaml.parent, dst)
+    return dst / "site.yaml", data, truth
+
+
+def test_calibrate_writes_files_and_reports(site_copy, capsys, tmp_path):
+    site_yaml, data, truth = site_copy
+    code, _ = _run(register_calibrate, ["--site", str(site_yaml), "--data-root", str(data), "--camera", "NE"], capsys)
+    assert code == 0
+    cal = load_calibration(site_yaml.parent / "calibration" / "NE.json")
+    assert cal.fit is not None and cal.fit.landmarks == 20 and len(cal.residuals) == 20
+    assert np.linalg.norm(np.array(cal.camera_centre_enu_m[:2]) - truth["NE"].centre_enu_m[:2]) < 0.3
+    code, out = _run(register_calibrate, ["--site", str(site_yaml), "--data-root", str(data), "--report", "--json"], capsys)
+    rows = {r["camera"]: r for r in json.loads(out)["cameras"]}
+    assert code == 0 and set(rows) == {"NE", "NW"}  # NW has no file yet: fitted in memory
+    for r in rows.values():
+        assert {"landmarks", "rmse_m", "loo_rmse_m", "max_m"} <= set(r)
+        assert 0 < r["rmse_m"] <= r["max_m"] and r["loo_rmse_m"] < 0.5
+    assert not (site_yaml.parent / "calibration" / "NW.json").exists()
+
+
+def test_overlay_is_written_and_shows_the_basemap(site_copy, capsys, tmp_path):
+    site_yaml, data, _ = site_copy
+    out = tmp_path / "ov.png"
+    code, _ = _run(register_calibrate, ["--site", str(site_yaml), "--data-root", str(data), "--camera", "NE", "--overlay", str(out)], capsys)
+    assert code == 0
+    img = cv2.imread(str(out))
+    ref = cv2.imread(str(data / "standard" / "ne_std.png"))
+    assert img.shape == ref.shape
+    # A calibrated blend of a rendering with its own basemap is nearly the rendering itself.
+    yy, xx = np.mgrid[0:960, 0:1280]
+    inner = np.hypot(xx - 630, yy - 480) < 300
+    assert np.median(np.abs(img.astype(int) - ref.astype(int))[inner]) < 12
+
+
+def test_overlay_needs_one_camera(site_copy, capsys, tmp_path):
+    site_yaml, data, _ = site_copy
+    code, _ = _run(register_calibrate, ["--site", str(site_yaml), "--data-root", str(data), "--overlay", str(tmp_path / "x.png")], capsys)
+    assert code == 2
+
+
+def test_eval_geometry_reports_all_three_parts(site_copy, capsys, tmp_path):
+    site_yaml, data, _ = site_copy
+    md = tmp_path / "geo.md"
+    code, out = _run(register_eval_geometry, ["--site", str(site_yaml), "--data-root", str(data), "--json", "--markdown", str(md)], capsys)
+    assert code == 0
+    res = json.loads(out)
+    assert {r["camera"] for r in res["calibration"]} == {"NE", "NW"}
+    for row in res["alignment"]:
+        assert row["without_rmse_m"] > 0.2  # the later view is turned
+        for motion in ("homography", "affine"):
+            assert row["with"][motion]["rmse_m"] < row["june_rmse_m"] + 0.1
+    pair = res["cross_camera"]["tile_pairs"][0]
+    assert pair["tiles"] >= 5 and pair["median_m"] < 0.3
+    assert "## Alignment" in md.read_text()
