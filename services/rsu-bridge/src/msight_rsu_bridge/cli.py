@@ -18,7 +18,7 @@ def register_encode(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--ref-lat", type=float, help="refPos latitude (degrees) when no --site is given")
     parser.add_argument("--ref-lon", type=float, help="refPos longitude (degrees) when no --site is given")
     parser.add_argument("--source-id", default="4d534954", help="SDSM sourceID, 8 hex digits")
-    parser.add_argument("--max-objects", type=int, default=48)
+    parser.add_argument("--max-objects", type=int, default=64)
     parser.add_argument("--max-bytes", type=int, default=1200)
     parser.set_defaults(handler=_encode)
 

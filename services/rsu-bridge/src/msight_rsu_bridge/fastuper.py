@@ -88,24 +88,23 @@ class _Writer:
 
 
 class _Reader:
-    __slots__ = ("data", "pos", "total")
+    """Reads bits MSB first. The data is one big int; ``get`` shifts a copy, which CPython does in
+    C, so the cost per field is a few Python operations rather than a slice and a conversion."""
+
+    __slots__ = ("data", "pos", "total", "value")
 
     def __init__(self, data: bytes) -> None:
         self.data = data
         self.pos = 0
         self.total = 8 * len(data)
+        self.value = int.from_bytes(data, "big")
 
     def get(self, bits: int) -> int:
-        if bits == 0:
-            return 0
-        pos = self.pos
-        end = pos + bits
+        end = self.pos + bits
         if end > self.total:
             raise Unsupported("out of data")
-        first, last = pos >> 3, (end + 7) >> 3
-        chunk = int.from_bytes(self.data[first:last], "big")
         self.pos = end
-        return (chunk >> ((last << 3) - end)) & ((1 << bits) - 1)
+        return (self.value >> (self.total - end)) & ((1 << bits) - 1)
 
     def octets(self, n: int) -> bytes:
         if self.pos & 7 == 0:
@@ -163,8 +162,10 @@ def _get_enum(r: _Reader, s: _Schema, type_name: str) -> str:
 
 
 def _presence(w: _Writer, value: Value, keys: tuple[str, ...]) -> None:
+    mask = 0
     for key in keys:
-        w.put(1 if key in value else 0, 1)
+        mask = (mask << 1) | (key in value)
+    w.put(mask, len(keys))
 
 
 def _check_keys(value: Value, allowed: frozenset[str]) -> None:
@@ -298,7 +299,11 @@ def encode_sdsm(v: Value) -> bytes:
         raise Unsupported("object count")
     w.put(len(objects) - 1, 8)
     for obj in objects:
-        _put_object(w, s, obj)
+        # Each object is written into its own small accumulator and appended once: shifting a
+        # ~170-bit int a few hundred times is much cheaper than shifting the whole message's.
+        sub = _Writer()
+        _put_object(sub, s, obj)
+        w.put(sub.acc, sub.n)
     return w.to_bytes()
 
 

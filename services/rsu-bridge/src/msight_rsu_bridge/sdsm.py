@@ -71,7 +71,7 @@ class SdsmEncoder:
         ref_lon_deg: float,
         ref_elevation_m: float | None = None,
         ref_accuracy: dict[str, int] | None = None,
-        max_objects: int = 48,
+        max_objects: int = 64,
         max_bytes: int = 1200,
         time_confidence: str = "unavailable",
         clock: Callable[[], int] = time.time_ns,

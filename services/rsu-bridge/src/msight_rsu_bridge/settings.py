@@ -53,7 +53,7 @@ class SdsmSettings(MessageSettings):
     channel: Annotated[int, Field(ge=0, le=255)] = 183
     # Raising max_objects/max_bytes sends fewer, larger messages; radios and 1609.2 signing add
     # ~100-200 octets, so keep max_bytes well under the ~1400-octet frames a radio accepts.
-    max_objects: Annotated[int, Field(ge=1, le=256)] = 48
+    max_objects: Annotated[int, Field(ge=1, le=256)] = 64
     max_bytes: Annotated[int, Field(ge=200, le=MAX_PAYLOAD_BYTES)] = 1200
     time_confidence: Literal[TIME_CONFIDENCES] = "unavailable"  # type: ignore[valid-type]
     ref_semi_major_m: Annotated[float, Field(gt=0.0, le=12.7)] | None = None  # refPos accuracy; None = unavailable
