@@ -22,17 +22,17 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 
 import numpy as np
-
 from msight_shared.camera import FisheyeCamera, ImageCircle, KannalaBrandt, load_calibration, rodrigues
 from msight_shared.site import load_site
+
 from msight_sim.paths import calibration_dir
 
 IMAGE_SIZE_PX = (1280, 960)
-CALIBRATION_UTC = datetime(2022, 6, 23, 14, 0, 0, tzinfo=timezone.utc)  # 10 am EDT, the paper's
+CALIBRATION_UTC = datetime(2022, 6, 23, 14, 0, 0, tzinfo=UTC)  # 10 am EDT, the paper's
 # Plausible poles: on the corner islands ~34 m from the centre, 11 m up (site ENU from the centre).
 _POLES_M = {"NE": (24.0, 24.5), "NW": (-24.5, 24.0), "SE": (24.5, -24.0), "SW": (-24.0, -24.5)}
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import json
 import logging
-from datetime import datetime, timedelta, timezone
+from datetime import UTC, datetime, timedelta
 from pathlib import Path
 
 import numpy as np
@@ -42,7 +42,7 @@ def plan(n_images: int, seed: int, cams: list[str], duration_s: float) -> list[d
         ds = (g // (len(cams) * len(TIME_STRATA_LOCAL_H))) % len(DRIFT_STRATA_DAYS)
         hour = float(rng.uniform(*TIME_STRATA_LOCAL_H[ts]))
         day_of_year = int(rng.integers(60, 320))  # March to mid November: no snow in the basemap
-        local = datetime(2022, 1, 1, tzinfo=timezone.utc) + timedelta(days=day_of_year - 1, hours=hour)
+        local = datetime(2022, 1, 1, tzinfo=UTC) + timedelta(days=day_of_year - 1, hours=hour)
         when = local + timedelta(hours=4)  # EDT -> UTC
         drift_days = float(rng.uniform(*DRIFT_STRATA_DAYS[ds]))
         for j in range(GROUP):

@@ -210,13 +210,13 @@ def build_features(spec: RoundaboutSpec, georef, enu) -> list[_Feature]:  # noqa
 
 def _to_wgs84(geom, enu):  # noqa: ANN001, ANN202
     """Round-tripped coordinates: ENU metres -> (lon, lat) at 1e-9 degrees (0.1 mm)."""
-    from shapely.ops import transform
+    import shapely
 
-    def fn(x, y, z=None):  # noqa: ANN001, ANN202
-        lat, lon, _ = enu.to_wgs84(np.column_stack([np.asarray(x), np.asarray(y)]))
-        return np.round(lon, 9), np.round(lat, 9)
+    def fn(xy: np.ndarray) -> np.ndarray:
+        lat, lon, _ = enu.to_wgs84(xy)
+        return np.column_stack([np.round(lon, 9), np.round(lat, 9)])
 
-    return transform(fn, geom)
+    return shapely.transform(geom, fn)
 
 
 def features_to_geojson(feats: list[_Feature], enu, basemap_name: str) -> dict:  # noqa: ANN001

@@ -5,8 +5,8 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-
 from msight_shared.site import load_site
+
 from msight_sim.basemap import load_basemap
 from msight_sim.roadmap import load_map
 
@@ -39,7 +39,7 @@ def draw_map_overlay(site_yaml: Path, map_path: Path, basemap_jpg: Path, out_png
         cv2.polylines(img, [pts(xy)], False, (255, 0, 255), 1, cv2.LINE_AA, shift=3)
     for path in rm.ped_paths.values():
         cv2.polylines(img, [pts(path)], False, (0, 0, 255), 1, cv2.LINE_AA, shift=3)
-    for nid, (xy, _) in rm.nodes.items():
+    for xy, _ in rm.nodes.values():
         p = bm.px_of(xy) * scale
         cv2.circle(img, (int(p[0]), int(p[1])), 3, (0, 0, 255), -1)
     cv2.imwrite(str(out_png), img)

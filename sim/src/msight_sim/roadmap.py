@@ -14,11 +14,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import shapely
+from msight_shared.geodesy import EnuFrame
 from shapely.geometry import shape
 from shapely.geometry.base import BaseGeometry
-from shapely.ops import transform
 
-from msight_shared.geodesy import EnuFrame
 from msight_sim.geometry import FloatArray
 from msight_sim.mapbuild import MAP_SCHEMA
 
@@ -70,9 +70,8 @@ class RoadMap:
 
 
 def _enu_transform(enu: EnuFrame):  # noqa: ANN202
-    def fn(lon, lat, z=None):  # noqa: ANN001, ANN202
-        e = enu.to_enu(np.asarray(lat), np.asarray(lon))
-        return e[..., 0], e[..., 1]
+    def fn(lonlat: np.ndarray) -> np.ndarray:
+        return enu.to_enu(lonlat[:, 1], lonlat[:, 0])[:, :2]
 
     return fn
 
@@ -96,7 +95,7 @@ def load_map(path: Path, enu: EnuFrame) -> RoadMap:
         try:
             props = f["properties"]
             kind = props["kind"]
-            geom = transform(fn, shape(f["geometry"]))
+            geom = shapely.transform(shape(f["geometry"]), fn)
         except (KeyError, TypeError, ValueError) as exc:
             raise MapError(f"{path}: features[{i}] is malformed: {exc}") from None
         if kind == "centre":

@@ -8,12 +8,12 @@ by default they come from the recording (its start time) so streams look like th
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from datetime import datetime, timedelta, timezone
+from datetime import UTC, datetime, timedelta
 from pathlib import Path
 
 import numpy as np
-
 from msight_shared.site import load_site
+
 from msight_sim.basemap import Basemap, load_basemap
 from msight_sim.cameras import DriftModel, TwinCamera, load_rig
 from msight_sim.lighting import Lighting, lighting_for
@@ -26,7 +26,7 @@ DEFAULT_RECORDING = "traffic.npz"
 
 
 def parse_utc(text: str) -> datetime:
-    return datetime.strptime(text, "%Y-%m-%dT%H:%M:%SZ").replace(tzinfo=timezone.utc)
+    return datetime.strptime(text, "%Y-%m-%dT%H:%M:%SZ").replace(tzinfo=UTC)
 
 
 @dataclass

@@ -16,7 +16,7 @@ import logging
 import math
 import tempfile
 from dataclasses import dataclass
-from datetime import datetime, timedelta, timezone
+from datetime import UTC, datetime, timedelta
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
@@ -34,7 +34,7 @@ ENTRY_VEH_PER_H = {"N": 1050, "S": 1000, "E": 760, "W": 700}
 TURN_SHARES = {"right": 0.27, "through": 0.48, "left": 0.22, "uturn": 0.03}
 TURN_ORDER = ("right", "through", "left", "uturn")  # exits met counter-clockwise after entering
 WARMUP_S = 120.0
-START_UTC = datetime(2022, 10, 21, 20, 0, 0, tzinfo=timezone.utc)  # Friday 21 Oct 2022, 16:00 EDT
+START_UTC = datetime(2022, 10, 21, 20, 0, 0, tzinfo=UTC)  # Friday 21 Oct 2022, 16:00 EDT
 MAX_MINUTES = 120.0
 MAX_SEED = 2**31 - 1
 

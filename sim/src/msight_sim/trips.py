@@ -12,12 +12,12 @@ import csv
 import gzip
 import io
 from dataclasses import dataclass
-from datetime import datetime, timedelta, timezone
+from datetime import UTC, datetime, timedelta
 from pathlib import Path
 
 import numpy as np
-
 from msight_shared.geodesy import EnuFrame
+
 from msight_sim.recording import DT_S, Recording
 
 RTK_HZ = 50
@@ -69,7 +69,7 @@ def probe_truths(rec: Recording, centre_m: np.ndarray) -> list[TripTruth]:
 
 def write_trips_csv(trips: list[TripTruth], rec: Recording, enu: EnuFrame, out: Path) -> None:
     """One gzip CSV (deterministic: mtime 0), rows per trip and 50 Hz instant; written atomically."""
-    start = datetime.strptime(rec.start_utc, "%Y-%m-%dT%H:%M:%SZ").replace(tzinfo=timezone.utc)
+    start = datetime.strptime(rec.start_utc, "%Y-%m-%dT%H:%M:%SZ").replace(tzinfo=UTC)
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(COLUMNS)
