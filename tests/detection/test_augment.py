@@ -78,3 +78,13 @@ def test_boxes_pushed_out_of_the_image_are_dropped() -> None:
 def test_transform_boxes_rotation_encloses_corners() -> None:
     m = np.array([[0.0, -1.0, 100.0], [1.0, 0.0, 0.0]])  # 90 degrees
     np.testing.assert_allclose(transform_boxes_xyxy(np.array([[10, 20, 30, 60]], np.float32), m), [[40, 10, 80, 30]])
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_random_crop_keeps_boxes_on_their_pixels(seed: int) -> None:
+    cfg = AugmentConfig(degrees=5.0, translate=0.1, scale=(0.8, 1.2), shear=2.0, hsv_h=0, hsv_s=0, hsv_v=0)
+    boxed, xyxy, content_hw = letterbox_sample(painted(), BOXES, (256, 256))
+    out, boxes, cls = augment_sample(boxed, xyxy, np.arange(4), content_hw, np.random.default_rng(seed), cfg, crop=128)
+    assert out.shape == (128, 128, 3)
+    for box, k in zip(boxes, cls, strict=True):
+        np.testing.assert_allclose(color_bbox(out, COLORS[int(k)]), box, atol=2.5)

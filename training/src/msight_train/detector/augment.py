@@ -1,7 +1,8 @@
 """Training augmentation on letterboxed images, boxes transformed with the pixels (numpy + OpenCV).
 
-Order: letterbox (the run-time function) -> horizontal flip of the image content -> random affine
-(rotation, random resize, shear, translation) -> HSV jitter. The flip mirrors only the content
+Order: letterbox (the run-time function) -> horizontal flip of the image content -> optional random
+crop (training at the inference scale on a part of the image) -> random affine (rotation, random
+resize, shear, translation) -> HSV jitter. The flip mirrors only the content
 region so the padding stays at the right and bottom, as at run time. Boxes are ``xyxy``; after the
 affine the four corners are transformed and the enclosing rectangle kept (as YOLOX does), which
 inflates a rotated bottom rectangle slightly: that is why the default rotation is small.
@@ -116,10 +117,34 @@ def letterbox_sample(image_bgr: np.ndarray, xyxy: np.ndarray, input_hw: tuple[in
     return boxed, (xyxy * info.ratio).astype(np.float32), info.resized_hw
 
 
+def random_crop(image: np.ndarray, xyxy: np.ndarray, class_id: np.ndarray, crop: int, content_hw: tuple[int, int],
+                rng: np.random.Generator, cfg: AugmentConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
+    """A ``crop`` x ``crop`` window inside the content region (padded with 114 where the content is smaller).
+
+    The network is fully convolutional: training on crops at the inference scale keeps the objects'
+    pixel size while costing a fraction of a full 640 x 640 step (the CPU budget's main lever).
+    """
+    ch, cw = content_hw
+    y0 = int(rng.integers(0, max(0, ch - crop) + 1))
+    x0 = int(rng.integers(0, max(0, cw - crop) + 1))
+    out = np.full((crop, crop, 3), FILL_VALUE, np.uint8)
+    part = image[y0:y0 + crop, x0:x0 + crop]
+    out[:part.shape[0], :part.shape[1]] = part
+    moved = xyxy - np.array([x0, y0, x0, y0], np.float32)
+    clipped = moved.copy()
+    clipped[:, 0::2] = clipped[:, 0::2].clip(0, min(crop, cw - x0))
+    clipped[:, 1::2] = clipped[:, 1::2].clip(0, min(crop, ch - y0))
+    keep = keep_boxes(moved, clipped, 1.0, cfg)
+    return out, clipped[keep], class_id[keep]
+
+
 def augment_sample(boxed: np.ndarray, xyxy: np.ndarray, class_id: np.ndarray, content_hw: tuple[int, int],
-                   rng: np.random.Generator, cfg: AugmentConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
-    """Flip, affine, HSV on an already letterboxed sample (see module docstring)."""
+                   rng: np.random.Generator, cfg: AugmentConfig, crop: int | None = None
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
+    """Flip, (crop,) affine, HSV on an already letterboxed sample (see module docstring)."""
     if rng.random() < cfg.flip_prob:
         boxed, xyxy = flip_content(boxed, xyxy, content_hw[1])
+    if crop is not None:
+        boxed, xyxy, class_id = random_crop(boxed, xyxy, class_id, crop, content_hw, rng, cfg)
     boxed, xyxy, class_id = random_affine(boxed, xyxy, class_id, rng, cfg)
     return hsv_jitter(boxed, rng, cfg), xyxy, class_id

@@ -22,6 +22,7 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--threads", type=int, default=None, help="torch CPU threads")
     parser.add_argument("--max-minutes", type=float, default=None, help="stop after the epoch past this wall time")
     parser.add_argument("--cache", action="store_true", help="keep letterboxed images in memory")
+    parser.add_argument("--crop", type=int, default=None, help="train on random CROP x CROP parts of the letterboxed image")
     parser.add_argument("--resume", action="store_true", help="continue from OUT/last.pt")
     parser.add_argument("--seed", type=int, default=0)
     parser.set_defaults(handler=_run)
@@ -32,13 +33,15 @@ def config_from_args(args: argparse.Namespace):  # noqa: ANN201 - TrainConfig, i
 
     if args.img_size % 32 or args.img_size < 64:
         raise ValueError(f"--img-size must be a multiple of 32 and >= 64, got {args.img_size}")
+    if args.crop is not None and (args.crop % 32 or not 64 <= args.crop <= args.img_size):
+        raise ValueError(f"--crop must be a multiple of 32 in 64..--img-size, got {args.crop}")
     if args.epochs < 1 or args.batch < 1:
         raise ValueError("--epochs and --batch must be >= 1")
     out = args.out or Path(args.data).resolve().parent / "detector-train"
     return TrainConfig(data=args.data, out_dir=out, val_data=args.val_data, img_size=args.img_size,
                        epochs=args.epochs, batch_size=args.batch, lr=args.lr, max_images=args.max_images,
                        seed=args.seed, device=args.device, threads=args.threads, cache=args.cache,
-                       max_minutes=args.max_minutes, resume=args.resume)  # fmt: skip
+                       max_minutes=args.max_minutes, resume=args.resume, crop=args.crop)  # fmt: skip
 
 
 def _run(args: argparse.Namespace) -> int:

@@ -22,8 +22,9 @@ class CocoDetection(Dataset):
     """Items: (image (3, H, W) float32 BGR 0-255, targets (n, 5) ``class, cx, cy, w, h`` in input pixels)."""
 
     def __init__(self, images: Sequence[CocoImage], input_hw: tuple[int, int], augment: AugmentConfig | None,
-                 seed: int = 0, cache: bool = False) -> None:  # fmt: skip
+                 seed: int = 0, cache: bool = False, crop: int | None = None) -> None:  # fmt: skip
         self.images, self.input_hw, self.augment, self.seed = list(images), input_hw, augment, seed
+        self.crop = crop  # random crop size (with augmentation only): train at the inference scale, cheaper
         self.epoch = 0
         self._cache: dict[int, tuple[np.ndarray, np.ndarray, tuple[int, int]]] | None = {} if cache else None
 
@@ -52,7 +53,7 @@ class CocoDetection(Dataset):
         xyxy, class_id = xyxy[keep], class_id[keep]
         if self.augment is not None:
             rng = np.random.default_rng([self.seed, self.epoch, i])
-            boxed, xyxy, class_id = augment_sample(boxed, xyxy, class_id, content_hw, rng, self.augment)
+            boxed, xyxy, class_id = augment_sample(boxed, xyxy, class_id, content_hw, rng, self.augment, self.crop)
         cxcywh = np.concatenate([(xyxy[:, :2] + xyxy[:, 2:]) / 2, xyxy[:, 2:] - xyxy[:, :2]], 1)
         targets = np.concatenate([class_id[:, None].astype(np.float32), cxcywh], 1).astype(np.float32)
         image = torch.from_numpy(np.ascontiguousarray(boxed.transpose(2, 0, 1))).float()

@@ -55,6 +55,7 @@ class TrainConfig:
     device: str = "auto"
     threads: int | None = None
     cache: bool = False
+    crop: int | None = None  # train on random crops of the letterboxed image: same object scale, less compute
     max_minutes: float | None = None
     resume: bool = False
     log_every: int = 20
@@ -165,7 +166,7 @@ def train(cfg: TrainConfig) -> dict:
     device = pick_device(cfg.device)
     cfg.out_dir.mkdir(parents=True, exist_ok=True)
     images = load_coco(cfg.data)[: cfg.max_images]
-    dataset = CocoDetection(images, (cfg.img_size, cfg.img_size), cfg.augment, cfg.seed, cfg.cache)
+    dataset = CocoDetection(images, (cfg.img_size, cfg.img_size), cfg.augment, cfg.seed, cfg.cache, cfg.crop)
     model = YOLOX(ModelConfig()).to(device)
     opt = torch.optim.Adam(param_groups(model, cfg.weight_decay), lr=cfg.lr)
     iters_per_epoch = math.ceil(len(dataset) / cfg.batch_size)
@@ -203,7 +204,7 @@ def train(cfg: TrainConfig) -> dict:
 
 def finish(cfg: TrainConfig, model: YOLOX, state: _State, n_images: int, device: str) -> dict:
     meta = {"training": json.dumps({"images": n_images, "epochs_done": state.epoch, "epochs": cfg.epochs,
-                                    "img_size": cfg.img_size, "train_minutes": round(state.elapsed_s / 60, 1),
+                                    "img_size": cfg.img_size, "crop": cfg.crop, "train_minutes": round(state.elapsed_s / 60, 1),
                                     "device": device, "machine": platform.processor() or platform.machine(),
                                     "data": str(cfg.data)})}  # fmt: skip
     onnx_path = export_onnx(model, cfg.out_dir / "model.onnx", (cfg.img_size, cfg.img_size), meta)

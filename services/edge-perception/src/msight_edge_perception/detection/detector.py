@@ -43,6 +43,9 @@ class DetectorSettings(BaseModel):
     max_detections: Annotated[int, Field(ge=1, le=5000)] = 300
     # onnxruntime intra-op threads; the edge box has few cores shared with alignment and tracking.
     num_threads: Annotated[int, Field(ge=1, le=64)] = 2
+    # Busy-wait between parallel sections: a little lower latency on an idle, dedicated box, but it
+    # burns the cores that alignment and tracking need, and under contention it made runs slower.
+    spin_wait: bool = False
     # Frames of any other size are skipped (a camera reconfigured behind our back breaks calibration).
     expected_frame_hw: tuple[int, int] | None = None
 
@@ -69,7 +72,7 @@ class FrameResult:
     letterbox: LetterboxInfo | None = None
 
 
-def _open_session(path: Path, num_threads: int):  # noqa: ANN202 - onnxruntime types are not exported
+def _open_session(path: Path, num_threads: int, spin_wait: bool = False):  # noqa: ANN202 - ort types are not exported
     import onnxruntime as ort
 
     if not path.is_file():
@@ -80,6 +83,7 @@ def _open_session(path: Path, num_threads: int):  # noqa: ANN202 - onnxruntime t
     opts.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
     opts.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
     opts.log_severity_level = 3
+    opts.add_session_config_entry("session.intra_op.allow_spinning", "1" if spin_wait else "0")
     try:
         return ort.InferenceSession(str(path), sess_options=opts, providers=["CPUExecutionProvider"])
     except Exception as exc:  # onnxruntime raises its own exception types for bad files
@@ -96,7 +100,7 @@ class OnnxDetector:
     def __init__(self, settings: DetectorSettings) -> None:
         self.settings = settings
         self.thresholds = settings.thresholds()
-        self.session = _open_session(settings.model_path, settings.num_threads)
+        self.session = _open_session(settings.model_path, settings.num_threads, settings.spin_wait)
         self.input_name, self.input_hw, self.fixed_batch = self._check_input()
         self.output_name = self.session.get_outputs()[0].name
         self._check_metadata()

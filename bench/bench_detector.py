@@ -1,0 +1,124 @@
+"""Detector speed on this CPU: bare ``session.run`` vs the whole per-image path, 4 cameras, fp32 vs INT8.
+
+    .venv/bin/python bench/bench_detector.py [--model M.onnx] [--threads 2] [--runs 30] [--int8] [--json]
+
+The whole path is what the service runs per frame: letterbox, session.run, decode, class-aware NMS
+(``OnnxDetector.detect_frames``). Bare and whole-path runs are interleaved (A, B, A, B, ...) so that
+load from other processes on the shared cores hits both alike; medians are reported. Without
+``--model`` it uses the shipped model, else exports a random-weight YOLOX-nano (needs torch).
+Inputs are real 1280x960 fisheye frames from ../shared/real-site when present, noise otherwise.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+from msight_edge_perception.detection.detector import DetectorSettings, OnnxDetector
+from msight_edge_perception.detection.evaluate import CAMERAS, default_model_path, frame_sets
+from msight_edge_perception.detection.letterbox import letterbox_into
+
+REAL_SITE_FRAMES = Path(__file__).resolve().parents[2] / "shared" / "real-site" / "frames"
+
+
+def load_frames(n_sets: int) -> list[dict[str, np.ndarray]]:
+    if REAL_SITE_FRAMES.is_dir():
+        sets = frame_sets(REAL_SITE_FRAMES)[: n_sets * 10 : 10]
+        return [{c: cv2.imread(str(p)) for c, p in s.items()} for s in sets]
+    rng = np.random.default_rng(0)
+    return [{c: rng.integers(0, 255, (960, 1280, 3), dtype=np.uint8) for c in CAMERAS} for _ in range(n_sets)]
+
+
+def model_path(arg: Path | None, img_size: int, tmp: Path) -> tuple[Path, str]:
+    if arg is not None:
+        return arg, "given"
+    shipped = default_model_path()
+    if shipped.is_file() and img_size == 640:
+        return shipped, "shipped (trained)"
+    from msight_train.detector.export import export_onnx
+    from msight_train.detector.model import YOLOX
+
+    return export_onnx(YOLOX().eval(), tmp / "random.onnx", (img_size, img_size)), "random weights"
+
+
+def measure(det: OnnxDetector, frames: list[dict[str, np.ndarray]], runs: int, warmup: int) -> dict[str, float]:
+    """Interleaved medians (ms): bare run (1 image), whole path (1 image), bare run (4), whole path (4 cameras)."""
+    one = {"NE": frames[0]["NE"]}
+    bare1 = np.empty((1, 3, *det.input_hw), np.float32)
+    letterbox_into(frames[0]["NE"], bare1[0])
+    bare4 = np.empty((4, 3, *det.input_hw), np.float32)
+    for i, c in enumerate(CAMERAS):
+        letterbox_into(frames[0][c], bare4[i])
+    times: dict[str, list[float]] = {"bare_1": [], "full_1": [], "bare_4": [], "full_4": []}
+    post: list[float] = []
+    for r in range(warmup + runs):
+        fs = frames[r % len(frames)]
+        one = {"NE": fs["NE"]}
+        steps = (("bare_1", lambda: det.run_raw(bare1)), ("full_1", lambda: det.detect_frames(one)),
+                 ("bare_4", lambda: det.run_raw(bare4)), ("full_4", lambda: det.detect_frames(fs)))  # fmt: skip
+        for name, fn in steps:
+            t0 = time.perf_counter()
+            fn()
+            if r >= warmup:
+                times[name].append((time.perf_counter() - t0) * 1e3)
+    raw = det.run_raw(bare1)
+    from msight_edge_perception.detection.decode import postprocess
+    from msight_edge_perception.detection.letterbox import LetterboxInfo
+
+    info = LetterboxInfo(0.5, (960, 1280), (480, 640))
+    for _ in range(runs):
+        t0 = time.perf_counter()
+        postprocess(raw[0], info, det.input_hw, det.thresholds)
+        post.append((time.perf_counter() - t0) * 1e3)
+    med = {k: round(statistics.median(v), 2) for k, v in times.items()}
+    med["decode_nms_1"] = round(statistics.median(post), 3)
+    med["ratio_full_over_bare_1"] = round(med["full_1"] / med["bare_1"], 3)
+    med["ratio_full_over_bare_4"] = round(med["full_4"] / med["bare_4"], 3)
+    med["detections_frame0"] = len(det.detect_frames(one)["NE"].detections)
+    return med
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--model", type=Path, default=None)
+    p.add_argument("--img-size", type=int, default=640)
+    p.add_argument("--threads", type=int, default=2)
+    p.add_argument("--runs", type=int, default=30)
+    p.add_argument("--warmup", type=int, default=5)
+    p.add_argument("--int8", action="store_true", help="also quantize (static QDQ) and measure the INT8 model")
+    p.add_argument("--int8-model", type=Path, default=None, help="measure this INT8 file instead of quantizing")
+    p.add_argument("--json", action="store_true")
+    args = p.parse_args(argv)
+    frames = load_frames(8)
+    with tempfile.TemporaryDirectory() as tmp:
+        path, origin = model_path(args.model, args.img_size, Path(tmp))
+        results = {"model": str(path), "weights": origin, "threads": args.threads, "runs": args.runs,
+                   "input": "real-site 1280x960" if REAL_SITE_FRAMES.is_dir() else "noise 1280x960"}  # fmt: skip
+        det = OnnxDetector(DetectorSettings(model_path=path, num_threads=args.threads))
+        results["fp32"] = measure(det, frames, args.runs, args.warmup)
+        results["fp32"]["file_mb"] = round(path.stat().st_size / 2**20, 2)
+        int8 = args.int8_model
+        if args.int8 and int8 is None:
+            from msight_edge_perception.detection.quantize import quantize_int8
+
+            int8 = quantize_int8(path, Path(tmp) / "int8.onnx", [f[c] for f in frames for c in CAMERAS][:16], det.input_hw)
+        if int8 is not None:
+            det8 = OnnxDetector(DetectorSettings(model_path=int8, num_threads=args.threads))
+            results["int8"] = measure(det8, frames, args.runs, args.warmup)
+            results["int8"]["file_mb"] = round(Path(int8).stat().st_size / 2**20, 2)
+    if args.json:
+        sys.stdout.write(json.dumps(results) + "\n")
+    else:
+        sys.stdout.write(json.dumps(results, indent=2) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
