@@ -61,8 +61,8 @@ def measure(det: OnnxDetector, frames: list[dict[str, np.ndarray]], runs: int, w
     for r in range(warmup + runs):
         fs = frames[r % len(frames)]
         one = {"NE": fs["NE"]}
-        steps = (("bare_1", lambda: det.run_raw(bare1)), ("full_1", lambda: det.detect_frames(one)),
-                 ("bare_4", lambda: det.run_raw(bare4)), ("full_4", lambda: det.detect_frames(fs)))  # fmt: skip
+        steps = (("bare_1", lambda: det.run_raw(bare1)), ("full_1", lambda one=one: det.detect_frames(one)),
+                 ("bare_4", lambda: det.run_raw(bare4)), ("full_4", lambda fs=fs: det.detect_frames(fs)))  # fmt: skip
         for name, fn in steps:
             t0 = time.perf_counter()
             fn()
