@@ -20,14 +20,13 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-from msight_shared.contracts import ObjectClass
-from msight_shared.geodesy import EnuFrame
-
 from msight_rsu_bridge import codec
 from msight_rsu_bridge.bsm import ProxyBsmEncoder
 from msight_rsu_bridge.listener import decode_objects
 from msight_rsu_bridge.phase2 import ORIGIN, synthetic_list
 from msight_rsu_bridge.sdsm import SdsmEncoder
+from msight_shared.contracts import ObjectClass
+from msight_shared.geodesy import EnuFrame
 
 
 def timed(fn: Callable[[], Any], repeat: int) -> list[float]:
@@ -58,8 +57,12 @@ def main() -> None:
     now = time.time_ns()
     sdsm_list = synthetic_list(1, 30, now, frame)
     cars = synthetic_list(1, 30, now, frame)
-    cars = cars.model_copy(update={"objects": [o.model_copy(update={"object_class": ObjectClass.CAR}) for o in cars.objects]})
-    sdsm_enc = SdsmEncoder(source_id=b"MSIT", ref_lat_deg=ORIGIN[0], ref_lon_deg=ORIGIN[1], max_bytes=2302, clock=lambda: now)
+    cars = cars.model_copy(
+        update={"objects": [o.model_copy(update={"object_class": ObjectClass.CAR}) for o in cars.objects]}
+    )
+    sdsm_enc = SdsmEncoder(
+        source_id=b"MSIT", ref_lat_deg=ORIGIN[0], ref_lon_deg=ORIGIN[1], max_bytes=2302, clock=lambda: now
+    )
     bsm_enc = ProxyBsmEncoder(confirm_after=1)
     sdsm_frame = sdsm_enc.encode(sdsm_list)
     assert len(sdsm_frame) == 1, "30 objects must fit one SDSM for this benchmark"
@@ -79,7 +82,9 @@ def main() -> None:
         "bsm30_decode": lambda: [codec.decode_message(f) for f in bsm_frames],
         "bsm30_encode_decode": lambda: [codec.decode_message(f) for f in bsm_enc.encode(cars)],
         "asn1tools_only_sdsm30_encode_decode": lambda: spec.decode(
-            "SensorDataSharingMessage", spec.encode("SensorDataSharingMessage", sdsm_value, check_constraints=True), check_constraints=True
+            "SensorDataSharingMessage",
+            spec.encode("SensorDataSharingMessage", sdsm_value, check_constraints=True),
+            check_constraints=True,
         ),
         "asn1tools_only_sdsm30_decode_unchecked": lambda: spec.decode("SensorDataSharingMessage", inner),
     }
@@ -114,7 +119,9 @@ def main() -> None:
     else:
         for name, v in c.items():
             print(f"{name:42s} p50 {v['p50']:7.3f} ms   p90 {v['p90']:7.3f} ms   runs {v['p50_runs']}")
-        print(f"SDSM {result['sdsm30_bytes']} B, BSM {result['bsm_bytes']} B; load {result['load_avg_1min']}; goals {result['goals']}")
+        print(
+            f"SDSM {result['sdsm30_bytes']} B, BSM {result['bsm_bytes']} B; load {result['load_avg_1min']}; goals {result['goals']}"
+        )
 
 
 if __name__ == "__main__":

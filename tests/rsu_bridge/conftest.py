@@ -13,7 +13,6 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-
 from msight_shared.contracts import DetectedObject, VehicleList
 from msight_shared.geodesy import EnuFrame
 
@@ -54,7 +53,7 @@ def random_objects(frame: EnuFrame, n: int, seed: int, *, spread_m: float = 150.
     rng = random.Random(seed)
     classes = ("car", "truck_bus_trailer", "motorcyclist_cyclist_pedestrian")
     out = []
-    for i in range(n):
+    for _ in range(n):
         var_e, var_n = rng.uniform(0.0, 4.0), rng.uniform(0.0, 4.0)
         cov = rng.uniform(-0.9, 0.9) * math.sqrt(var_e * var_n)
         out.append(make_object(
@@ -67,8 +66,9 @@ def random_objects(frame: EnuFrame, n: int, seed: int, *, spread_m: float = 150.
 
 
 def free_port(kind: str = "tcp") -> int:
-    from msight_rsu_bridge.phase2 import free_port as _free
     import socket
+
+    from msight_rsu_bridge.phase2 import free_port as _free
 
     return _free(socket.SOCK_STREAM if kind == "tcp" else socket.SOCK_DGRAM)
 

@@ -34,7 +34,9 @@ def test_encode_then_decode_sdsm(site_path: Path, frame) -> None:
 
 
 def test_encode_bsm_and_decode_raw(frame) -> None:
-    vehicles = make_list([make_object(frame, 1, 0, 0), make_object(frame, 2, 3, 3, object_class="motorcyclist_cyclist_pedestrian")])
+    vehicles = make_list(
+        [make_object(frame, 1, 0, 0), make_object(frame, 2, 3, 3, object_class="motorcyclist_cyclist_pedestrian")]
+    )
     enc = msight("v2x", "encode", "--format", "bsm", stdin=vehicles.to_wire())
     assert enc.returncode == 0
     lines = enc.stdout.decode().split()
@@ -46,7 +48,10 @@ def test_encode_bsm_and_decode_raw(frame) -> None:
 
 def test_decode_a_public_vector() -> None:
     out = json.loads(msight("v2x", "decode", VECTOR_BSM).stdout)
-    assert out["type"] == "BasicSafetyMessage" and out["value"]["partII"][0]["partII-Value"][0] == "SpecialVehicleExtensions"
+    assert (
+        out["type"] == "BasicSafetyMessage"
+        and out["value"]["partII"][0]["partII-Value"][0] == "SpecialVehicleExtensions"
+    )
 
 
 @pytest.mark.parametrize(
@@ -73,7 +78,20 @@ def test_encode_rejects_nan(frame) -> None:
 
 def test_eval_latency_json_and_histogram(tmp_path: Path) -> None:
     out = tmp_path / "latency.png"
-    proc = msight("eval", "latency", "--duration-s", "2", "--objects", "20", "--formats", "sdsm,bsm", "--json", "--out", str(out), timeout=180)
+    proc = msight(
+        "eval",
+        "latency",
+        "--duration-s",
+        "2",
+        "--objects",
+        "20",
+        "--formats",
+        "sdsm,bsm",
+        "--json",
+        "--out",
+        str(out),
+        timeout=180,
+    )
     assert proc.returncode == 0, proc.stderr[-2000:]
     summary = json.loads(proc.stdout)
     assert summary["lost"] == 0 and summary["messages_sent"] > 0

@@ -7,7 +7,6 @@ import random
 from pathlib import Path
 
 import pytest
-
 from msight_rsu_bridge import codec, fastuper
 
 VECTORS_JSON = Path("/work/shared/v2x/test-vectors-decoded.json")

@@ -7,7 +7,6 @@ import socket
 import time
 
 import pytest
-
 from msight_rsu_bridge import codec
 from msight_rsu_bridge.emulator import EmulatorThread, RsuEmulator, parse_address
 from msight_rsu_bridge.immediate_forward import ImmediateForward
@@ -24,7 +23,9 @@ def sdsm_frames(frame, n_objects: int = 3) -> list[bytes]:
 
 
 def datagram(payload: bytes, msg_type: str = "SDSM") -> bytes:
-    return ImmediateForward(msg_type=msg_type, psid=0x8010, priority=7, tx_mode="CONT", tx_channel=183, payload=payload).to_datagram()
+    return ImmediateForward(
+        msg_type=msg_type, psid=0x8010, priority=7, tx_mode="CONT", tx_channel=183, payload=payload
+    ).to_datagram()
 
 
 def wait_for(predicate, timeout_s: float = 5.0) -> bool:
@@ -100,7 +101,11 @@ def test_random_and_truncated_datagrams_never_stop_the_emulator(frame) -> None:
             for data in bad:
                 send(emu.address, data)
             send(emu.address, good)
-            assert wait_for(lambda: lst.stats.sdsm >= 1 and emu.emulator.stats.received == len(bad) + 1), (len(bad), emu.emulator.stats, lst.stats)
+            assert wait_for(lambda: lst.stats.sdsm >= 1 and emu.emulator.stats.received == len(bad) + 1), (
+                len(bad),
+                emu.emulator.stats,
+                lst.stats,
+            )
             stats = emu.emulator.stats
             assert stats.malformed_datagram + stats.malformed_payload + stats.forwarded == len(bad) + 1
             assert stats.malformed_datagram > 100
@@ -109,7 +114,9 @@ def test_random_and_truncated_datagrams_never_stop_the_emulator(frame) -> None:
 def test_listener_counts_malformed_payloads_and_keeps_going(frame) -> None:
     payload = sdsm_frames(frame)[0]
     rng = random.Random(5)
-    junk = [rng.randbytes(rng.randrange(1, 120)) for _ in range(100)] + [payload[:cut] for cut in range(1, len(payload) - 1)]
+    junk = [rng.randbytes(rng.randrange(1, 120)) for _ in range(100)] + [
+        payload[:cut] for cut in range(1, len(payload) - 1)
+    ]
     with V2XListener() as lst:
         for data in junk:
             send(lst.address, data)
@@ -154,7 +161,17 @@ def test_listener_measures_latency_from_records(frame) -> None:
         assert lst.stats.malformed_records == 1
 
 
-@pytest.mark.parametrize(("text", "ok"), [("127.0.0.1:1516", True), ("localhost:0", True), ("1516", False), (":80", False), ("h:99999", False), ("h:x", False)])
+@pytest.mark.parametrize(
+    ("text", "ok"),
+    [
+        ("127.0.0.1:1516", True),
+        ("localhost:0", True),
+        ("1516", False),
+        (":80", False),
+        ("h:99999", False),
+        ("h:x", False),
+    ],
+)
 def test_parse_address(text: str, ok: bool) -> None:
     if ok:
         assert parse_address(text)[1] == int(text.rsplit(":", 1)[1])
@@ -172,7 +189,9 @@ def test_emulator_refuses_bad_parameters(kw, message) -> None:
 def test_decode_objects_of_a_bsm_vector() -> None:
     from msight_rsu_bridge.listener import decode_objects
 
-    raw = bytes.fromhex("00143d604043030280ffdbfba868b3584ec40824646400320032000c888fc834e37fff0aaa960fa0040d082408801148d693a431ad275c7c6b49d9e8d693b60e")
+    raw = bytes.fromhex(
+        "00143d604043030280ffdbfba868b3584ec40824646400320032000c888fc834e37fff0aaa960fa0040d082408801148d693a431ad275c7c6b49d9e8d693b60e"
+    )
     frame_, objects = decode_objects(raw)
     assert frame_.message_id == codec.BSM_ID and objects[0].temp_id == "010c0c0a"
     assert objects[0].lat_deg == pytest.approx(3.8954961) and objects[0].speed_mps == pytest.approx(2.0)

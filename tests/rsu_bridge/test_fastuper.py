@@ -6,7 +6,6 @@ import random
 from typing import Any
 
 import pytest
-
 from msight_rsu_bridge import codec, fastuper
 
 S = fastuper.schema()
@@ -64,9 +63,15 @@ def random_opt(rng: random.Random) -> tuple[str, dict[str, Any]]:
         if maybe(rng):
             v["lights"] = rbits(rng, 9)
         if maybe(rng):
-            v["vehAttitude"] = {"pitch": rint(rng, "PitchDetected"), "roll": rint(rng, "RollDetected"), "yaw": rint(rng, "YawDetected")}
+            v["vehAttitude"] = {
+                "pitch": rint(rng, "PitchDetected"),
+                "roll": rint(rng, "RollDetected"),
+                "yaw": rint(rng, "YawDetected"),
+            }
         if maybe(rng):
-            v["vehAttitudeConfidence"] = {k: renum(rng, "HeadingConfidence") for k in ("pitchConfidence", "rollConfidence", "yawConfidence")}
+            v["vehAttitudeConfidence"] = {
+                k: renum(rng, "HeadingConfidence") for k in ("pitchConfidence", "rollConfidence", "yawConfidence")
+            }
         if maybe(rng):
             v["vehAngVel"] = {"pitchRate": rint(rng, "PitchRate"), "rollRate": rint(rng, "RollRate")}
         if maybe(rng):
@@ -81,7 +86,10 @@ def random_opt(rng: random.Random) -> tuple[str, dict[str, Any]]:
         if maybe(rng):
             v["height"] = rint(rng, "VehicleHeight")
         if maybe(rng):
-            a = {"vehicleWidthConfidence": renum(rng, "SizeValueConfidence"), "vehicleLengthConfidence": renum(rng, "SizeValueConfidence")}
+            a = {
+                "vehicleWidthConfidence": renum(rng, "SizeValueConfidence"),
+                "vehicleLengthConfidence": renum(rng, "SizeValueConfidence"),
+            }
             if maybe(rng):
                 a["vehicleHeightConfidence"] = renum(rng, "SizeValueConfidence")
             v["vehicleSizeConfidence"] = a
@@ -95,7 +103,13 @@ def random_opt(rng: random.Random) -> tuple[str, dict[str, Any]]:
         if maybe(rng):
             v["basicType"] = renum(rng, "PersonalDeviceUserType")
         if maybe(rng):
-            alt, type_name = rng.choice([("human", "HumanPropelledType"), ("animal", "AnimalPropelledType"), ("motor", "MotorizedPropelledType")])
+            alt, type_name = rng.choice(
+                [
+                    ("human", "HumanPropelledType"),
+                    ("animal", "AnimalPropelledType"),
+                    ("motor", "MotorizedPropelledType"),
+                ]
+            )
             v["propulsion"] = (alt, renum(rng, type_name))
         if maybe(rng):
             v["attachment"] = renum(rng, "Attachment")
@@ -103,7 +117,10 @@ def random_opt(rng: random.Random) -> tuple[str, dict[str, Any]]:
             v["radius"] = rint(rng, "AttachmentRadius")
         return kind, v
     size: dict[str, Any] = {"width": rint(rng, "SizeValue"), "length": rint(rng, "SizeValue")}
-    conf: dict[str, Any] = {"widthConfidence": renum(rng, "SizeValueConfidence"), "lengthConfidence": renum(rng, "SizeValueConfidence")}
+    conf: dict[str, Any] = {
+        "widthConfidence": renum(rng, "SizeValueConfidence"),
+        "lengthConfidence": renum(rng, "SizeValueConfidence"),
+    }
     if maybe(rng):
         size["height"] = rint(rng, "SizeValue")
     if maybe(rng):
@@ -149,7 +166,10 @@ def random_bsm(rng: random.Random) -> dict[str, Any]:
     }  # fmt: skip
     v: dict[str, Any] = {"coreData": core}
     if maybe(rng):
-        v["partII"] = [{"partII-Id": rint(rng, "PartII-Id"), "partII-Value": rng.randbytes(rng.randint(1, 200))} for _ in range(rng.randint(1, 8))]
+        v["partII"] = [
+            {"partII-Id": rint(rng, "PartII-Id"), "partII-Value": rng.randbytes(rng.randint(1, 200))}
+            for _ in range(rng.randint(1, 8))
+        ]
     return v
 
 

@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 import pytest
-
 from msight_rsu_bridge.immediate_forward import ImmediateForward, ImmediateForwardError, parse
 
-MESSAGE = ImmediateForward(msg_type="SDSM", psid=0x8010, priority=7, tx_mode="CONT", tx_channel=183, payload=bytes.fromhex("00290a0102"))
+MESSAGE = ImmediateForward(
+    msg_type="SDSM", psid=0x8010, priority=7, tx_mode="CONT", tx_channel=183, payload=bytes.fromhex("00290a0102")
+)
 TEXT = (
     "Version=0.7\nType=SDSM\nPSID=0x8010\nPriority=7\nTxMode=CONT\nTxChannel=183\nTxInterval=0\n"
     "DeliveryStart=\nDeliveryStop=\nSignature=False\nEncryption=False\nPayload=00290A0102\n"

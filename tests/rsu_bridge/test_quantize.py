@@ -5,7 +5,6 @@ from __future__ import annotations
 import math
 
 import pytest
-
 from msight_rsu_bridge import quantize as q
 
 
@@ -32,7 +31,14 @@ def test_covariance_axes(cov, major, minor, orientation) -> None:
 
 @pytest.mark.parametrize(
     ("sigma_m", "expected", "clamped"),
-    [(0.003, "a1cm", 0), (0.05, "a20cm", 0), (0.4, "a1m", 0), (1.0, "a5m", 0), (150.0, "a500m", 0), (300.0, "unavailable", 1)],
+    [
+        (0.003, "a1cm", 0),
+        (0.05, "a20cm", 0),
+        (0.4, "a1m", 0),
+        (1.0, "a5m", 0),
+        (150.0, "a500m", 0),
+        (300.0, "unavailable", 1),
+    ],
 )
 def test_position_confidence_bounds_the_95_percent_ellipse(sigma_m, expected, clamped) -> None:
     clamps = q.ClampCounter()

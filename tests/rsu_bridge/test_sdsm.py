@@ -5,7 +5,6 @@ from __future__ import annotations
 import math
 
 import pytest
-
 from msight_rsu_bridge import codec
 from msight_rsu_bridge.quantize import ddatetime_to_ns
 from msight_rsu_bridge.sdsm import SdsmEncoder, decode_sdsm
@@ -16,7 +15,12 @@ STAMP_NS = T0_NS + 7_000_000  # the bridge encodes 7 ms after publication
 
 
 def encoder(**kw) -> SdsmEncoder:
-    args = {"source_id": b"\x01\x02\x03\x04", "ref_lat_deg": ORIGIN[0], "ref_lon_deg": ORIGIN[1], "clock": lambda: STAMP_NS}
+    args = {
+        "source_id": b"\x01\x02\x03\x04",
+        "ref_lat_deg": ORIGIN[0],
+        "ref_lon_deg": ORIGIN[1],
+        "clock": lambda: STAMP_NS,
+    }
     args.update(kw)
     return SdsmEncoder(**args)
 
@@ -38,7 +42,10 @@ def test_message_fields(frame) -> None:
     assert common["measurementTime"] == -47  # capture is 40 ms before publication, 47 ms before the stamp
     assert common["speed"] == 556 and common["heading"] == 9876
     assert common["posConfidence"] == {"pos": "a2m", "elevation": "unavailable"}
-    assert v["objects"][0]["detObjOptData"] == ("detVeh", {"vehicleClass": 10, "classConf": 87, "size": {"width": 187, "length": 461}})
+    assert v["objects"][0]["detObjOptData"] == (
+        "detVeh",
+        {"vehicleClass": 10, "classConf": 87, "size": {"width": 187, "length": 461}},
+    )
 
 
 @pytest.mark.parametrize("seed", range(5))
@@ -67,7 +74,14 @@ def test_round_trip_within_quantisation(frame, seed: int) -> None:
 
 @pytest.mark.parametrize(
     ("n", "max_objects", "max_bytes", "messages"),
-    [(1, 48, 1200, 1), (48, 48, 2302, 1), (49, 48, 2302, 2), (100, 48, 2302, 3), (256, 256, 2302, 3), (50, 10, 2302, 5)],
+    [
+        (1, 48, 1200, 1),
+        (48, 48, 2302, 1),
+        (49, 48, 2302, 2),
+        (100, 48, 2302, 3),
+        (256, 256, 2302, 3),
+        (50, 10, 2302, 5),
+    ],
 )
 def test_split_by_count_and_size(frame, n, max_objects, max_bytes, messages) -> None:
     objects = random_objects(frame, n, n)
@@ -133,7 +147,10 @@ def test_missing_size_is_not_sent(frame) -> None:
     assert "size" not in v["objects"][0]["detObjOptData"][1]
 
 
-@pytest.mark.parametrize(("kw", "message"), [({"source_id": b"123"}, "4 octets"), ({"max_objects": 0}, "max_objects"), ({"max_objects": 257}, "max_objects")])
+@pytest.mark.parametrize(
+    ("kw", "message"),
+    [({"source_id": b"123"}, "4 octets"), ({"max_objects": 0}, "max_objects"), ({"max_objects": 257}, "max_objects")],
+)
 def test_bad_configuration(kw, message) -> None:
     with pytest.raises(ValueError, match=message):
         encoder(**kw)

@@ -8,13 +8,11 @@ import time
 from pathlib import Path
 
 import pytest
-
-from msight_shared.site import load_site
-
 from msight_rsu_bridge import codec
 from msight_rsu_bridge.immediate_forward import parse
 from msight_rsu_bridge.service import Bridge
 from msight_rsu_bridge.settings import Settings
+from msight_shared.site import load_site
 
 from .conftest import SITE_ID, make_list, make_object, random_objects
 
@@ -54,14 +52,19 @@ def test_every_message_goes_to_every_rsu_with_per_type_parameters(site_path, rsu
     bridge = bridge_for(site_path, rsu_sockets, formats=["sdsm", "bsm"], bsm={"confirm_after": 1, "channel": 172, "psid": "0x20"},
                         sdsm={"psid": "0x8010", "channel": 183, "priority": 5, "tx_mode": "ALT"})  # fmt: skip
     try:
-        objects = [make_object(frame, 1, 1.0, 2.0), make_object(frame, 2, -3.0, 4.0, object_class="motorcyclist_cyclist_pedestrian")]
+        objects = [
+            make_object(frame, 1, 1.0, 2.0),
+            make_object(frame, 2, -3.0, 4.0, object_class="motorcyclist_cyclist_pedestrian"),
+        ]
         bridge.handle_payload(make_list(objects).to_wire())
         for sock in rsu_sockets:
             messages = [parse(d) for d in drain(sock)]
             kinds = sorted((m.msg_type, m.psid, m.tx_channel, m.priority, m.tx_mode) for m in messages)
             assert kinds == [("BSM", 0x20, 172, 7, "CONT"), ("SDSM", 0x8010, 183, 5, "ALT")]
             for m in messages:
-                assert codec.decode_message(m.payload).message_id == (codec.SDSM_ID if m.msg_type == "SDSM" else codec.BSM_ID)
+                assert codec.decode_message(m.payload).message_id == (
+                    codec.SDSM_ID if m.msg_type == "SDSM" else codec.BSM_ID
+                )
         status = bridge.status()
         assert status["messages"] == {"sdsm": 1, "bsm": 1}
         assert status["datagrams_sent"] == 4 and status["drops"] == 0

@@ -7,11 +7,9 @@ import sys
 from pathlib import Path
 
 import pytest
-
-from msight_shared.config_errors import ConfigError
-
 from msight_rsu_bridge.main import main
 from msight_rsu_bridge.settings import load_settings
+from msight_shared.config_errors import ConfigError
 
 
 def write(tmp_path: Path, text: str) -> Path:

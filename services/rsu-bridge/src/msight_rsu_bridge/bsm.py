@@ -21,9 +21,6 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import Any
 
-from msight_shared.contracts import ObjectClass, VehicleList
-from msight_shared.geodesy import EnuFrame
-
 from msight_rsu_bridge import codec
 from msight_rsu_bridge.objects import (
     VEHICLE_CLASS_CAR,
@@ -45,6 +42,8 @@ from msight_rsu_bridge.quantize import (
     units_to_latlon,
     units_to_speed,
 )
+from msight_shared.contracts import ObjectClass, VehicleList
+from msight_shared.geodesy import EnuFrame
 
 VEHICLE_CLASSES = (ObjectClass.CAR, ObjectClass.TRUCK_BUS_TRAILER)
 _UNAVAILABLE_ACCEL = {"long": 2001, "lat": 2001, "vert": -127, "yaw": 0}
@@ -176,7 +175,9 @@ class ProxyBsmEncoder:
         message: dict[str, Any] = {"coreData": core}
         if self._include_class:
             cls = VEHICLE_CLASS_TRUCK if obj.object_class is ObjectClass.TRUCK_BUS_TRAILER else VEHICLE_CLASS_CAR
-            message["partII"] = [{"partII-Id": 2, "partII-Value": ("SupplementalVehicleExtensions", {"classification": cls})}]
+            message["partII"] = [
+                {"partII-Id": 2, "partII-Value": ("SupplementalVehicleExtensions", {"classification": cls})}
+            ]
         return message
 
 

@@ -24,18 +24,18 @@ def register_encode(parser: argparse.ArgumentParser) -> None:
 
 
 def _encode(args: argparse.Namespace) -> int:
-    from pydantic import ValidationError
-
-    from msight_shared.contracts import VehicleList
-
     from msight_rsu_bridge.bsm import ProxyBsmEncoder
     from msight_rsu_bridge.sdsm import SdsmEncoder
+    from msight_shared.contracts import VehicleList
+    from pydantic import ValidationError
 
     try:
         vehicles = VehicleList.from_wire(sys.stdin.buffer.read())
     except ValidationError as exc:
         err = exc.errors()[0]
-        sys.stderr.write(f"msight v2x encode: error: not a valid VehicleList: {err['msg']} at {'.'.join(map(str, err['loc']))}\n")
+        sys.stderr.write(
+            f"msight v2x encode: error: not a valid VehicleList: {err['msg']} at {'.'.join(map(str, err['loc']))}\n"
+        )
         return 2
     if args.format == "sdsm":
         if args.site:
@@ -84,7 +84,11 @@ def _decode(args: argparse.Namespace) -> int:
             payload = bytes.fromhex(text.strip())
             if args.objects:
                 frame, objects = decode_objects(payload, now_ns=time.time_ns())
-                out: Any = {"messageId": frame.message_id, "type": frame.type_name, "objects": [o.to_json() for o in objects]}
+                out: Any = {
+                    "messageId": frame.message_id,
+                    "type": frame.type_name,
+                    "objects": [o.to_json() for o in objects],
+                }
             else:
                 frame = codec.decode_message(payload)
                 out = {"messageId": frame.message_id, "type": frame.type_name, "value": codec.to_jsonable(frame.value)}
@@ -98,7 +102,9 @@ def _decode(args: argparse.Namespace) -> int:
 
 def register_listen(parser: argparse.ArgumentParser) -> None:
     """Vehicle side: decode MessageFrames arriving over UDP; measure phase-2 latency with --measure."""
-    parser.add_argument("--listen", default="127.0.0.1:46801", help="HOST:PORT where the RSU (emulator) forwards payloads")
+    parser.add_argument(
+        "--listen", default="127.0.0.1:46801", help="HOST:PORT where the RSU (emulator) forwards payloads"
+    )
     parser.add_argument("--measure", help="HOST:PORT for the bridge's latency records (its measurement: setting)")
     parser.add_argument("--duration-s", type=float, default=None, help="stop after this long (default: until Ctrl-C)")
     parser.add_argument("--print", dest="print_objects", action="store_true", help="print every decoded object as JSON")
@@ -110,7 +116,6 @@ def _listen(args: argparse.Namespace) -> int:
     import threading
 
     import numpy as np
-
     from msight_rsu_bridge.emulator import parse_address
     from msight_rsu_bridge.listener import V2XListener
 
@@ -172,8 +177,15 @@ def _latency(args: argparse.Namespace) -> int:
     from msight_rsu_bridge.phase2 import histogram, run_phase2
 
     formats = tuple(f.strip() for f in args.formats.split(",") if f.strip())
-    if not formats or any(f not in ("sdsm", "bsm") for f in formats) or not 0 < args.duration_s <= 600 or args.objects < 1:
-        sys.stderr.write("msight eval latency: error: --formats from sdsm,bsm; 0 < --duration-s <= 600; --objects >= 1\n")
+    if (
+        not formats
+        or any(f not in ("sdsm", "bsm") for f in formats)
+        or not 0 < args.duration_s <= 600
+        or args.objects < 1
+    ):
+        sys.stderr.write(
+            "msight eval latency: error: --formats from sdsm,bsm; 0 < --duration-s <= 600; --objects >= 1\n"
+        )
         return 2
     result = run_phase2(duration_s=args.duration_s, rate_hz=args.rate_hz, n_objects=args.objects, formats=formats,
                         delay_ms=args.delay_ms, loss=args.loss)  # fmt: skip

@@ -76,7 +76,16 @@ def _asn1_errors() -> tuple[type[BaseException], ...]:
     # its bit reader (index, value, arithmetic) or as NotImplementedError for encodings it does
     # not support (e.g. normally-small lengths > 64, found by the fuzz test): all mean "not a
     # message this codec can decode".
-    return (asn1tools.Error, ValueError, IndexError, KeyError, TypeError, ArithmeticError, AttributeError, NotImplementedError)
+    return (
+        asn1tools.Error,
+        ValueError,
+        IndexError,
+        KeyError,
+        TypeError,
+        ArithmeticError,
+        AttributeError,
+        NotImplementedError,
+    )
 
 
 def encode_type_reference(type_name: str, value: Any) -> bytes:

@@ -46,7 +46,9 @@ class EmulatorStats:
 class RsuEmulator:
     """The emulator's logic, independent of sockets: ``check`` one datagram, ``transmit`` the result."""
 
-    def __init__(self, forward: list[Address], *, delay_ms: float = 0.0, loss: float = 0.0, seed: int | None = None) -> None:
+    def __init__(
+        self, forward: list[Address], *, delay_ms: float = 0.0, loss: float = 0.0, seed: int | None = None
+    ) -> None:
         if not 0.0 <= loss <= 1.0:
             raise ValueError(f"loss must be a probability in [0, 1], got {loss}")
         if delay_ms < 0.0:
@@ -124,8 +126,13 @@ class _Protocol(asyncio.DatagramProtocol):
         self.emulator.stats.send_errors += 1
 
 
-async def serve(emulator: RsuEmulator, listen: Address, stop: asyncio.Event, ready: threading.Event | None = None,
-                bound: list[Address] | None = None) -> None:
+async def serve(
+    emulator: RsuEmulator,
+    listen: Address,
+    stop: asyncio.Event,
+    ready: threading.Event | None = None,
+    bound: list[Address] | None = None,
+) -> None:
     """Receive on ``listen`` until ``stop`` is set. ``bound`` gets the actual address (port 0 -> free port)."""
     codec.warm_up()  # compile before the first datagram, not on it
     loop = asyncio.get_running_loop()
@@ -142,8 +149,13 @@ async def serve(emulator: RsuEmulator, listen: Address, stop: asyncio.Event, rea
             bound.append(transport.get_extra_info("sockname")[:2])
         if ready is not None:
             ready.set()
-        log.info("RSU emulator listening on %s:%d, forwarding to %s (delay %.1f ms, loss %.3f)",
-                 *listen, emulator.forward, emulator.delay_s * 1000.0, emulator.loss)
+        log.info(
+            "RSU emulator listening on %s:%d, forwarding to %s (delay %.1f ms, loss %.3f)",
+            *listen,
+            emulator.forward,
+            emulator.delay_s * 1000.0,
+            emulator.loss,
+        )
         await stop.wait()
     finally:
         transport.close()
@@ -253,6 +265,8 @@ if __name__ == "__main__":
     import sys
 
     logging.basicConfig(level=logging.INFO, stream=sys.stderr, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
-    _parser = argparse.ArgumentParser(prog="python -m msight_rsu_bridge.emulator", description="RSU 4.1 Immediate Forward emulator")
+    _parser = argparse.ArgumentParser(
+        prog="python -m msight_rsu_bridge.emulator", description="RSU 4.1 Immediate Forward emulator"
+    )
     add_arguments(_parser)
     sys.exit(run_from_args(_parser.parse_args()))

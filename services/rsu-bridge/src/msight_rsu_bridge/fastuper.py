@@ -35,7 +35,9 @@ class _Schema:
     def __init__(self, types: dict[str, Any]) -> None:
         self._types = types
         self.int: dict[str, tuple[int, int, int]] = {}  # name -> (lo, hi, bits)
-        self.enum: dict[str, tuple[dict[str, int], list[str], int, bool]] = {}  # name -> (index, names, bits, extensible)
+        self.enum: dict[
+            str, tuple[dict[str, int], list[str], int, bool]
+        ] = {}  # name -> (index, names, bits, extensible)
         for name, t in types.items():
             if t["type"] == "INTEGER" and t.get("restricted-to"):
                 lo, hi = t["restricted-to"][0]
@@ -261,7 +263,9 @@ def _get_bits_fixed(r: _Reader, n: int) -> tuple[bytes, int]:
 
 
 # --- SensorDataSharingMessage ----------------------------------------------------------------
-_SDSM_KEYS = frozenset({"msgCnt", "sourceID", "equipmentType", "sDSMTimeStamp", "refPos", "refPosXYConf", "refPosElConf", "objects"})
+_SDSM_KEYS = frozenset(
+    {"msgCnt", "sourceID", "equipmentType", "sDSMTimeStamp", "refPos", "refPosXYConf", "refPosElConf", "objects"}
+)
 _COMMON_OPT = ("speedZ", "speedConfidenceZ", "accel4way", "accCfdX", "accCfdY", "accCfdZ", "accCfdYaw")
 _COMMON_KEYS = frozenset({"objType", "objTypeCfd", "objectID", "measurementTime", "timeConfidence", "pos",
                           "posConfidence", "speed", "speedConfidence", "heading", "headingConf", *_COMMON_OPT})  # fmt: skip
@@ -479,7 +483,10 @@ def _get_object(r: _Reader, s: _Schema) -> Value:
     if has_z:
         pos["offsetZ"] = _get_int(r, s, "ObjectDistance")
     c["pos"] = pos
-    c["posConfidence"] = {"pos": _get_enum(r, s, "PositionConfidence"), "elevation": _get_enum(r, s, "ElevationConfidence")}
+    c["posConfidence"] = {
+        "pos": _get_enum(r, s, "PositionConfidence"),
+        "elevation": _get_enum(r, s, "ElevationConfidence"),
+    }
     c["speed"] = _get_int(r, s, "Speed")
     c["speedConfidence"] = _get_enum(r, s, "SpeedConfidence")
     if present & 0x40:
@@ -522,7 +529,9 @@ def _get_veh(r: _Reader, s: _Schema) -> Value:
         v["vehAttitude"] = {"pitch": _get_int(r, s, "PitchDetected"), "roll": _get_int(r, s, "RollDetected"),
                             "yaw": _get_int(r, s, "YawDetected")}  # fmt: skip
     if present & 0x80:
-        v["vehAttitudeConfidence"] = {k: _get_enum(r, s, "HeadingConfidence") for k in ("pitchConfidence", "rollConfidence", "yawConfidence")}
+        v["vehAttitudeConfidence"] = {
+            k: _get_enum(r, s, "HeadingConfidence") for k in ("pitchConfidence", "rollConfidence", "yawConfidence")
+        }
     if present & 0x40:
         v["vehAngVel"] = {"pitchRate": _get_int(r, s, "PitchRate"), "rollRate": _get_int(r, s, "RollRate")}
     if present & 0x20:
@@ -577,7 +586,10 @@ def _get_obst(r: _Reader, s: _Schema) -> Value:
     if has_h:
         size["height"] = _get_int(r, s, "SizeValue")
     has_hc = r.get(1)
-    conf: Value = {"widthConfidence": _get_enum(r, s, "SizeValueConfidence"), "lengthConfidence": _get_enum(r, s, "SizeValueConfidence")}
+    conf: Value = {
+        "widthConfidence": _get_enum(r, s, "SizeValueConfidence"),
+        "lengthConfidence": _get_enum(r, s, "SizeValueConfidence"),
+    }
     if has_hc:
         conf["heightConfidence"] = _get_enum(r, s, "SizeValueConfidence")
     return {"obstSize": size, "obstSizeConfidence": conf}
@@ -684,7 +696,9 @@ def decode_bsm(data: bytes) -> Value:
         out["partII"] = items
     if has_regional:
         n = r.get(2) + 1
-        out["regional"] = [{"regionId": _get_int(r, s, "RegionId"), "regExtValue": bytes(r.octets(r.length()))} for _ in range(n)]
+        out["regional"] = [
+            {"regionId": _get_int(r, s, "RegionId"), "regExtValue": bytes(r.octets(r.length()))} for _ in range(n)
+        ]
     return out
 
 

@@ -16,13 +16,12 @@ import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
 
-from msight_shared.geodesy import EnuFrame
-
 from msight_rsu_bridge import codec
 from msight_rsu_bridge.bsm import decode_bsm
 from msight_rsu_bridge.measurement import LatencyMatcher, digest, unpack_record
 from msight_rsu_bridge.objects import V2XObject
 from msight_rsu_bridge.sdsm import decode_sdsm
+from msight_shared.geodesy import EnuFrame
 
 log = logging.getLogger("msight.rsu_bridge.listener")
 
@@ -45,7 +44,9 @@ class ListenerStats:
         return asdict(self)
 
 
-def decode_objects(payload: bytes, *, frame: EnuFrame | None = None, now_ns: int | None = None) -> tuple[codec.DecodedFrame, list[V2XObject]]:
+def decode_objects(
+    payload: bytes, *, frame: EnuFrame | None = None, now_ns: int | None = None
+) -> tuple[codec.DecodedFrame, list[V2XObject]]:
     """One UPER MessageFrame -> (frame, objects); raises V2XCodecError for anything undecodable."""
     decoded = codec.decode_message(payload)
     try:

@@ -1,7 +1,8 @@
 """``msight-rsu-bridge --config FILE.yaml``: run the bridge until SIGTERM/SIGINT.
 
 Exit status: 0 after a clean stop, 2 for a bad configuration (one line naming file, field, fix),
-1 when zenoh cannot be reached.
+1 when zenoh cannot be reached. ``--healthcheck`` (container healthchecks) exits 0 when this
+site's rsu-bridge presence is visible on zenoh, else 1.
 """
 
 from __future__ import annotations
@@ -14,8 +15,13 @@ import sys
 import threading
 from collections.abc import Sequence
 from importlib.metadata import PackageNotFoundError, version
+from typing import TYPE_CHECKING
 
 from msight_shared.config_errors import ConfigError
+
+if TYPE_CHECKING:
+    from msight_rsu_bridge.settings import Settings
+    from msight_shared.site import SiteConfig
 
 log = logging.getLogger("msight.rsu_bridge")
 
@@ -30,13 +36,15 @@ def _version() -> str:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="msight-rsu-bridge", description="VehicleList -> SDSM / Proxy-BSM -> RSU")
     parser.add_argument("--config", required=True, help="rsu-bridge YAML file")
+    parser.add_argument("--healthcheck", action="store_true", help="exit 0 if a running instance is alive on zenoh")
     parser.add_argument("-v", "--verbose", action="store_true")
     args = parser.parse_args(argv)
+    if args.healthcheck:
+        return _healthcheck(args.config)
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO, stream=sys.stderr,
-                        format="%(asctime)s %(levelname)s %(name)s: %(message)s")
-    from msight_shared.site import load_site
-
+                        format="%(asctime)s %(levelname)s %(name)s: %(message)s")  # fmt: skip
     from msight_rsu_bridge.settings import load_settings
+    from msight_shared.site import load_site
 
     try:
         settings = load_settings(args.config)
@@ -50,15 +58,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     return serve(settings, site, stop)
 
 
-def serve(settings, site, stop: threading.Event) -> int:  # type: ignore[no-untyped-def]
+def serve(settings: Settings, site: SiteConfig, stop: threading.Event) -> int:
     """Subscribe, declare presence, report status every ``status_interval_s`` until ``stop``."""
     import zenoh
-
+    from msight_rsu_bridge.service import SERVICE, Bridge, status_key
     from msight_shared import keys
     from msight_shared.presence import declare_presence
     from msight_shared.zenoh_config import open_session
-
-    from msight_rsu_bridge.service import SERVICE, Bridge, status_key
 
     bridge = Bridge(settings, site)
     try:
@@ -74,7 +80,7 @@ def serve(settings, site, stop: threading.Event) -> int:  # type: ignore[no-unty
         queryable = session.declare_queryable(skey, lambda query: query.reply(skey, json.dumps(bridge.status())))
         presence = declare_presence(session, scope=site.id, service=SERVICE, version=_version())
         log.info("rsu-bridge ready: %s -> %s via %s", key, ",".join(settings.formats),
-                 [f"{r.host}:{r.port}" for r in bridge.rsus] or "no RSU")
+                 [f"{r.host}:{r.port}" for r in bridge.rsus] or "no RSU")  # fmt: skip
         while not stop.wait(settings.status_interval_s):
             log.info("status %s", json.dumps(bridge.status(), sort_keys=True))
         presence.undeclare()
@@ -85,6 +91,24 @@ def serve(settings, site, stop: threading.Event) -> int:  # type: ignore[no-unty
         session.close()
         bridge.close()
     return 0
+
+
+def _healthcheck(config: str) -> int:
+    """For container healthchecks: is this site's rsu-bridge presence visible on zenoh?"""
+    from msight_rsu_bridge.service import SERVICE
+    from msight_rsu_bridge.settings import load_settings
+    from msight_shared.presence import is_alive
+    from msight_shared.site import load_site
+    from msight_shared.zenoh_config import open_session
+
+    try:
+        settings = load_settings(config)
+        site_id = load_site(settings.site).id
+        with open_session(settings.zenoh.model_copy(update={"mode": "client"})) as session:
+            return 0 if is_alive(session, scope=site_id, service=SERVICE, timeout_s=2.0) else 1
+    except Exception as exc:  # any failure means "not healthy", said in one line
+        sys.stderr.write(f"unhealthy: {exc}\n")
+        return 1
 
 
 def run() -> None:

@@ -25,7 +25,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-
 from msight_shared.contracts import DetectedObject, ObjectClass, VehicleList
 from msight_shared.geodesy import EnuFrame
 
@@ -52,7 +51,12 @@ def write_site(folder: Path, site_id: str = SITE_ID) -> Path:
 
 def synthetic_list(seq: int, n_objects: int, t_ns: int, frame: EnuFrame, site_id: str = SITE_ID) -> VehicleList:
     """``n_objects`` road users circling the roundabout (radius 20-60 m), deterministic in ``seq``."""
-    classes = (ObjectClass.CAR, ObjectClass.CAR, ObjectClass.TRUCK_BUS_TRAILER, ObjectClass.MOTORCYCLIST_CYCLIST_PEDESTRIAN)
+    classes = (
+        ObjectClass.CAR,
+        ObjectClass.CAR,
+        ObjectClass.TRUCK_BUS_TRAILER,
+        ObjectClass.MOTORCYCLIST_CYCLIST_PEDESTRIAN,
+    )
     i = np.arange(n_objects)
     radius = 20.0 + 40.0 * (i % 7) / 6.0
     speed = 5.0 + (i % 5)
@@ -66,7 +70,10 @@ def synthetic_list(seq: int, n_objects: int, t_ns: int, frame: EnuFrame, site_id
             track_id=int(k) + 1,
             object_class=classes[int(k) % 4],
             class_confidence=0.9,
-            lat_deg=float(lat[k]), lon_deg=float(lon[k]), x_m=float(x[k]), y_m=float(y[k]),
+            lat_deg=float(lat[k]),
+            lon_deg=float(lon[k]),
+            x_m=float(x[k]),
+            y_m=float(y[k]),
             heading_deg=float(heading[k]),
             speed_mps=float(speed[k]),
             length_m=4.6 if classes[int(k) % 4] is ObjectClass.CAR else 9.0,
@@ -136,7 +143,14 @@ def _router(port: int) -> Any:
     return open_session(ZenohSettings(mode="router", listen=[f"tcp/127.0.0.1:{port}"]))
 
 
-def wait_alive(session: Any, scope: str, service: str, proc: subprocess.Popen[bytes] | None, timeout_s: float, log_path: Path | None = None) -> None:
+def wait_alive(
+    session: Any,
+    scope: str,
+    service: str,
+    proc: subprocess.Popen[bytes] | None,
+    timeout_s: float,
+    log_path: Path | None = None,
+) -> None:
     """Wait for a service's liveliness token; fail fast (with its log) if the process died."""
     from msight_shared.presence import is_alive
 
@@ -166,7 +180,11 @@ def run_phase2(
     from msight_rsu_bridge.service import SERVICE, status_key
 
     with ExitStack() as stack:
-        folder = Path(workdir) if workdir is not None else Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="msight-phase2-")))
+        folder = (
+            Path(workdir)
+            if workdir is not None
+            else Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="msight-phase2-")))
+        )
         site_path = write_site(folder)
         frame = EnuFrame(*ORIGIN)
         zport, rsu_port = free_port(), free_port(socket.SOCK_DGRAM)
@@ -174,21 +192,28 @@ def run_phase2(
         lhost, lport = listener.address
         mhost, mport = listener.measure_address  # type: ignore[misc]
         config = folder / "rsu-bridge.yaml"
-        config.write_text(json.dumps({
-            "site": str(site_path),
-            "zenoh": {"mode": "client", "connect": [f"tcp/127.0.0.1:{zport}"]},
-            "rsus": [{"name": "emulator", "host": "127.0.0.1", "port": rsu_port}],
-            "formats": list(formats),
-            "bsm": {"confirm_after": 1},
-            "measurement": {"host": mhost, "port": mport},
-            "status_interval_s": 60.0,
-        }), encoding="utf-8")  # fmt: skip  (JSON is YAML)
+        config.write_text(
+            json.dumps(
+                {
+                    "site": str(site_path),
+                    "zenoh": {"mode": "client", "connect": [f"tcp/127.0.0.1:{zport}"]},
+                    "rsus": [{"name": "emulator", "host": "127.0.0.1", "port": rsu_port}],
+                    "formats": list(formats),
+                    "bsm": {"confirm_after": 1},
+                    "measurement": {"host": mhost, "port": mport},
+                    "status_interval_s": 60.0,
+                }
+            ),
+            encoding="utf-8",
+        )  # fmt: skip  (JSON is YAML)
         session = _router(zport)
         stack.callback(session.close)
         emu_log, bridge_log = folder / "emulator.log", folder / "rsu-bridge.log"
         stack.enter_context(_process([sys.executable, "-m", "msight_rsu_bridge.emulator", "--listen", f"127.0.0.1:{rsu_port}",
                                       "--forward", f"{lhost}:{lport}", "--delay-ms", str(delay_ms), "--loss", str(loss)], emu_log))  # fmt: skip
-        bridge = stack.enter_context(_process([sys.executable, "-m", "msight_rsu_bridge.main", "--config", str(config)], bridge_log))
+        bridge = stack.enter_context(
+            _process([sys.executable, "-m", "msight_rsu_bridge.main", "--config", str(config)], bridge_log)
+        )
         wait_alive(session, SITE_ID, SERVICE, bridge, 30.0, bridge_log)
         from msight_shared import keys
 
@@ -206,7 +231,9 @@ def run_phase2(
             if delay > 0:
                 time.sleep(delay)
             t_ns = time.time_ns()
-            stamped = vehicles.model_copy(update={"capture_time_ns": t_ns - 40_000_000, "perception_done_ns": t_ns, "publish_time_ns": t_ns})
+            stamped = vehicles.model_copy(
+                update={"capture_time_ns": t_ns - 40_000_000, "perception_done_ns": t_ns, "publish_time_ns": t_ns}
+            )
             publisher.put(stamped.to_wire())
         time.sleep(max(0.5, 3 * delay_ms / 1000.0))  # drain
         status: dict[str, Any] = {}

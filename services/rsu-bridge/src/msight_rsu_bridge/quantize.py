@@ -165,8 +165,10 @@ def positional_accuracy(cov_enu_m2: tuple[float, float, float], clamps: ClampCou
 
 def accuracy_from_units(acc: dict[str, int]) -> tuple[float | None, float | None, float | None]:
     """PositionalAccuracy -> (sigma_major_m, sigma_minor_m, orientation_deg); None where unavailable."""
+
     def axis(v: int) -> float | None:
         return None if v == AXIS_UNAVAILABLE else v * AXIS_STEP_M
+
     orientation = acc["orientation"]
     return axis(acc["semiMajor"]), axis(acc["semiMinor"]), (
         None if orientation == ORIENTATION_UNAVAILABLE else orientation * ORIENTATION_STEP_DEG)  # fmt: skip

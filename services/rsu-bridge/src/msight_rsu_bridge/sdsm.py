@@ -23,9 +23,6 @@ import time
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
-from msight_shared.contracts import DetectedObject, ObjectClass, VehicleList
-from msight_shared.geodesy import EnuFrame
-
 from msight_rsu_bridge import codec
 from msight_rsu_bridge.objects import (
     VEHICLE_CLASS_CAR,
@@ -51,6 +48,8 @@ from msight_rsu_bridge.quantize import (
     units_to_latlon,
     units_to_speed,
 )
+from msight_shared.contracts import DetectedObject, ObjectClass, VehicleList
+from msight_shared.geodesy import EnuFrame
 
 MAX_OBJECTS_PER_SDSM = 256  # DetectedObjectList SIZE(1..256)
 _UNAVAILABLE_ACCURACY = {"semiMajor": 255, "semiMinor": 255, "orientation": 65535}
@@ -109,7 +108,10 @@ class SdsmEncoder:
             parts = math.ceil(len(vehicles.objects) / self._max_objects)  # balanced chunks, not 48 + 2
             size = math.ceil(len(vehicles.objects) / parts)
             for start in range(0, len(vehicles.objects), size):
-                chunk = [self._object(obj, vehicles.capture_time_ns, stamp_ns) for obj in vehicles.objects[start : start + size]]
+                chunk = [
+                    self._object(obj, vehicles.capture_time_ns, stamp_ns)
+                    for obj in vehicles.objects[start : start + size]
+                ]
                 yield from self._encode_fitting(chunk, stamp)
 
     def _encode_fitting(self, objects: list[dict[str, Any]], stamp: dict[str, int]) -> Iterator[bytes]:
@@ -152,7 +154,10 @@ class SdsmEncoder:
                 (capture_ns - stamp_ns) / 1e6, -MEASUREMENT_TIME_MAX_MS, MEASUREMENT_TIME_MAX_MS, "measurementTime", c
             ),
             "timeConfidence": self._time_confidence,
-            "pos": {"offsetX": offset_to_units(obj.x_m, "offsetX", c), "offsetY": offset_to_units(obj.y_m, "offsetY", c)},
+            "pos": {
+                "offsetX": offset_to_units(obj.x_m, "offsetX", c),
+                "offsetY": offset_to_units(obj.y_m, "offsetY", c),
+            },
             "posConfidence": {"pos": position_confidence(obj.cov_enu_m2, c), "elevation": "unavailable"},
             "speed": speed_to_units(obj.speed_mps, c),
             "speedConfidence": "unavailable",
@@ -162,7 +167,9 @@ class SdsmEncoder:
         if vru:
             return {"detObjCommon": common}
         veh: dict[str, Any] = {
-            "vehicleClass": VEHICLE_CLASS_TRUCK if obj.object_class is ObjectClass.TRUCK_BUS_TRAILER else VEHICLE_CLASS_CAR,
+            "vehicleClass": VEHICLE_CLASS_TRUCK
+            if obj.object_class is ObjectClass.TRUCK_BUS_TRAILER
+            else VEHICLE_CLASS_CAR,
             "classConf": confidence,
         }
         if obj.length_m is not None and obj.width_m is not None:
@@ -185,7 +192,10 @@ def decode_sdsm(value: dict[str, Any], frame: EnuFrame | None = None) -> list[V2
     ref = EnuFrame(ref_lat, ref_lon, 0.0)
     stamp_ns = ddatetime_to_ns(value["sDSMTimeStamp"])
     objects = value["objects"]
-    offsets = [(o["detObjCommon"]["pos"]["offsetX"] * POS_STEP_M, o["detObjCommon"]["pos"]["offsetY"] * POS_STEP_M) for o in objects]
+    offsets = [
+        (o["detObjCommon"]["pos"]["offsetX"] * POS_STEP_M, o["detObjCommon"]["pos"]["offsetY"] * POS_STEP_M)
+        for o in objects
+    ]
     lats, lons, _ = ref.to_wgs84(offsets)
     if frame is not None and frame != ref:
         xy = frame.to_enu(lats, lons)[..., :2].tolist()

@@ -17,11 +17,6 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-from pydantic import ValidationError
-
-from msight_shared.contracts import VehicleList
-from msight_shared.site import RsuEndpoint, SiteConfig
-
 from msight_rsu_bridge import codec
 from msight_rsu_bridge.bsm import ProxyBsmEncoder
 from msight_rsu_bridge.immediate_forward import ImmediateForward
@@ -29,6 +24,9 @@ from msight_rsu_bridge.measurement import MeasurementSender
 from msight_rsu_bridge.quantize import AXIS_STEP_M, ClampCounter
 from msight_rsu_bridge.sdsm import SdsmEncoder
 from msight_rsu_bridge.settings import MessageSettings, Settings
+from msight_shared.contracts import VehicleList
+from msight_shared.site import RsuEndpoint, SiteConfig
+from pydantic import ValidationError
 
 log = logging.getLogger("msight.rsu_bridge")
 
@@ -92,7 +90,10 @@ class Bridge:
         self.rsus: list[RsuEndpoint] = list(settings.rsus if settings.rsus is not None else site.rsus)
         self._targets = [(r.host, r.port) for r in self.rsus]
         if not self._targets:
-            log.warning("no RSUs configured (site %s has none and the config gives none): messages are encoded and dropped", site.id)
+            log.warning(
+                "no RSUs configured (site %s has none and the config gives none): messages are encoded and dropped",
+                site.id,
+            )
         self.sdsm: SdsmEncoder | None = None
         self.bsm: ProxyBsmEncoder | None = None
         if "sdsm" in settings.formats:
@@ -100,7 +101,11 @@ class Bridge:
             accuracy = None
             if s.ref_semi_major_m is not None:
                 minor = s.ref_semi_minor_m if s.ref_semi_minor_m is not None else s.ref_semi_major_m
-                accuracy = {"semiMajor": round(s.ref_semi_major_m / AXIS_STEP_M), "semiMinor": round(minor / AXIS_STEP_M), "orientation": 0}
+                accuracy = {
+                    "semiMajor": round(s.ref_semi_major_m / AXIS_STEP_M),
+                    "semiMinor": round(minor / AXIS_STEP_M),
+                    "orientation": 0,
+                }
             self.sdsm = SdsmEncoder(
                 source_id=bytes.fromhex(settings.source_id),
                 ref_lat_deg=site.origin.lat_deg,
@@ -145,7 +150,12 @@ class Bridge:
             self.stats.lists_rejected += 1
             if self.stats.lists_rejected <= _LOG_FIRST or self.stats.lists_rejected % 1000 == 0:
                 first = exc.errors()[0] if isinstance(exc, ValidationError) else {"msg": str(exc)}
-                log.warning("rejected VehicleList #%d: %s at %s", self.stats.lists_rejected, first.get("msg"), first.get("loc", ""))
+                log.warning(
+                    "rejected VehicleList #%d: %s at %s",
+                    self.stats.lists_rejected,
+                    first.get("msg"),
+                    first.get("loc", ""),
+                )
             return
         if vehicles.site_id != self.site.id:
             self.stats.lists_wrong_site += 1
@@ -159,7 +169,10 @@ class Bridge:
         with self._lock:
             self.stats.lists_in += 1
             t0_ns = self._clock()  # phase 2 starts here: just before encoding
-            for kind, encoder, params in (("sdsm", self.sdsm, self.settings.sdsm), ("bsm", self.bsm, self.settings.bsm)):
+            for kind, encoder, params in (
+                ("sdsm", self.sdsm, self.settings.sdsm),
+                ("bsm", self.bsm, self.settings.bsm),
+            ):
                 if encoder is None:
                     continue
                 try:
