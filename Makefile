@@ -5,7 +5,7 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 PACKAGES := shared cli services/edge-perception services/rsu-bridge services/cloud-gateway \
-            services/archiver services/trajectory-api
+            services/archiver services/trajectory-api training sim
 PYPROJECTS := $(addsuffix /pyproject.toml,$(PACKAGES))
 STAMP := $(VENV)/.installed
 
