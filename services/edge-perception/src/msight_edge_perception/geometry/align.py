@@ -56,6 +56,10 @@ class AlignmentConfig(BaseModel):
     ``max_shift_px``: largest plausible move of the image centre (full-resolution pixels).
     ``coarse_search``: on a cold start (no previous transform) start ECC from a feature-matched
     homography (SIFT + MAGSAC, at least ``min_feature_inliers``) or a rotation search.
+    ``warm_levels`` / ``warm_iterations``: from a previous transform only the finest
+    ``warm_levels`` pyramid levels run, with this many iterations (the routine update: the view
+    moves by a fraction of a pixel between updates; fewer levels is faster, but a larger jump
+    than the finest level can follow fails and falls back to a cold start).
     """
 
     model_config = ConfigDict(extra="forbid")
@@ -78,6 +82,8 @@ class AlignmentConfig(BaseModel):
     sample_every: int = Field(default=5, ge=1)
     coarse_search: bool = True
     min_feature_inliers: int = 15
+    warm_levels: int = Field(default=1, ge=1)
+    warm_iterations: int = Field(default=30, ge=1)
 
 
 def load_alignment_config(path: Path | None) -> AlignmentConfig:
@@ -112,13 +118,30 @@ def to_gray(image: Image) -> Image:
     return cv2.cvtColor(image, cv2.COLOR_BGR2GRAY) if image.ndim == 3 else image
 
 
+# Devillard's 19 compare-exchanges: a[4] ends as the median of nine.
+_MEDIAN9 = ((1, 2), (4, 5), (7, 8), (0, 1), (3, 4), (6, 7), (1, 2), (4, 5), (7, 8), (0, 3), (5, 8), (4, 7), (3, 6), (1, 4), (2, 5), (4, 7), (4, 2), (6, 4), (4, 2))
+
+
 def temporal_median(frames: list[Image]) -> Image:
-    """Per-pixel median of grayscale frames: removes vehicles that move over the stack."""
+    """Per-pixel median of grayscale frames: removes vehicles that move over the stack.
+
+    Nine (or three) frames go through a min/max sorting network (~40x faster than ``np.median``).
+    """
     if not frames:
         raise ValueError("temporal_median needs at least one frame")
     grays = [to_gray(f) for f in frames]
     if len(grays) == 1:
         return grays[0]
+    if len({g.shape for g in grays}) != 1:
+        raise ValueError("temporal_median: frames differ in size")
+    if len(grays) == 3:
+        a, b, c = grays
+        return np.maximum(np.minimum(a, b), np.minimum(np.maximum(a, b), c))
+    if len(grays) == 9:
+        v = list(grays)
+        for i, j in _MEDIAN9:
+            v[i], v[j] = np.minimum(v[i], v[j]), np.maximum(v[i], v[j])
+        return v[4]
     return np.median(np.stack(grays), axis=0).astype(np.uint8)
 
 
@@ -221,41 +244,66 @@ class EccAligner:
 
         if len(cfg.iterations) != len(cfg.scales):
             raise ValueError("alignment config: iterations must have one entry per scale")
+        if sorted(cfg.scales) != list(cfg.scales) or not 0 < cfg.scales[-1] <= 1.0:
+            raise ValueError("alignment config: scales must increase, coarse to fine, within (0, 1]")
         self.cfg = cfg
         self.circle = circle
         self.size = (standard_bgr.shape[1], standard_bgr.shape[0])
-        template = _prepare(to_gray(standard_bgr), cfg)
-        mask = static_mask(standard_bgr, cfg, circle, camera)
-        in_mask = clutter_input_mask(template.shape, cfg, circle)
+        self.work_scale = cfg.scales[-1]
+        self.work_size = self._scaled(self.work_scale)
+        # Everything runs at the finest pyramid level's resolution ("work"), full res is never needed.
+        template = _prepare(self.prepare_frame(standard_bgr), cfg)
+        mask_full = static_mask(standard_bgr, cfg, circle, camera)
+        in_full = clutter_input_mask((self.size[1], self.size[0]), cfg, circle)
+        self.mask = mask_full
         self._levels = []
         for s in cfg.scales:
-            size = (max(8, round(self.size[0] * s)), max(8, round(self.size[1] * s)))
+            size = self._scaled(s)
             t = cv2.resize(template, size, interpolation=cv2.INTER_AREA)
-            m = cv2.resize(mask, size, interpolation=cv2.INTER_NEAREST)
-            im = cv2.resize(in_mask, size, interpolation=cv2.INTER_NEAREST)
+            m = cv2.resize(mask_full, size, interpolation=cv2.INTER_NEAREST)
+            im = cv2.resize(in_full, size, interpolation=cv2.INTER_NEAREST)
             self._levels.append((s, t, m, im))
-        self.mask = mask
         self._template = template
-        self._input_mask = in_mask
         self._features: tuple | None = None  # type: ignore[type-arg]
         self._sift = None
 
+    def _scaled(self, s: float) -> tuple[int, int]:
+        return (max(8, round(self.size[0] * s)), max(8, round(self.size[1] * s)))
+
+    def prepare_frame(self, frame: Image) -> Image:
+        """A frame (BGR or grey, full size) as ECC input: grey at the finest pyramid level's size."""
+        import cv2
+
+        gray = to_gray(frame)
+        if gray.shape[::-1] == self.work_size:
+            return gray
+        if gray.shape[::-1] != self.size:
+            raise ValueError(f"frame size {gray.shape[::-1]} != standard image {self.size}")
+        return cv2.resize(gray, self.work_size, interpolation=cv2.INTER_AREA)
+
     def align(self, frame_gray: Image, initial: Alignment | None = None) -> EccResult:
-        """Frame (grayscale, e.g. a temporal median) -> an alignment, or a failure with its reason."""
+        """Frame (grey, full size or ``prepare_frame``d; e.g. a temporal median) -> alignment or failure.
+
+        From ``initial`` (the previous good transform) only the finest ``warm_levels`` run.
+        """
         import cv2
 
         t0 = time.perf_counter()
-        if frame_gray.shape[::-1] != self.size:
-            return EccResult(None, None, f"frame size {frame_gray.shape[::-1]} != standard image {self.size}", 0.0)
-        frame = _prepare(frame_gray, self.cfg)
+        try:
+            frame = _prepare(self.prepare_frame(frame_gray), self.cfg)
+        except ValueError as exc:
+            return EccResult(None, None, str(exc), 0.0)
         motion = cv2.MOTION_HOMOGRAPHY if self.cfg.motion == "homography" else cv2.MOTION_AFFINE
         # ECC's warp is standard (template) -> frame (input).
         warp = np.eye(3) if initial is None else np.linalg.inv(initial.frame_to_standard)
+        levels = list(zip(self._levels, self.cfg.iterations, strict=True))
         if initial is None and self.cfg.coarse_search:
             warp = self._coarse(frame, warp)
+        elif initial is not None:
+            levels = [(lv, self.cfg.warm_iterations) for lv, _ in levels[-self.cfg.warm_levels :]]
         cc = None
-        for (s, tmpl, mask, in_mask), iters in zip(self._levels, self.cfg.iterations, strict=True):
-            img = cv2.resize(frame, tmpl.shape[::-1], interpolation=cv2.INTER_AREA)
+        for (s, tmpl, mask, in_mask), iters in levels:
+            img = frame if s == self.work_scale else cv2.resize(frame, tmpl.shape[::-1], interpolation=cv2.INTER_AREA)
             w = _scale_warp(warp, s).astype(np.float32)
             if motion == cv2.MOTION_AFFINE:
                 w = w[:2]
@@ -268,7 +316,8 @@ class EccAligner:
             w3 = np.vstack([w, [0, 0, 1]]) if w.shape[0] == 2 else w
             warp = _scale_warp(w3.astype(np.float64), 1.0 / s)
         elapsed = (time.perf_counter() - t0) * 1e3
-        alignment = Alignment(np.linalg.inv(warp) / np.linalg.inv(warp)[2, 2], self.cfg.motion, float(cc), True, time.time_ns())
+        inv = np.linalg.inv(warp)
+        alignment = Alignment(inv / inv[2, 2], self.cfg.motion, float(cc), True, time.time_ns())
         problem = self._implausible(alignment, float(cc))
         if problem:
             return EccResult(None, float(cc), problem, elapsed)
@@ -284,19 +333,15 @@ class EccAligner:
         return h if h is not None else self._rotation_init(frame, warp)
 
     def _feature_init(self, frame: Image) -> FloatArray | None:
-        """SIFT on the masked half-resolution images, ratio test, MAGSAC homography (standard -> frame)."""
+        """SIFT on the masked work-scale images, ratio test, MAGSAC homography (standard -> frame)."""
         import cv2
 
-        s = 0.5
+        s, _, mask, in_mask = self._levels[-1]
         if self._features is None:
-            tmpl = cv2.resize(self._template, None, fx=s, fy=s, interpolation=cv2.INTER_AREA)
-            m = cv2.resize(self.mask, tmpl.shape[::-1], interpolation=cv2.INTER_NEAREST)
             self._sift = cv2.SIFT_create(3000)
-            self._features = self._sift.detectAndCompute(tmpl, m)
+            self._features = self._sift.detectAndCompute(self._template, mask)
         ka, da = self._features
-        img = cv2.resize(frame, None, fx=s, fy=s, interpolation=cv2.INTER_AREA)
-        im = cv2.resize(self._input_mask, img.shape[::-1], interpolation=cv2.INTER_NEAREST)
-        kb, db = self._sift.detectAndCompute(img, im)
+        kb, db = self._sift.detectAndCompute(frame, in_mask)
         if da is None or db is None or len(ka) < 8 or len(kb) < 8:
             return None
         pairs = cv2.BFMatcher(cv2.NORM_L2).knnMatch(da, db, k=2)
@@ -305,7 +350,7 @@ class EccAligner:
             return None
         pa = np.float32([ka[g.queryIdx].pt for g in good]) / s
         pb = np.float32([kb[g.trainIdx].pt for g in good]) / s
-        hom, inl = cv2.findHomography(pa, pb, cv2.USAC_MAGSAC, 8.0)
+        hom, inl = cv2.findHomography(pa, pb, cv2.USAC_MAGSAC, 4.0 / s)
         if hom is None or inl is None or int(inl.sum()) < self.cfg.min_feature_inliers:
             return None
         log.info("alignment cold start: %d feature inliers of %d matches", int(inl.sum()), len(good))
@@ -316,7 +361,7 @@ class EccAligner:
         import cv2
 
         s, tmpl, mask, _ = self._levels[0]
-        img = cv2.resize(frame, tmpl.shape[::-1], interpolation=cv2.INTER_AREA)
+        img = cv2.resize(frame, tmpl.shape[::-1], interpolation=cv2.INTER_AREA)  # frame is at work scale
         cx, cy = self.circle.cx_px * s, self.circle.cy_px * s
         best, best_cc = warp, -2.0
         for deg in np.arange(-30.0, 30.1, 3.0):
@@ -397,7 +442,16 @@ class BackgroundAligner:
         frames = list(self._frames)
         if not frames:
             return None
-        gray = temporal_median(frames)
+        try:
+            gray = temporal_median([self.aligner.prepare_frame(f) for f in frames])
+        except ValueError as exc:
+            gray, bad = None, str(exc)
+        if gray is None:
+            with self._lock:
+                self._state.failures += 1
+                self._state.consecutive_failures += 1
+                self._state.message = f"{bad}; keeping the previous transform"
+            return EccResult(None, None, bad, 0.0)
         with self._lock:
             prev = self._state.current if self._state.has_good else None
         result = self.aligner.align(gray, prev)

@@ -72,6 +72,43 @@ class LocalizedPoints:
         return cls(np.zeros((0, 2)), np.zeros((0, 3)), np.zeros(0, dtype=bool))
 
 
+class LocalWgs84:
+    """ENU (e, n, up = 0) -> WGS84 by a cubic polynomial fitted to the exact map around the origin.
+
+    Why: the exact path (ECEF, Bowring + Newton) costs ~0.1 ms per 200 points; within
+    ``extent_m`` of the origin the polynomial matches it to well under a millimetre (checked at
+    construction on a grid; points beyond the extent use the exact path).
+    """
+
+    def __init__(self, enu: EnuFrame, extent_m: float = 300.0, tolerance_m: float = 1e-3) -> None:
+        self.enu, self.extent_m = enu, extent_m
+        g = np.linspace(-extent_m, extent_m, 25)
+        ee, nn = np.meshgrid(g, g)
+        en = np.column_stack([ee.ravel(), nn.ravel()])
+        lat, lon, _ = enu.to_wgs84(en)
+        a = self._terms(en)
+        self._coef, *_ = np.linalg.lstsq(a, np.column_stack([lat - enu.lat0_deg, lon - enu.lon0_deg]), rcond=None)
+        fit = a @ self._coef
+        err_m = np.hypot((fit[:, 0] - (lat - enu.lat0_deg)) * 111_000.0, (fit[:, 1] - (lon - enu.lon0_deg)) * 111_000.0 * math.cos(math.radians(enu.lat0_deg)))
+        self.max_error_m = float(err_m.max())
+        self.usable = self.max_error_m <= tolerance_m
+
+    def _terms(self, en: FloatArray) -> FloatArray:
+        e, n = en[:, 0] / self.extent_m, en[:, 1] / self.extent_m
+        return np.column_stack([np.ones_like(e), e, n, e * e, e * n, n * n, e**3, e * e * n, e * n * n, n**3])
+
+    def __call__(self, enu_m: FloatArray) -> tuple[FloatArray, FloatArray]:
+        if not self.usable:
+            lat, lon, _ = self.enu.to_wgs84(enu_m)
+            return lat, lon
+        d = self._terms(enu_m) @ self._coef
+        lat, lon = d[:, 0] + self.enu.lat0_deg, d[:, 1] + self.enu.lon0_deg
+        far = np.abs(enu_m).max(axis=1) > self.extent_m
+        if far.any():
+            lat[far], lon[far], _ = self.enu.to_wgs84(enu_m[far])
+        return lat, lon
+
+
 def apply_homography(h: FloatArray, uv: FloatArray) -> FloatArray:
     """(3, 3) projective map applied to points (N, 2)."""
     w = uv[:, 0] * h[2, 0] + uv[:, 1] * h[2, 1] + h[2, 2]
@@ -98,6 +135,7 @@ class CameraLocalizer:
             self.camera = calibration
             self.enu = enu
         self.noise = noise or PositionNoise()
+        self._wgs84 = LocalWgs84(self.enu) if self.enu is not None else None
 
     def pixels_to_enu(self, uv_px: ArrayLike, frame_to_standard: FloatArray | None = None) -> LocalizedPoints:
         """Frame pixels (N, 2) -> ``LocalizedPoints`` in site ENU metres."""
@@ -111,10 +149,9 @@ class CameraLocalizer:
 
     def enu_to_wgs84(self, enu_m: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Ground ENU (N, 2) -> (lat_deg, lon_deg); needs the site frame."""
-        if self.enu is None:
+        if self._wgs84 is None:
             raise ValueError("this localizer has no site ENU frame: construct it with enu=...")
-        lat, lon, _ = self.enu.to_wgs84(enu_m)
-        return lat, lon
+        return self._wgs84(np.asarray(enu_m, dtype=np.float64))
 
     def _covariance(self, enu: FloatArray, cos_nadir: FloatArray, theta: FloatArray) -> FloatArray:
         cam, intr = self.camera, self.camera.intrinsics
