@@ -37,7 +37,9 @@ class Basemap:
 
     def px_of(self, enu_m: np.ndarray) -> np.ndarray:
         e = np.asarray(enu_m, float)
-        return e[..., :2] @ self.enu_to_px[:, :2].T + self.enu_to_px[:, 2]
+        a = self.enu_to_px
+        x, y = e[..., 0], e[..., 1]
+        return np.stack([a[0, 0] * x + a[0, 1] * y + a[0, 2], a[1, 0] * x + a[1, 1] * y + a[1, 2]], axis=-1)
 
 
 def remove_map_labels(img: np.ndarray) -> np.ndarray:

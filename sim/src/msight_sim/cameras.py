@@ -33,8 +33,9 @@ from msight_sim.paths import calibration_dir
 
 IMAGE_SIZE_PX = (1280, 960)
 CALIBRATION_UTC = datetime(2022, 6, 23, 14, 0, 0, tzinfo=UTC)  # 10 am EDT, the paper's
-# Plausible poles: on the corner islands ~34 m from the centre, 11 m up (site ENU from the centre).
-_POLES_M = {"NE": (24.0, 24.5), "NW": (-24.5, 24.0), "SE": (24.5, -24.0), "SW": (-24.0, -24.5)}
+# Plausible poles: on the corner islands ~44 m from the centre, 11 m up (site ENU from the centre);
+# chosen so the central island sits near the top rim as in the real views.
+_POLES_M = {"NE": (31.0, 31.5), "NW": (-31.5, 31.0), "SE": (31.5, -31.0), "SW": (-31.0, -31.5)}
 
 
 class UnknownCamera(KeyError):
@@ -69,7 +70,7 @@ def look_at_rotation(centre: np.ndarray, target: np.ndarray, tilt_deg: float) ->
 
 
 def plausible_camera(cam_id: str, centre_m: np.ndarray) -> TwinCamera:
-    """A GridSmart-like fisheye (KB, near-equidistant, ~1050 px image circle) on the corner pole."""
+    """A GridSmart-like fisheye (KB, near-equidistant, ~1050 px image circle, ~190 deg) on the corner pole."""
     if cam_id not in _POLES_M:
         raise UnknownCamera(f"no plausible pole for camera {cam_id!r} (have {sorted(_POLES_M)})")
     off = np.array(_POLES_M[cam_id])
@@ -77,8 +78,8 @@ def plausible_camera(cam_id: str, centre_m: np.ndarray) -> TwinCamera:
     # The camera hangs on a mast arm 2.5 m from the pole, toward the roundabout.
     toward = -off / np.linalg.norm(off)
     c = np.array([pole[0] + 2.5 * toward[0], pole[1] + 2.5 * toward[1], 11.0])
-    intr = KannalaBrandt(336.0, 336.0, 630.0, 478.0, (-0.010, 0.0015, 0.0, 0.0), math.radians(100.0))
-    rot = look_at_rotation(c, centre_m, 9.0)
+    intr = KannalaBrandt(322.0, 322.0, 630.0, 478.0, (-0.010, 0.0015, 0.0, 0.0), math.radians(100.0))
+    rot = look_at_rotation(c, centre_m, 4.0)
     geom = FisheyeCamera(intr, rot, c, IMAGE_SIZE_PX, ImageCircle(630.0, 478.0, 526.0), max_range_m=150.0)
     return TwinCamera(cam_id, geom, "plausible", pole)
 

@@ -50,7 +50,7 @@ def _detail_texture(hw: tuple[int, int], seed: int) -> np.ndarray:
     rng = np.random.default_rng(seed)
     fine = rng.normal(0, 1, (hw[0], hw[1])).astype(np.float32)
     coarse = cv2.resize(rng.normal(0, 1, (hw[0] // 8, hw[1] // 8)).astype(np.float32), (hw[1], hw[0]))
-    return 1.0 + 0.09 * cv2.GaussianBlur(fine, (3, 3), 0.8) + 0.03 * coarse
+    return 1.0 + 0.06 * cv2.GaussianBlur(fine, (3, 3), 0.8) + 0.03 * coarse
 
 
 @dataclass(frozen=True)
@@ -105,19 +105,34 @@ def build_ground_view(cam: FisheyeCamera, basemap: Basemap, step_px: int = 2) ->
     elev = np.clip(up, 0, 1)[..., None]
     sky_col = (1 - elev) * np.array([215, 205, 195], np.float32) + elev * np.array([235, 200, 160], np.float32)
     ground = np.where(sky[..., None], sky_col.astype(np.uint8), ground)
-    # Haze toward the horizon, vignetting toward the rim.
-    yy, xx = np.mgrid[0:h, 0:w].astype(np.float32)
-    c = cam.circle
-    r = np.hypot(xx - c.cx_px, yy - c.cy_px) / c.radius_px
-    haze = np.clip((r - 0.75) / 0.25, 0, 1)[..., None] * 0.35
-    g = ground.astype(np.float32) * (1 - haze) + haze * np.array([200, 190, 180], np.float32)
-    g *= (1.0 - 0.35 * np.clip(r, 0, 1) ** 3)[..., None]
-    rim = np.exp(-(((r - 0.985) / 0.012) ** 2))[..., None]
-    g = g * (1 - rim) + rim * np.array([250, 215, 170], np.float32)
-    g *= _detail_texture((h, w), 99)[..., None]
-    mask = (r <= 1.0).astype(np.uint8) * 255
-    ground = np.clip(g, 0, 255).astype(np.uint8)
+    mult, add, mask = _lens_look(cam.circle.cx_px, cam.circle.cy_px, cam.circle.radius_px, h, w)
+    ground = np.clip(ground.astype(np.float32) * mult + add, 0, 255).astype(np.uint8)
     return GroundView(cam, cv2.bitwise_and(ground, ground, mask=mask), mask, cv2.merge([mask, mask, mask]))
+
+
+_LOOK: dict[tuple, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+
+
+def _lens_look(cx: float, cy: float, radius: float, h: int, w: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Image-space look of the lens as ``out = ground * mult + add``: haze toward the horizon,
+    vignetting, the fine ground grain and the bright rim of the image circle; plus the circle mask.
+    Cached per image circle (it does not depend on the pose)."""
+    key = (round(cx, 2), round(cy, 2), round(radius, 2), h, w)
+    hit = _LOOK.get(key)
+    if hit is not None:
+        return hit
+    yy, xx = np.mgrid[0:h, 0:w].astype(np.float32)
+    r = np.hypot(xx - cx, yy - cy) / radius
+    haze = (np.clip((r - 0.75) / 0.25, 0, 1) * 0.35)[..., None]
+    vig = (1.0 - 0.35 * np.clip(r, 0, 1) ** 3)[..., None] * _detail_texture((h, w), 99)[..., None]
+    rim = np.exp(-(((r - 0.985) / 0.012) ** 2))[..., None]
+    mult = ((1 - haze) * vig * (1 - rim)).astype(np.float32)
+    add = (haze * np.array([200, 190, 180], np.float32) * vig * (1 - rim) + rim * np.array([250, 215, 170], np.float32)).astype(np.float32)
+    mask = (r <= 1.0).astype(np.uint8) * 255
+    if len(_LOOK) > 8:
+        _LOOK.clear()
+    _LOOK[key] = (mult, add, mask)
+    return mult, add, mask
 
 
 @dataclass
