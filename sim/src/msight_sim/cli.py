@@ -133,6 +133,8 @@ def register_render(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--jpeg-quality", type=int, default=90)
     parser.add_argument("--calibration", choices=("auto", "plausible"), default="auto")
     parser.add_argument("--no-drift", action="store_true", help="render the cameras exactly as calibrated")
+    parser.add_argument("--drift-days", type=float, default=0.0,
+                        help="pole creep since calibration, days (60 ~ the paper's 3 m); the daily sway always applies")
     parser.add_argument("--overwrite", action="store_true")
     parser.set_defaults(handler=_guard(_render))
 
@@ -142,7 +144,8 @@ def _render(args: argparse.Namespace) -> int:
 
     req = RenderRequest(_resolve_site(args.site), args.seed, args.seconds, args.out, args.start, args.fps,
                         _cameras(args.cameras), args.recording, not args.no_truth, args.mp4, args.preview,
-                        args.jpeg_quality, args.calibration, 0.0 if args.no_drift else 1.0, args.overwrite)  # fmt: skip
+                        args.jpeg_quality, args.calibration, 0.0 if args.no_drift else 1.0, args.overwrite,
+                        args.drift_days)  # fmt: skip
     manifest = render_clip(req)
     log.info("rendered: %s", manifest)
     return 0

@@ -45,6 +45,7 @@ class RenderRequest:
     calibration: str = "auto"
     drift_scale: float = 1.0
     overwrite: bool = False
+    drift_days: float = 0.0  # creep since calibration; the daily sway follows the clip's hour
 
 
 def check_request(req: RenderRequest, duration_s: float) -> None:
@@ -58,6 +59,8 @@ def check_request(req: RenderRequest, duration_s: float) -> None:
         raise ValueError(f"seconds must be in (0, {duration_s - req.start_s:.1f}] for this recording, got {req.seconds}")
     if not 30 <= req.jpeg_quality <= 100:
         raise ValueError(f"jpeg quality must be in 30..100, got {req.jpeg_quality}")
+    if not 0.0 <= req.drift_days <= 3650.0:
+        raise ValueError(f"drift days must be in 0..3650, got {req.drift_days}")
     if req.out is None and req.preview is None:
         raise ValueError("give --out DIR and/or --preview OUT.png")
 
@@ -70,7 +73,7 @@ def render_clip(req: RenderRequest) -> dict:
     n_frames = max(1, int(np.floor(req.seconds * req.fps + 1e-9)))
     times = [req.start_s + k / req.fps for k in range(n_frames)]
     t0 = scene.clock(req.start_s)
-    renderers = {c: scene.renderer(c, t0) for c in cams}
+    renderers = {c: scene.renderer(c, t0, drift_days_override=req.drift_days) for c in cams}
     if req.out is None:
         _preview(scene, renderers, req, times[0])
         return {"preview": str(req.preview)}
@@ -158,6 +161,6 @@ def _manifest(scene: Scene, req: RenderRequest, cams: list[str], n_frames: int, 
         "kind": "msight-twin-clip", "seed": req.seed, "fps": req.fps, "frames_per_camera": n_frames,
         "start_s": req.start_s, "end_s": times[-1], "start_utc": scene.clock(req.start_s).strftime("%Y-%m-%dT%H:%M:%SZ"),
         "cameras": {c: scene.rig[c].source for c in cams}, "recording_meta_sha256_16": digest,
-        "recording_seed": rec_meta.get("seed"), "drift_scale": req.drift_scale, "jpeg_quality": req.jpeg_quality,
+        "recording_seed": rec_meta.get("seed"), "drift_scale": req.drift_scale, "drift_days": req.drift_days, "jpeg_quality": req.jpeg_quality,
         "site": scene.site_id,
     }  # fmt: skip
