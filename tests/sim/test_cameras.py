@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import math
 import shutil
-from datetime import datetime, timedelta, timezone
+from datetime import UTC, datetime, timedelta
 
 import numpy as np
 import pytest
-
 from msight_shared.camera import CalibrationModel
 from msight_sim.cameras import CALIBRATION_UTC, DriftModel, UnknownCamera, load_rig, plausible_camera
 
@@ -62,7 +61,7 @@ def test_creep_reaches_about_3m_after_two_months(roadmap, days, lo_m, hi_m):
 def test_daily_sway_is_a_few_pixels():
     drift = DriftModel(seed=3)
     base = CALIBRATION_UTC
-    afternoon = datetime(2022, 6, 23, 22, 0, tzinfo=timezone.utc)  # 6 pm EDT
+    afternoon = datetime(2022, 6, 23, 22, 0, tzinfo=UTC)  # 6 pm EDT
     rot = drift.rotation("NE", afternoon) @ drift.rotation("NE", base).T
     angle = math.acos(min(1.0, (np.trace(rot) - 1) / 2))
     assert 1.0 <= angle * 322 <= 6.0  # pixels near the image centre
