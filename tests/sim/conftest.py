@@ -8,6 +8,9 @@ import pytest
 
 from tests.support import REAL_SITE
 
+# The twin is its own distribution (sim/); until every checkout installs it, say so instead of erroring.
+pytest.importorskip("msight_sim", reason="msight-sim is not installed: .venv/bin/pip install -e sim")
+
 SITE_YAML = Path(__file__).resolve().parents[2] / "sites" / "state-ellsworth" / "site.yaml"
 BASEMAP = REAL_SITE / "basemap" / "roundabout_large.jpg"
 needs_basemap = pytest.mark.skipif(not BASEMAP.is_file(), reason=f"basemap not found at {BASEMAP} (../shared/real-site)")

@@ -67,6 +67,7 @@ def test_dataset_is_balanced_and_repeatable(tmp_path):
     coco = json.loads((a / "annotations.json").read_text())
     cams = [im["camera"] for im in coco["images"]]
     assert cams.count("NE") == 4 and cams.count("NW") == 4
+    assert {im["time_stratum"] for im in coco["images"]} == {0, 1} and {im["drift_stratum"] for im in coco["images"]} == {0, 3}
     assert all(0 <= ann["visible_fraction"] <= 1 for ann in coco["annotations"])
 
 

@@ -1,11 +1,12 @@
 """``msight sim dataset``: a COCO detection dataset balanced over cameras, times of day and drift.
 
-Image ``i`` takes camera ``i mod 4``, time-of-day stratum ``(i // 4) mod 4`` (morning, midday,
-afternoon, evening) and drift stratum ``(i // 16) mod 4`` (calibration day, same day other hour,
-one month, two months of creep), so any 64 consecutive images cover every combination once. Within
-a stratum, the traffic instant, the date (sun over the seasons), the light and weather and the
-appearance of every road user are drawn from the seed. Renderers (the expensive ground remap) are
-reused for ``GROUP`` images in a row, so a small dataset still renders quickly.
+Images come in groups of ``GROUP`` that share one renderer (the expensive ground remap). Group
+``g`` takes camera ``g mod 4``, time-of-day stratum ``(g + g // 4) mod 4`` (morning, midday,
+afternoon, evening) and drift stratum ``(3 g + g // 4 + g // 16) mod 4`` (calibration day, same day
+other hour, one month, two months of creep): every 4 consecutive groups cover each camera, each time
+stratum and each drift stratum once, every 16 give each camera every time and every drift, and 64
+cover all combinations. Within a group, the traffic instants, the date (sun over the seasons), the
+light and weather and the appearance of every road user are drawn from the seed.
 """
 
 from __future__ import annotations
@@ -38,8 +39,8 @@ def plan(n_images: int, seed: int, cams: list[str], duration_s: float) -> list[d
         # One renderer per group: camera, local hour, date and drift are shared inside the group.
         i0 = g * GROUP
         cam = cams[g % len(cams)]
-        ts = (g // len(cams)) % len(TIME_STRATA_LOCAL_H)
-        ds = (g // (len(cams) * len(TIME_STRATA_LOCAL_H))) % len(DRIFT_STRATA_DAYS)
+        ts = (g + g // 4) % len(TIME_STRATA_LOCAL_H)
+        ds = (3 * g + g // 4 + g // 16) % len(DRIFT_STRATA_DAYS)
         hour = float(rng.uniform(*TIME_STRATA_LOCAL_H[ts]))
         day_of_year = int(rng.integers(60, 320))  # March to mid November: no snow in the basemap
         local = datetime(2022, 1, 1, tzinfo=UTC) + timedelta(days=day_of_year - 1, hours=hour)
