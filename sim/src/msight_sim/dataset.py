@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from msight_sim.output import CocoWriter, encode_jpeg, staged_dir
+from msight_sim.output import CocoWriter, OutputExists, encode_jpeg, staged_dir
 from msight_sim.scene import Scene
 from msight_sim.traffic import MAX_SEED
 
@@ -61,6 +61,8 @@ def make_dataset(site_yaml: Path, n_images: int, seed: int, out: Path, recording
         raise ValueError(f"images must be in 1..{MAX_IMAGES}, got {n_images}")
     if not 0 <= seed <= MAX_SEED:
         raise ValueError(f"seed must be in 0..{MAX_SEED}, got {seed}")
+    if out.exists() and any(out.iterdir()) and not overwrite:
+        raise OutputExists(f"{out} exists and is not empty (use --overwrite to replace it)")
     scene = Scene.open(site_yaml, seed, recording, None, calibration)
     cams = list(scene.rig)
     items = plan(n_images, seed, cams, scene.recording.duration_s)

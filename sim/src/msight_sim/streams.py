@@ -19,7 +19,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from msight_sim.output import CocoWriter, draw_truth, encode_jpeg, frame_file_name, staged_dir, tile
+from msight_sim.output import CocoWriter, OutputExists, draw_truth, encode_jpeg, frame_file_name, staged_dir, tile
 from msight_sim.scene import Scene
 from msight_sim.traffic import MAX_SEED
 from msight_sim.trips import probe_truths, write_trips_csv
@@ -55,7 +55,7 @@ def check_request(req: RenderRequest, duration_s: float) -> None:
         raise ValueError(f"fps must be in (0, 10] (the recording is 10 Hz), got {req.fps}")
     if not 0 <= req.start_s < duration_s:
         raise ValueError(f"start must be in 0..{duration_s:.1f} s, got {req.start_s}")
-    if not 0 < req.seconds <= duration_s - req.start_s + 1e-9:
+    if not 0 < req.seconds <= min(duration_s - req.start_s + 1e-9, 7200.0):
         raise ValueError(f"seconds must be in (0, {duration_s - req.start_s:.1f}] for this recording, got {req.seconds}")
     if not 30 <= req.jpeg_quality <= 100:
         raise ValueError(f"jpeg quality must be in 30..100, got {req.jpeg_quality}")
@@ -67,6 +67,9 @@ def check_request(req: RenderRequest, duration_s: float) -> None:
 
 def render_clip(req: RenderRequest) -> dict:
     """Render the clip the request describes; returns the manifest (also written as manifest.json)."""
+    check_request(req, float("inf"))  # what needs no scene first: bad input fails fast
+    if req.out is not None and req.out.exists() and any(req.out.iterdir()) and not req.overwrite:
+        raise OutputExists(f"{req.out} exists and is not empty (use --overwrite to replace it)")
     scene = Scene.open(req.site_yaml, req.seed, req.recording, req.cameras, req.calibration, req.drift_scale)
     check_request(req, scene.recording.duration_s)
     cams = list(scene.rig)
