@@ -43,7 +43,7 @@ def main() -> None:
         "p50_ms": statistics.median(s["p50_ms"] for s in summaries),
         "p90_ms": statistics.median(s["p90_ms"] for s in summaries),
         "p99_ms": statistics.median(s["p99_ms"] for s in summaries),
-        "per_run": [{k: s[k] for k in ("p50_ms", "p90_ms", "p99_ms", "max_ms", "messages_sent", "lost")} for s in summaries],
+        "per_run": [{k: s[k] for k in ("p50_ms", "p90_ms", "p99_ms", "max_ms", "messages_sent", "lost", "breakdown_p50_ms")} for s in summaries],
         "messages_sent": sum(s["messages_sent"] for s in summaries),
         "lost": sum(s["lost"] for s in summaries),
     }  # fmt: skip

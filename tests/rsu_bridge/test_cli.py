@@ -98,3 +98,29 @@ def test_eval_latency_json_and_histogram(tmp_path: Path) -> None:
     assert summary["messages_matched"] == summary["messages_received"] == summary["messages_sent"]
     assert 0 < summary["p50_ms"] <= summary["p90_ms"] <= summary["p99_ms"]
     assert out.stat().st_size > 10_000 and out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_listen_prints_decoded_objects_and_a_summary() -> None:
+    import socket
+
+    from .conftest import free_port
+
+    port = free_port("udp")
+    proc = subprocess.Popen([MSIGHT, "v2x", "listen", "--listen", f"127.0.0.1:{port}", "--duration-s", "4", "--print"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)  # fmt: skip
+    try:
+        time.sleep(2.0)  # the command loads every plug-in before it binds
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+            for _ in range(3):
+                s.sendto(bytes.fromhex(VECTOR_BSM), ("127.0.0.1", port))
+                s.sendto(b"junk", ("127.0.0.1", port))
+                time.sleep(0.2)
+        out, err = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    objects = [json.loads(line) for line in out.decode().splitlines()]
+    assert objects and all(o["temp_id"] == "010c0c0a" and o["source"] == "bsm" for o in objects)
+    summary = json.loads(err.decode().strip().splitlines()[-1])
+    assert summary["stats"]["bsm"] == len(objects) and summary["stats"]["malformed"] == len(objects)

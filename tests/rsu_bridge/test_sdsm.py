@@ -161,3 +161,15 @@ def test_decoder_refuses_unavailable_ref_pos(frame) -> None:
     v["refPos"] = {"lat": 900000001, "long": 1800000001}
     with pytest.raises(codec.V2XCodecError):
         decode_sdsm(v)
+
+
+def test_msight_messages_stay_on_the_fast_path(frame) -> None:
+    from msight_rsu_bridge.bsm import ProxyBsmEncoder
+
+    before = dict(codec.fallbacks)
+    objects = random_objects(frame, 80, 9)
+    frames = encoder().encode(make_list(objects)) + ProxyBsmEncoder(confirm_after=1).encode(make_list(objects))
+    for f in frames:
+        decode = codec.decode_message(f)
+        assert decode.message_id in (codec.SDSM_ID, codec.BSM_ID)
+    assert dict(codec.fallbacks) == before

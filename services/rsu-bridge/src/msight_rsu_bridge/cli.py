@@ -192,8 +192,14 @@ def _latency(args: argparse.Namespace) -> int:
     summary = result.summary()
     out = Path(args.out)
     title = f"Phase 2 on loopback: {'+'.join(formats).upper()}, {args.objects} objects at {args.rate_hz:g} Hz"
-    histogram(result.latencies_ms, out, title)
-    summary["histogram"] = str(out.resolve())
+    try:
+        histogram(result.latencies_ms, out, title)
+        summary["histogram"] = str(out.resolve())
+    except ImportError:
+        sys.stderr.write(
+            "msight eval latency: histogram skipped: matplotlib missing (pip install 'msight-rsu-bridge[eval]')\n"
+        )
+        summary["histogram"] = None
     if args.json:
         sys.stdout.write(json.dumps(summary, indent=1) + "\n")
     else:

@@ -15,6 +15,7 @@ Values are the plain asn1tools Python forms: dicts for SEQUENCE, ``(name, value)
 from __future__ import annotations
 
 import functools
+from collections import Counter
 from dataclasses import dataclass
 from importlib import resources
 from typing import Any
@@ -31,6 +32,10 @@ PART_II_TYPES: dict[int, str] = {
     2: "SupplementalVehicleExtensions",
 }
 _PART_II_IDS = {name: pid for pid, name in PART_II_TYPES.items()}
+
+
+# How often a message left the fast path for asn1tools (per process; reported in the bridge status).
+fallbacks: Counter[str] = Counter()
 
 
 class V2XCodecError(ValueError):
@@ -115,7 +120,7 @@ def encode_type(type_name: str, value: Any) -> bytes:
         try:
             return fast(value)
         except (fastuper.Unsupported, KeyError, TypeError, ValueError, AttributeError):
-            pass
+            fallbacks[f"encode {type_name}"] += 1
     try:
         return bytes(get_spec().encode(type_name, value, check_types=False, check_constraints=True))
     except _asn1_errors() as exc:
@@ -132,7 +137,7 @@ def decode_type(type_name: str, data: bytes) -> Any:
         try:
             return fast(data)
         except (fastuper.Unsupported, IndexError, ValueError):
-            pass
+            fallbacks[f"decode {type_name}"] += 1
     try:
         return get_spec().decode(type_name, data, check_constraints=True)
     except _asn1_errors() as exc:

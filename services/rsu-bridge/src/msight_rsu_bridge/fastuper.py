@@ -49,6 +49,24 @@ class _Schema:
                 bits = (len(names) - 1).bit_length()
                 self.enum[name] = ({n: i for i, n in enumerate(names)}, names, bits, extensible)
 
+    def group(self, *specs: tuple[str, ...]) -> _Group:
+        """Consecutive fields read or written with one bit operation: specs are (key, Type) or
+        (parent, key, Type) for a field of a nested SEQUENCE (``out[parent][key]``)."""
+        fields = []
+        for spec in specs:
+            parent, key, type_name = spec if len(spec) == 3 else (None, *spec)
+            if type_name in self.int:
+                lo, hi, bits = self.int[type_name]
+                fields.append((key, parent, bits, lo, hi, None, None))
+            else:
+                index, names, bits, extensible = self.enum[type_name]
+                fields.append((key, parent, bits + (1 if extensible else 0), 0, 0, names, index))
+        return sum(f[2] for f in fields), tuple(fields)
+
+
+# A group: (total bits, fields); a field: (key, parent, bits, lo, hi, enum names or None, enum index)
+_Group = tuple[int, tuple[tuple[Any, ...], ...]]
+
 
 @functools.cache
 def schema() -> _Schema:
@@ -173,6 +191,93 @@ def _presence(w: _Writer, value: Value, keys: tuple[str, ...]) -> None:
 def _check_keys(value: Value, allowed: frozenset[str]) -> None:
     if not allowed.issuperset(value):
         raise Unsupported(f"unexpected keys {sorted(set(value) - allowed)}")
+
+
+def _read_group(r: _Reader, group: _Group, out: Value) -> None:
+    """One ``get`` for all the group's fields, then split with shifts on a small int."""
+    total, fields = group
+    v = r.get(total)
+    shift = total
+    for key, parent, bits, lo, hi, names, _ in fields:
+        shift -= bits
+        x = (v >> shift) & ((1 << bits) - 1)
+        if names is None:
+            x += lo
+            if x > hi:
+                raise Unsupported(f"{key} out of range")
+            value: Any = x
+        else:
+            if x >= len(names):  # also an extensible enumeration's extension bit
+                raise Unsupported(f"{key} index")
+            value = names[x]
+        if parent is None:
+            out[key] = value
+        else:
+            out.setdefault(parent, {})[key] = value
+
+
+def _write_group(w: _Writer, group: _Group, src: Value) -> None:
+    """All the group's fields into one int, then one ``put``."""
+    total, fields = group
+    acc = 0
+    for key, parent, bits, lo, hi, names, index in fields:
+        value = src[key] if parent is None else src[parent][key]
+        if names is None:
+            if type(value) is not int or not lo <= value <= hi:
+                raise Unsupported(f"{key} {value!r}")
+            x = value - lo
+        else:
+            x = index.get(value)
+            if x is None:
+                raise Unsupported(f"{key} {value!r}")
+        acc = (acc << bits) | x
+    w.put(acc, total)
+
+
+class _Groups:
+    """The groups of the hot paths (SDSM objects, BSM core data), built once from the schema."""
+
+    def __init__(self, s: _Schema) -> None:
+        self.head = s.group(
+            ("objType", "ObjectType"),
+            ("objTypeCfd", "ClassificationConfidence"),
+            ("objectID", "ObjectID"),
+            ("measurementTime", "MeasurementTimeOffset"),
+            ("timeConfidence", "TimeConfidence"),
+        )
+        self.xy = s.group(("offsetX", "ObjectDistance"), ("offsetY", "ObjectDistance"))
+        self.conf_speed = s.group(
+            ("posConfidence", "pos", "PositionConfidence"),
+            ("posConfidence", "elevation", "ElevationConfidence"),
+            ("speed", "Speed"),
+            ("speedConfidence", "SpeedConfidence"),
+        )
+        self.heading = s.group(("heading", "Heading"), ("headingConf", "HeadingConfidence"))
+        self.size = s.group(("width", "VehicleWidth"), ("length", "VehicleLength"))
+        self.core = s.group(
+            ("secMark", "DSecond"),
+            ("lat", "Latitude"),
+            ("long", "Longitude"),
+            ("elev", "Elevation"),
+            ("accuracy", "semiMajor", "SemiMajorAxisAccuracy"),
+            ("accuracy", "semiMinor", "SemiMinorAxisAccuracy"),
+            ("accuracy", "orientation", "SemiMajorAxisOrientation"),
+            ("transmission", "TransmissionState"),
+            ("speed", "Speed"),
+            ("heading", "Heading"),
+            ("angle", "SteeringWheelAngle"),
+            ("accelSet", "long", "Acceleration"),
+            ("accelSet", "lat", "Acceleration"),
+            ("accelSet", "vert", "VerticalAcceleration"),
+            ("accelSet", "yaw", "YawRate"),
+        )
+        self.brakes = s.group(*_BRAKES)
+        self.core_size = s.group(("size", "width", "VehicleWidth"), ("size", "length", "VehicleLength"))
+
+
+@functools.cache
+def groups() -> _Groups:
+    return _Groups(schema())
 
 
 # --- MessageFrame --------------------------------------------------------------------------
@@ -319,28 +424,20 @@ def _put_object(w: _Writer, s: _Schema, obj: Value) -> None:
     _check_keys(c, _COMMON_KEYS)
     w.put(0, 1)  # extension bit
     _presence(w, c, _COMMON_OPT)
-    _put_enum(w, s, "ObjectType", c["objType"])
-    _put_int(w, s, "ClassificationConfidence", c["objTypeCfd"])
-    _put_int(w, s, "ObjectID", c["objectID"])
-    _put_int(w, s, "MeasurementTimeOffset", c["measurementTime"])
-    _put_enum(w, s, "TimeConfidence", c["timeConfidence"])
+    g = groups()
+    _write_group(w, g.head, c)
     pos = c["pos"]
     _check_keys(pos, frozenset({"offsetX", "offsetY", "offsetZ"}))
     w.put(1 if "offsetZ" in pos else 0, 1)
-    _put_int(w, s, "ObjectDistance", pos["offsetX"])
-    _put_int(w, s, "ObjectDistance", pos["offsetY"])
+    _write_group(w, g.xy, pos)
     if "offsetZ" in pos:
         _put_int(w, s, "ObjectDistance", pos["offsetZ"])
-    _put_enum(w, s, "PositionConfidence", c["posConfidence"]["pos"])
-    _put_enum(w, s, "ElevationConfidence", c["posConfidence"]["elevation"])
-    _put_int(w, s, "Speed", c["speed"])
-    _put_enum(w, s, "SpeedConfidence", c["speedConfidence"])
+    _write_group(w, g.conf_speed, c)
     if "speedZ" in c:
         _put_int(w, s, "Speed", c["speedZ"])
     if "speedConfidenceZ" in c:
         _put_enum(w, s, "SpeedConfidence", c["speedConfidenceZ"])
-    _put_int(w, s, "Heading", c["heading"])
-    _put_enum(w, s, "HeadingConfidence", c["headingConf"])
+    _write_group(w, g.heading, c)
     if "accel4way" in c:
         _put_accel(w, s, c["accel4way"])
     for key in ("accCfdX", "accCfdY", "accCfdZ"):
@@ -390,8 +487,7 @@ def _put_veh(w: _Writer, s: _Schema, v: Value) -> None:
         if "rollRateConfidence" in a:
             _put_enum(w, s, "RollRateConfidence", a["rollRateConfidence"])
     if "size" in v:
-        _put_int(w, s, "VehicleWidth", v["size"]["width"])
-        _put_int(w, s, "VehicleLength", v["size"]["length"])
+        _write_group(w, groups().size, v["size"])
     if "height" in v:
         _put_int(w, s, "VehicleHeight", v["height"])
     if "vehicleSizeConfidence" in v:
@@ -471,30 +567,21 @@ def _get_object(r: _Reader, s: _Schema) -> Value:
     if r.get(1):
         raise Unsupported("DetectedObjectCommonData extension")
     present = r.get(7)
-    c: Value = {
-        "objType": _get_enum(r, s, "ObjectType"),
-        "objTypeCfd": _get_int(r, s, "ClassificationConfidence"),
-        "objectID": _get_int(r, s, "ObjectID"),
-        "measurementTime": _get_int(r, s, "MeasurementTimeOffset"),
-        "timeConfidence": _get_enum(r, s, "TimeConfidence"),
-    }
+    g = groups()
+    c: Value = {}
+    _read_group(r, g.head, c)
     has_z = r.get(1)
-    pos: Value = {"offsetX": _get_int(r, s, "ObjectDistance"), "offsetY": _get_int(r, s, "ObjectDistance")}
+    pos: Value = {}
+    _read_group(r, g.xy, pos)
     if has_z:
         pos["offsetZ"] = _get_int(r, s, "ObjectDistance")
     c["pos"] = pos
-    c["posConfidence"] = {
-        "pos": _get_enum(r, s, "PositionConfidence"),
-        "elevation": _get_enum(r, s, "ElevationConfidence"),
-    }
-    c["speed"] = _get_int(r, s, "Speed")
-    c["speedConfidence"] = _get_enum(r, s, "SpeedConfidence")
+    _read_group(r, g.conf_speed, c)
     if present & 0x40:
         c["speedZ"] = _get_int(r, s, "Speed")
     if present & 0x20:
         c["speedConfidenceZ"] = _get_enum(r, s, "SpeedConfidence")
-    c["heading"] = _get_int(r, s, "Heading")
-    c["headingConf"] = _get_enum(r, s, "HeadingConfidence")
+    _read_group(r, g.heading, c)
     if present & 0x10:
         c["accel4way"] = _get_accel(r, s)
     for bit, key in ((0x08, "accCfdX"), (0x04, "accCfdY"), (0x02, "accCfdZ")):
@@ -543,7 +630,9 @@ def _get_veh(r: _Reader, s: _Schema) -> Value:
             a["rollRateConfidence"] = _get_enum(r, s, "RollRateConfidence")
         v["vehAngVelConfidence"] = a
     if present & 0x10:
-        v["size"] = {"width": _get_int(r, s, "VehicleWidth"), "length": _get_int(r, s, "VehicleLength")}
+        size: Value = {}
+        _read_group(r, groups().size, size)
+        v["size"] = size
     if present & 0x08:
         v["height"] = _get_int(r, s, "VehicleHeight")
     if present & 0x04:
@@ -617,22 +706,12 @@ def encode_bsm(v: Value) -> bytes:
     _check_keys(c, _CORE_KEYS)
     _put_int(w, s, "MsgCount", c["msgCnt"])
     _put_octets_fixed(w, c["id"], 4)
-    _put_int(w, s, "DSecond", c["secMark"])
-    _put_int(w, s, "Latitude", c["lat"])
-    _put_int(w, s, "Longitude", c["long"])
-    _put_int(w, s, "Elevation", c["elev"])
-    _put_accuracy(w, s, c["accuracy"])
-    _put_enum(w, s, "TransmissionState", c["transmission"])
-    _put_int(w, s, "Speed", c["speed"])
-    _put_int(w, s, "Heading", c["heading"])
-    _put_int(w, s, "SteeringWheelAngle", c["angle"])
-    _put_accel(w, s, c["accelSet"])
+    g = groups()
+    _write_group(w, g.core, c)
     b = c["brakes"]
     _put_bits_fixed(w, b["wheelBrakes"], 5)
-    for key, t in _BRAKES:
-        _put_enum(w, s, t, b[key])
-    _put_int(w, s, "VehicleWidth", c["size"]["width"])
-    _put_int(w, s, "VehicleLength", c["size"]["length"])
+    _write_group(w, g.brakes, b)
+    _write_group(w, g.core_size, c)
     if part_ii:
         if len(part_ii) > 8:
             raise Unsupported("partII count")
@@ -667,25 +746,13 @@ def decode_bsm(data: bytes) -> Value:
     if r.get(1):
         raise Unsupported("BasicSafetyMessage extension")
     has_part_ii, has_regional = r.get(1), r.get(1)
-    c: Value = {
-        "msgCnt": _get_int(r, s, "MsgCount"),
-        "id": r.get(32).to_bytes(4, "big"),
-        "secMark": _get_int(r, s, "DSecond"),
-        "lat": _get_int(r, s, "Latitude"),
-        "long": _get_int(r, s, "Longitude"),
-        "elev": _get_int(r, s, "Elevation"),
-        "accuracy": _get_accuracy(r, s),
-        "transmission": _get_enum(r, s, "TransmissionState"),
-        "speed": _get_int(r, s, "Speed"),
-        "heading": _get_int(r, s, "Heading"),
-        "angle": _get_int(r, s, "SteeringWheelAngle"),
-        "accelSet": _get_accel(r, s),
-    }
+    c: Value = {"msgCnt": _get_int(r, s, "MsgCount"), "id": r.get(32).to_bytes(4, "big")}
+    g = groups()
+    _read_group(r, g.core, c)
     brakes: Value = {"wheelBrakes": _get_bits_fixed(r, 5)}
-    for key, t in _BRAKES:
-        brakes[key] = _get_enum(r, s, t)
+    _read_group(r, g.brakes, brakes)
     c["brakes"] = brakes
-    c["size"] = {"width": _get_int(r, s, "VehicleWidth"), "length": _get_int(r, s, "VehicleLength")}
+    _read_group(r, g.core_size, c)
     out: Value = {"coreData": c}
     if has_part_ii:
         n = r.get(3) + 1

@@ -13,6 +13,7 @@ import selectors
 import socket
 import threading
 import time
+from collections import deque
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
 
@@ -71,6 +72,7 @@ class V2XListener:
     ) -> None:
         self.stats = ListenerStats()
         self.matcher = LatencyMatcher()
+        self.decode_ns: deque[int] = deque(maxlen=100_000)  # receive -> decoded, per payload
         self._frame = frame
         self._on_objects = on_objects
         self._clock = clock
@@ -112,14 +114,16 @@ class V2XListener:
     def handle_payload(self, payload: bytes) -> None:
         """Decode one radio payload; t1 is taken right after the objects are decoded."""
         self.stats.received += 1
+        t_recv_ns = self._clock()
         try:
-            decoded, objects = decode_objects(payload, frame=self._frame, now_ns=self._clock())
+            decoded, objects = decode_objects(payload, frame=self._frame, now_ns=t_recv_ns)
         except codec.V2XCodecError as exc:
             self.stats.malformed += 1
             if self.stats.malformed <= _LOG_FIRST or self.stats.malformed % 1000 == 0:
                 log.warning("malformed payload #%d (%d octets): %s", self.stats.malformed, len(payload), exc)
             return
         t1_ns = self._clock()
+        self.decode_ns.append(t1_ns - t_recv_ns)
         if self._measure is not None:
             self.matcher.on_t1(digest(payload), t1_ns)
         if decoded.message_id == codec.SDSM_ID:

@@ -98,6 +98,7 @@ class Phase2Result:
     formats: list[str]
     lists_published: int
     bridge_status: dict[str, Any] = field(default_factory=dict)
+    decode_ms: list[float] = field(default_factory=list)  # listener: receive -> decoded objects
     emulator_delay_ms: float = 0.0
     emulator_loss: float = 0.0
 
@@ -117,6 +118,14 @@ class Phase2Result:
             "formats": self.formats, "duration_s": self.duration_s,
             "emulator_delay_ms": self.emulator_delay_ms, "emulator_loss": self.emulator_loss,
             "bridge": {k: self.bridge_status.get(k) for k in ("messages", "bytes", "clamps_total", "drops", "lists_rejected")},
+            # Where the time goes (p50, ms): bridge encode + send of a whole list (wall time in the
+            # bridge process) and decode at the listener; the rest of the total is the emulator,
+            # two UDP hops on loopback and three process wake-ups.
+            "breakdown_p50_ms": {
+                "bridge_encode_send_list": self.bridge_status.get("list_encode_send_ms_p50"),
+                "listener_decode": round(float(np.percentile(self.decode_ms, 50)), 3) if self.decode_ms else None,
+            },
+            "load_avg_1min": round(os.getloadavg()[0], 2),
         }  # fmt: skip
 
 
@@ -255,6 +264,7 @@ def run_phase2(
             bridge_status=status,
             emulator_delay_ms=delay_ms,
             emulator_loss=loss,
+            decode_ms=[v / 1e6 for v in listener.decode_ns],
         )
 
 

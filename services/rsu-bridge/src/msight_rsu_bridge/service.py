@@ -215,6 +215,7 @@ class Bridge:
             "rsus": [f"{r.name}={r.host}:{r.port}" for r in self.rsus],
             "bsm_live_tracks": 0 if self.bsm is None else self.bsm.live_tracks,
             "sdsm_oversize": 0 if self.sdsm is None else self.sdsm.oversize_objects,
+            "codec_fallbacks": dict(codec.fallbacks),
             "list_encode_send_ms_p50": _percentile(list(self._encode_ms), 50),
             "list_encode_send_ms_p99": _percentile(list(self._encode_ms), 99),
         }
