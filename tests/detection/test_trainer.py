@@ -26,8 +26,8 @@ def tiny_set(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def config(data: Path, out: Path, **kw) -> TrainConfig:  # noqa: ANN003
-    return TrainConfig(data=data, out_dir=out, img_size=64, epochs=2, batch_size=4, threads=1, log_every=0,
-                       warmup_epochs=0.5, **kw)  # fmt: skip
+    base = {"img_size": 64, "epochs": 2, "batch_size": 4, "threads": 1, "log_every": 0, "warmup_epochs": 0.5}
+    return TrainConfig(data=data, out_dir=out, **{**base, **kw})
 
 
 def test_lr_schedule_warmup_and_drop() -> None:
@@ -64,3 +64,18 @@ def test_cli_arguments_and_errors(tiny_set: Path, tmp_path: Path, capsys: pytest
         cli.config_from_args(parser.parse_args(["--data", str(tiny_set), "--img-size", "100"]))
     bad = parser.parse_args(["--data", str(tmp_path / "missing"), "--out", str(tmp_path / "o")])
     assert bad.handler(bad) == 2 and "data set not found" in capsys.readouterr().err
+
+
+def test_export_from_checkpoint_at_another_size(tiny_set: Path, tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    from msight_edge_perception.detection.detector import DetectorSettings, OnnxDetector
+
+    train(config(tiny_set, tmp_path / "r", epochs=1))
+    parser = argparse.ArgumentParser()
+    cli.register(parser)
+    args = parser.parse_args(["--export-from", str(tmp_path / "r" / "last.pt"), "--export-hw", "96x128",
+                              "--out", str(tmp_path / "wide.onnx")])  # fmt: skip
+    assert args.handler(args) == 0 and json.loads(capsys.readouterr().out)["onnx"] == str(tmp_path / "wide.onnx")
+    det = OnnxDetector(DetectorSettings(model_path=tmp_path / "wide.onnx"))
+    assert det.input_hw == (96, 128)
+    bad = parser.parse_args(["--export-from", str(tmp_path / "r" / "last.pt"), "--export-hw", "100x128"])
+    assert bad.handler(bad) == 2

@@ -10,7 +10,7 @@ from pathlib import Path
 
 def register(parser: argparse.ArgumentParser) -> None:
     """Train the YOLOX-nano detector on a COCO data set (CPU or CUDA), resumable; exports ONNX."""
-    parser.add_argument("--data", type=Path, required=True, help="COCO training set (folder with one JSON, or the JSON)")
+    parser.add_argument("--data", type=Path, default=None, help="COCO training set (folder with one JSON, or the JSON)")
     parser.add_argument("--val-data", type=Path, default=None, help="COCO set evaluated after training")
     parser.add_argument("--out", type=Path, default=None, help="run folder (default: DATA/../detector-train)")
     parser.add_argument("--img-size", type=int, default=640, help="square input size, a multiple of 32")
@@ -25,7 +25,19 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--crop", type=int, default=None, help="train on random CROP x CROP parts of the letterboxed image")
     parser.add_argument("--resume", action="store_true", help="continue from OUT/last.pt")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--export-from", type=Path, default=None, help="only export this checkpoint to ONNX (--out FILE)")
+    parser.add_argument("--export-hw", default=None, help="export input size HxW, e.g. 480x640 (default: IMG_SIZE square)")
     parser.set_defaults(handler=_run)
+
+
+def parse_hw(text: str | None, img_size: int) -> tuple[int, int]:
+    if text is None:
+        return img_size, img_size
+    try:
+        h, w = (int(v) for v in text.lower().split("x"))
+    except ValueError as exc:
+        raise ValueError(f"--export-hw must look like 480x640, got {text!r}") from exc
+    return h, w
 
 
 def config_from_args(args: argparse.Namespace):  # noqa: ANN201 - TrainConfig, imported lazily (torch)
@@ -55,6 +67,15 @@ def _run(args: argparse.Namespace) -> int:
     from msight_train.detector.trainer import train
 
     try:
+        if args.export_from is not None:
+            from msight_train.detector.export import export_checkpoint
+
+            out = args.out or args.export_from.with_suffix(".onnx")
+            path = export_checkpoint(args.export_from, out, parse_hw(args.export_hw, args.img_size))
+            sys.stdout.write(json.dumps({"onnx": str(path)}) + "\n")
+            return 0
+        if args.data is None:
+            raise ValueError("--data is required to train")
         summary = train(config_from_args(args))
     except (DatasetError, ValueError, OSError) as exc:
         sys.stderr.write(f"msight train detector: error: {exc}\n")

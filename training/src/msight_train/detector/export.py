@@ -39,3 +39,25 @@ def export_onnx(model: YOLOX, path: Path, input_hw: tuple[int, int], metadata: d
     onnx.checker.check_model(proto)
     onnx.save(proto, str(path))
     return path
+
+
+def export_checkpoint(checkpoint: Path, path: Path, input_hw: tuple[int, int], use_ema: bool = True) -> Path:
+    """Export a trainer checkpoint (EMA weights by default) at any input size, multiples of 32.
+
+    The network is fully convolutional: the same weights serve 640 x 640 or 480 x 640 (a 1280 x 960
+    frame letterboxed to 640 wide is 480 high, so the square input spends a quarter on padding).
+    """
+    from msight_train.detector.model import ModelConfig
+
+    if input_hw[0] % 32 or input_hw[1] % 32:
+        raise ValueError(f"input size must be multiples of 32, got {input_hw}")
+    ckpt = torch.load(checkpoint, map_location="cpu", weights_only=False)
+    state = ckpt["ema"] if use_ema and ckpt.get("ema") is not None else ckpt["model"]
+    model = YOLOX(ModelConfig())
+    model.load_state_dict(state)
+    training = dict(json.loads(json.dumps(ckpt.get("config", {}))))
+    meta = {"training": json.dumps({"checkpoint": str(checkpoint), "epochs_done": ckpt.get("epoch"),
+                                    "train_minutes": round(ckpt.get("elapsed_s", 0.0) / 60, 1),
+                                    "data": training.get("data"), "img_size": training.get("img_size"),
+                                    "crop": training.get("crop"), "weights": "ema" if use_ema else "raw"})}  # fmt: skip
+    return export_onnx(model.eval(), path, input_hw, meta)
