@@ -142,3 +142,19 @@ def test_unreachable_rsu_counts_drops(site_path, frame) -> None:
 
 def test_site_id_constant() -> None:
     assert SITE_ID == "test-site"
+
+
+def test_a_bug_in_handling_costs_one_list_not_the_subscription(site_path, rsu_sockets, frame, monkeypatch) -> None:
+    bridge = bridge_for(site_path, rsu_sockets)
+    try:
+        calls = []
+
+        def broken(vehicles):
+            calls.append(vehicles.seq)
+            raise RuntimeError("simulated bug")
+
+        monkeypatch.setattr(bridge, "process", broken)
+        bridge.on_sample(make_list([make_object(frame, 1, 0, 0)], seq=5, t_ns=time.time_ns()).to_wire())
+        assert calls == [5] and bridge.status()["internal_errors"] == 1
+    finally:
+        bridge.close()

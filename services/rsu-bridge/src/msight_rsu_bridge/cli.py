@@ -24,10 +24,11 @@ def register_encode(parser: argparse.ArgumentParser) -> None:
 
 
 def _encode(args: argparse.Namespace) -> int:
-    from msight_rsu_bridge.bsm import ProxyBsmEncoder
-    from msight_rsu_bridge.sdsm import SdsmEncoder
     from msight_shared.contracts import VehicleList
     from pydantic import ValidationError
+
+    from msight_rsu_bridge.bsm import ProxyBsmEncoder
+    from msight_rsu_bridge.sdsm import SdsmEncoder
 
     try:
         vehicles = VehicleList.from_wire(sys.stdin.buffer.read())
@@ -116,6 +117,7 @@ def _listen(args: argparse.Namespace) -> int:
     import threading
 
     import numpy as np
+
     from msight_rsu_bridge.emulator import parse_address
     from msight_rsu_bridge.listener import V2XListener
 

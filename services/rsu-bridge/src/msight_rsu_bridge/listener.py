@@ -17,12 +17,13 @@ from collections import deque
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
 
+from msight_shared.geodesy import EnuFrame
+
 from msight_rsu_bridge import codec
 from msight_rsu_bridge.bsm import decode_bsm
 from msight_rsu_bridge.measurement import LatencyMatcher, digest, unpack_record
 from msight_rsu_bridge.objects import V2XObject
 from msight_rsu_bridge.sdsm import decode_sdsm
-from msight_shared.geodesy import EnuFrame
 
 log = logging.getLogger("msight.rsu_bridge.listener")
 
@@ -157,7 +158,11 @@ class V2XListener:
                         data = sock.recv(65535)
                     except OSError:
                         continue
-                    key.data(data)
+                    try:
+                        key.data(data)
+                    except Exception:  # a bug must cost one message, not the listener thread
+                        self.stats.malformed += 1
+                        log.exception("internal error on a %d-octet datagram", len(data))
 
 
 def _bind(addr: Address) -> socket.socket:

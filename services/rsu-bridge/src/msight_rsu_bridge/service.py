@@ -17,6 +17,10 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+from msight_shared.contracts import VehicleList
+from msight_shared.site import RsuEndpoint, SiteConfig
+from pydantic import ValidationError
+
 from msight_rsu_bridge import codec
 from msight_rsu_bridge.bsm import ProxyBsmEncoder
 from msight_rsu_bridge.immediate_forward import ImmediateForward
@@ -24,9 +28,6 @@ from msight_rsu_bridge.measurement import MeasurementSender
 from msight_rsu_bridge.quantize import AXIS_STEP_M, ClampCounter
 from msight_rsu_bridge.sdsm import SdsmEncoder
 from msight_rsu_bridge.settings import MessageSettings, Settings
-from msight_shared.contracts import VehicleList
-from msight_shared.site import RsuEndpoint, SiteConfig
-from pydantic import ValidationError
 
 log = logging.getLogger("msight.rsu_bridge")
 
@@ -53,6 +54,7 @@ class BridgeStats:
     bytes: Counter[str] = field(default_factory=Counter)  # UPER octets by message type
     datagrams_sent: int = 0
     send_drops: int = 0  # datagrams the OS refused (per RSU)
+    internal_errors: int = 0  # bugs caught by the subscriber guard
 
     def to_json(self, clamps: dict[str, int], extra: dict[str, Any]) -> dict[str, Any]:
         return {
@@ -65,6 +67,7 @@ class BridgeStats:
             "datagrams_sent": self.datagrams_sent,
             "drops": self.send_drops + self.encode_errors,
             "send_drops": self.send_drops,
+            "internal_errors": self.internal_errors,
             "clamps": clamps,
             "clamps_total": sum(clamps.values()),
             **extra,
@@ -141,6 +144,15 @@ class Bridge:
         self._sock.close()
         if self._measurement is not None:
             self._measurement.close()
+
+    def on_sample(self, payload: bytes) -> None:
+        """The subscriber callback: ``handle_payload`` behind a last-resort guard, so that a bug
+        costs one list (counted, logged with its traceback), never the subscription."""
+        try:
+            self.handle_payload(payload)
+        except Exception:
+            self.stats.internal_errors += 1
+            log.exception("internal error on a VehicleList (#%d); the bridge keeps running", self.stats.internal_errors)
 
     def handle_payload(self, payload: bytes) -> None:
         """Validate one zenoh payload; only a valid VehicleList of this site reaches the encoders."""
