@@ -16,14 +16,14 @@ API_KEY_HEADER = "X-API-Key"
 api_key_scheme = APIKeyHeader(name=API_KEY_HEADER, auto_error=False, description="edge key or reader key")
 
 
-def get_state(conn: HTTPConnection) -> AppState:
+async def get_state(conn: HTTPConnection) -> AppState:
     return conn.app.state.gw  # type: ignore[no-any-return]
 
 
 StateDep = Annotated[AppState, Depends(get_state)]
 
 
-def get_gateway(state: StateDep) -> Gateway:
+async def get_gateway(state: StateDep) -> Gateway:
     if state.gateway is None or not state.ready:
         raise HTTPException(status.HTTP_503_SERVICE_UNAVAILABLE, "gateway is starting")
     return state.gateway
@@ -32,7 +32,7 @@ def get_gateway(state: StateDep) -> Gateway:
 GatewayDep = Annotated[Gateway, Depends(get_gateway)]
 
 
-def get_principal(state: StateDep, key: Annotated[str | None, Security(api_key_scheme)]) -> Principal:
+async def get_principal(state: StateDep, key: Annotated[str | None, Security(api_key_scheme)]) -> Principal:
     principal = state.keyring.lookup(key)
     if principal is None:
         state.metrics.rejected.labels("unauthorized").inc()
@@ -45,14 +45,14 @@ def get_principal(state: StateDep, key: Annotated[str | None, Security(api_key_s
 PrincipalDep = Annotated[Principal, Depends(get_principal)]
 
 
-def get_edge(state: StateDep, principal: PrincipalDep) -> Principal:
+async def get_edge(state: StateDep, principal: PrincipalDep) -> Principal:
     if principal.role is not Role.EDGE:
         state.metrics.rejected.labels("forbidden").inc()
         raise HTTPException(status.HTTP_403_FORBIDDEN, "this key may not ingest (it is a read-only key)")
     return principal
 
 
-def get_reader(state: StateDep, principal: PrincipalDep) -> Principal:
+async def get_reader(state: StateDep, principal: PrincipalDep) -> Principal:
     if principal.role is not Role.READER:
         state.metrics.rejected.labels("forbidden").inc()
         raise HTTPException(status.HTTP_403_FORBIDDEN, "the stream API needs a reader key")

@@ -218,13 +218,23 @@ def group_tracks(table: pa.Table, *, after_track: int | None, limit: int) -> tup
     bounds = np.r_[starts[: limit + 1], len(ids)] if not more else starts[: limit + 1]
     end_row = int(bounds[-1]) if more else len(ids)
     page = table.slice(0, end_row)
-    cols = {c: page.column(c).to_pylist() for c in POINT_COLUMNS}
+    cols = {c: _rounded(page.column(c), c).to_pylist() for c in POINT_COLUMNS}
     classes = page.column("object_class").to_pylist()
     tracks = []
     for a, b in zip(bounds[:-1], bounds[1:], strict=True):
         a, b = int(a), int(b)
         tracks.append(Track(int(ids[a]), _majority(classes[a:b]), {c: v[a:b] for c, v in cols.items()}))
     return tracks, (tracks[-1].track_id if more else None)
+
+
+# Output precision: 1e-7 deg is ~1 cm, as are 0.01 m. Shorter numbers make the JSON about 40 %
+# smaller and faster to encode; the stored Parquet keeps full precision.
+DECIMALS = {"lat_deg": 7, "lon_deg": 7, "x_m": 2, "y_m": 2, "heading_deg": 1, "speed_mps": 2}
+
+
+def _rounded(column: pa.ChunkedArray, name: str) -> pa.ChunkedArray:
+    digits = DECIMALS.get(name)
+    return column if digits is None else pc.round(column.cast(pa.float64()), digits)
 
 
 def _majority(values: list[str]) -> str:

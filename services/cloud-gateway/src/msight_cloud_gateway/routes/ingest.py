@@ -13,7 +13,7 @@ import time
 from typing import Annotated, Any
 
 from fastapi import APIRouter, HTTPException, Path, Request, WebSocket, status
-from fastapi.responses import JSONResponse
+from fastapi.responses import JSONResponse, Response
 from msight_shared.contracts import ID_PATTERN
 from starlette.websockets import WebSocketDisconnect
 
@@ -70,7 +70,7 @@ async def post_vehicle_lists(
     edge: EdgeDep,
     state: StateDep,
     gateway: GatewayDep,
-) -> IngestResult:
+) -> Response:
     received_ns = time.time_ns()
     if edge.site != site:
         state.metrics.rejected.labels("wrong_site").inc()
@@ -92,7 +92,9 @@ async def post_vehicle_lists(
     except ClockSkewError as exc:
         state.metrics.rejected.labels("clock_skew").inc()
         raise HTTPException(422, str(exc)) from None
-    return gateway.accept(items, received_ns=received_ns)
+    result = gateway.accept(items, received_ns=received_ns)
+    # Serialised here, once: FastAPI's response_model path would validate the model a second time.
+    return Response(result.model_dump_json().encode(), media_type="application/json")
 
 
 def _ack(seq: int | None, status_text: str, code: int = 200, detail: str | None = None) -> str:
