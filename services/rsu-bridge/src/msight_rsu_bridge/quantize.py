@@ -176,7 +176,8 @@ def accuracy_from_units(acc: dict[str, int]) -> tuple[float | None, float | None
 
 def position_confidence(cov_enu_m2: tuple[float, float, float], clamps: ClampCounter) -> str:
     """Covariance -> J2735 PositionConfidence: the finest class that bounds the 95 % ellipse."""
-    major, _, _ = covariance_axes(cov_enu_m2)
+    var_e, cov_en, var_n = cov_enu_m2
+    major = math.sqrt(max(0.5 * (var_e + var_n) + math.hypot(0.5 * (var_e - var_n), cov_en), 0.0))
     radius_m = CHI2_2DOF_95_SCALE * major
     for name, bound_m in POSITION_CONFIDENCE_M:
         if radius_m <= bound_m:

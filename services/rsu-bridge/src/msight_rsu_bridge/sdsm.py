@@ -23,6 +23,9 @@ import time
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
+from msight_shared.contracts import DetectedObject, ObjectClass, VehicleList
+from msight_shared.geodesy import EnuFrame
+
 from msight_rsu_bridge import codec
 from msight_rsu_bridge.objects import (
     VEHICLE_CLASS_CAR,
@@ -33,6 +36,7 @@ from msight_rsu_bridge.objects import (
 from msight_rsu_bridge.quantize import (
     MEASUREMENT_TIME_MAX_MS,
     POS_STEP_M,
+    POSITION_CONFIDENCE_M,
     ClampCounter,
     clamp_int,
     ddatetime_from_ns,
@@ -48,10 +52,12 @@ from msight_rsu_bridge.quantize import (
     units_to_latlon,
     units_to_speed,
 )
-from msight_shared.contracts import DetectedObject, ObjectClass, VehicleList
-from msight_shared.geodesy import EnuFrame
 
 MAX_OBJECTS_PER_SDSM = 256  # DetectedObjectList SIZE(1..256)
+# posConfidence values, one shared (read-only) dict per class: no elevation is perceived.
+_POS_CONFIDENCE = {
+    name: {"pos": name, "elevation": "unavailable"} for name in ("unavailable", *(n for n, _ in POSITION_CONFIDENCE_M))
+}
 _UNAVAILABLE_ACCURACY = {"semiMajor": 255, "semiMinor": 255, "orientation": 65535}
 
 
@@ -107,11 +113,11 @@ class SdsmEncoder:
             stamp, stamp_ns = ddatetime_from_ns(self._clock())
             parts = math.ceil(len(vehicles.objects) / self._max_objects)  # balanced chunks, not 48 + 2
             size = math.ceil(len(vehicles.objects) / parts)
+            # One capture time per list, so one measurementTime for all its objects.
+            offset_ms = (vehicles.capture_time_ns - stamp_ns) / 1e6
+            mt = clamp_int(offset_ms, -MEASUREMENT_TIME_MAX_MS, MEASUREMENT_TIME_MAX_MS, "measurementTime", self.clamps)
             for start in range(0, len(vehicles.objects), size):
-                chunk = [
-                    self._object(obj, vehicles.capture_time_ns, stamp_ns)
-                    for obj in vehicles.objects[start : start + size]
-                ]
+                chunk = [self._object(obj, mt) for obj in vehicles.objects[start : start + size]]
                 yield from self._encode_fitting(chunk, stamp)
 
     def _encode_fitting(self, objects: list[dict[str, Any]], stamp: dict[str, int]) -> Iterator[bytes]:
@@ -142,7 +148,7 @@ class SdsmEncoder:
             "objects": objects,
         }
 
-    def _object(self, obj: DetectedObject, capture_ns: int, stamp_ns: int) -> dict[str, Any]:
+    def _object(self, obj: DetectedObject, measurement_time_ms: int) -> dict[str, Any]:
         c = self.clamps
         vru = obj.object_class is ObjectClass.MOTORCYCLIST_CYCLIST_PEDESTRIAN
         confidence = clamp_int(obj.class_confidence * 100.0, 0, 100, "objTypeCfd", c)
@@ -150,15 +156,13 @@ class SdsmEncoder:
             "objType": "vru" if vru else "vehicle",
             "objTypeCfd": confidence,
             "objectID": obj.track_id & 0xFFFF,
-            "measurementTime": clamp_int(
-                (capture_ns - stamp_ns) / 1e6, -MEASUREMENT_TIME_MAX_MS, MEASUREMENT_TIME_MAX_MS, "measurementTime", c
-            ),
+            "measurementTime": measurement_time_ms,
             "timeConfidence": self._time_confidence,
             "pos": {
                 "offsetX": offset_to_units(obj.x_m, "offsetX", c),
                 "offsetY": offset_to_units(obj.y_m, "offsetY", c),
             },
-            "posConfidence": {"pos": position_confidence(obj.cov_enu_m2, c), "elevation": "unavailable"},
+            "posConfidence": _POS_CONFIDENCE[position_confidence(obj.cov_enu_m2, c)],
             "speed": speed_to_units(obj.speed_mps, c),
             "speedConfidence": "unavailable",
             "heading": heading_to_units(obj.heading_deg, c),
