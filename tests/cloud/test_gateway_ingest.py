@@ -164,6 +164,13 @@ def test_openapi_docs_health_and_metrics(gateway):
     assert set(body) == {"application/x-ndjson", "application/json"}
     assert "VehicleList" in spec["components"]["schemas"] and "IngestBatch" in spec["components"]["schemas"]
     assert httpx.get(f"{gateway.url}/docs").status_code == 200
+    cfg = gateway.service.workdir / "cloud-gateway.yaml"  # the Docker HEALTHCHECK command
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    health = subprocess.run([str(Path(sys.executable).parent / "msight-cloud-gateway"), "--config", str(cfg), "--healthcheck"], timeout=30)
+    assert health.returncode == 0
     assert httpx.get(f"{gateway.url}/healthz").json() == {"ready": True, "storage_up": True}
     post(gateway, SITE_A, ndjson([make_list(SITE_A, 7)]), EDGE_KEY_A)
     assert metric(gateway, "msight_gateway_lists_total", outcome="accepted", site=SITE_A) == 1.0

@@ -10,10 +10,13 @@ import threading
 
 from msight_shared.config_errors import ConfigError
 
+from msight_archiver.settings import Settings
+
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="msight-archiver", description=__doc__)
     parser.add_argument("--config", required=True, help="archiver YAML (see docs/helpers/service-configs.md)")
+    parser.add_argument("--healthcheck", action="store_true", help="exit 0 if the archiver's presence is on zenoh")
     args = parser.parse_args(argv)
     from msight_archiver.settings import load_settings
 
@@ -22,6 +25,8 @@ def main(argv: list[str] | None = None) -> int:
     except ConfigError as exc:
         sys.stderr.write(f"msight-archiver: {exc}\n")
         return 2
+    if args.healthcheck:
+        return healthcheck(settings)
     logging.basicConfig(level=settings.log_level.upper(), stream=sys.stderr,
                         format="%(asctime)s %(levelname)s %(name)s: %(message)s")  # fmt: skip
     from msight_shared.presence import declare_presence
@@ -47,6 +52,18 @@ def main(argv: list[str] | None = None) -> int:
         session.close()
         log.info("archiver stopped: %s", archiver.stats)
     return 0
+
+
+def healthcheck(settings: Settings) -> int:
+    """For Docker's HEALTHCHECK: 0 when the archiver's liveliness token is visible on zenoh."""
+    from msight_shared.presence import is_alive
+    from msight_shared.zenoh_config import open_session
+
+    try:
+        with open_session(settings.zenoh.model_copy(update={"connect_timeout_ms": 2000})) as session:
+            return 0 if is_alive(session, scope="cloud", service="archiver", timeout_s=2.0) else 1
+    except Exception:  # noqa: BLE001 - zenoh.ZError: router unreachable means unhealthy
+        return 1
 
 
 def run() -> None:

@@ -12,7 +12,21 @@ from msight_shared.config_errors import ConfigError
 def _parse(argv: list[str] | None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(prog="msight-cloud-gateway", description=__doc__)
     parser.add_argument("--config", required=True, help="gateway YAML (see docs/helpers/service-configs.md)")
+    parser.add_argument("--healthcheck", action="store_true", help="exit 0 if the running gateway answers /healthz")
     return parser.parse_args(argv)
+
+
+def healthcheck(host: str, port: int, timeout_s: float = 3.0) -> int:
+    """For Docker's HEALTHCHECK: 0 when GET /healthz answers 200."""
+    import urllib.error
+    import urllib.request
+
+    host = "127.0.0.1" if host in ("0.0.0.0", "::", "") else host
+    try:
+        with urllib.request.urlopen(f"http://{host}:{port}/healthz", timeout=timeout_s) as response:
+            return 0 if response.status == 200 else 1
+    except (urllib.error.URLError, OSError):
+        return 1
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -24,6 +38,8 @@ def main(argv: list[str] | None = None) -> int:
     except ConfigError as exc:
         sys.stderr.write(f"msight-cloud-gateway: {exc}\n")
         return 2
+    if args.healthcheck:
+        return healthcheck(settings.http.host, settings.http.port)
     logging.basicConfig(
         level=settings.log_level.upper(), stream=sys.stderr, format="%(asctime)s %(levelname)s %(name)s: %(message)s"
     )
