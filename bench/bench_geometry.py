@@ -26,10 +26,10 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-from msight_edge_perception.geometry.align import (  # noqa: F401
+from msight_edge_perception.geometry.align import (
     Alignment,
-    EccAligner,
     load_alignment_config,
+    make_aligner,
     temporal_median,
     warp_frame,
 )
@@ -120,10 +120,10 @@ def bench_align(runs: int) -> dict[str, object]:
         row: dict[str, float | str] = {}
         row["median_of_9_ms"] = _median_ms(lambda fr=frames: temporal_median([cv2.resize(cv2.cvtColor(f, cv2.COLOR_BGR2GRAY), (640, 480), interpolation=cv2.INTER_AREA) for f in fr]), runs, f"{cam_id}_median_of_9")
         gray = temporal_median(frames)
-        for motion in ("homography", "affine"):
+        for motion in ("homography", "affine", "rotation", "rotation+centre"):
             cfg = load_alignment_config(SITE / "calibration" / f"{cam_id}.alignment.yaml").model_copy(update={"motion": motion})
             camera = cal.camera() if cal is not None else synthetic_camera()
-            aligner = EccAligner(std, cfg, camera.circle, camera)
+            aligner = make_aligner(std, cfg, camera.circle, camera)
             cold = aligner.align(gray, None)
             row[f"{motion}_cold_ms"] = round(cold.elapsed_ms, 1)
             if cold.alignment is None:

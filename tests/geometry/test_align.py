@@ -193,3 +193,64 @@ def test_alignment_shift_and_identity():
     t[1, 2] = 4.0
     assert Alignment(t).shift_px((0.0, 0.0)) == pytest.approx(5.0)
     assert math.isclose(Alignment(t).map_points(np.array([[1.0, 1.0]]))[0, 0], 4.0)
+
+
+@pytest.fixture(scope="module")
+def tilted(syn_site):
+    """The NE camera tilted by 2 degrees (a bent pole): a real fisheye view, not a warped image."""
+    from msight_edge_perception.geometry.synthetic import SYN_ORIGIN, perturbed, render_fisheye, synthetic_georef
+    from msight_shared.geodesy import EnuFrame
+
+    _, data, truth = syn_site
+    cam = truth["NE"]
+    later = perturbed(cam, (0.035, 0.0, 0.0))
+    tex = cv2.imread(str(data / "basemap" / "base.jpg"))
+    return cam, later, render_fisheye(later, tex, synthetic_georef(), EnuFrame(*SYN_ORIGIN))
+
+
+@pytest.mark.parametrize("motion, max_rmse_m", [("homography", 0.6), ("rotation", 0.02), ("rotation+centre", 0.02)])
+def test_a_tilt_is_exact_for_ray_models_and_approximate_for_a_homography(standard, tilted, motion, max_rmse_m):
+    std, _ = standard
+    cam, later, frame = tilted
+    from msight_edge_perception.geometry.align import make_aligner
+
+    aligner = make_aligner(std, AlignmentConfig(motion=motion, exclude_vegetation=False), cam.circle, cam)
+    res = aligner.align(to_gray(frame))
+    assert res.alignment is not None, res.message
+    g = cam.centre_enu_m[:2] + np.random.default_rng(3).uniform(-40, 40, (3000, 2))
+    g = g[np.hypot(*(g - cam.centre_enu_m[:2]).T) < 40]
+    uv, ok = later.project_enu(g)
+    got, _, valid = CameraLocalizer(cam).pixels_to_enu(uv[ok], res.alignment)
+    rmse = float(np.sqrt(np.nanmean(np.sum((got - g[ok]) ** 2, axis=1))))
+    assert rmse < max_rmse_m
+    if motion == "homography":
+        assert rmse > 0.15  # the model error the ray models remove
+    else:
+        assert np.allclose(res.alignment.rotation_rvec, (0.035, 0.0, 0.0), atol=1e-3)
+        # warm update from the result stays put and is fast
+        warm = aligner.align(to_gray(frame), res.alignment)
+        assert warm.alignment is not None and np.allclose(warm.alignment.rotation_rvec, res.alignment.rotation_rvec, atol=2e-4)
+        # map_points agrees with localizing through the turned camera
+        std_px = res.alignment.map_points(uv[ok][:50], cam)
+        direct, _, _ = CameraLocalizer(cam).pixels_to_enu(std_px)
+        assert np.nanmax(np.abs(direct - got[:50])) < 1e-6
+
+
+def test_ray_model_warp_path_matches_point_path(standard, tilted):
+    std, _ = standard
+    cam, later, frame = tilted
+    from msight_edge_perception.geometry.align import make_aligner
+
+    a = make_aligner(std, AlignmentConfig(motion="rotation", exclude_vegetation=False), cam.circle, cam).align(to_gray(frame)).alignment
+    g = cam.centre_enu_m[:2] + np.random.default_rng(4).uniform(-25, 25, (60, 2))
+    uv_f, ok = later.project_enu(g)
+    warped = warp_frame(frame, a, cam)
+    # a ground point seen at uv_f in the frame appears in the warped frame where the standard camera sees it
+    uv_s, _ = cam.project_enu(g[ok])
+    loc = CameraLocalizer(cam)
+    via_warp, _, _ = loc.pixels_to_enu(uv_s)
+    via_points, _, _ = loc.pixels_to_enu(uv_f[ok], a)
+    assert np.nanmax(np.hypot(*(via_warp - via_points).T)) < 0.05
+    patch_std = cv2.cvtColor(std, cv2.COLOR_BGR2GRAY)[300:660, 400:880].astype(float)
+    patch_w = cv2.cvtColor(warped, cv2.COLOR_BGR2GRAY)[300:660, 400:880].astype(float)
+    assert np.corrcoef(patch_std.ravel(), patch_w.ravel())[0, 1] > 0.95

@@ -32,7 +32,7 @@ from pathlib import Path
 from typing import Literal
 
 import numpy as np
-from msight_shared.camera import FisheyeCamera, FloatArray, ImageCircle
+from msight_shared.camera import FisheyeCamera, FloatArray, ImageCircle, KannalaBrandt, rodrigues, rotation_to_rvec
 from msight_shared.config_errors import load_yaml_model
 from msight_shared.contracts import AlignmentStatus
 from numpy.typing import NDArray
@@ -42,7 +42,8 @@ from msight_edge_perception.geometry.localize import apply_homography
 
 log = logging.getLogger(__name__)
 
-Motion = Literal["homography", "affine"]
+Motion = Literal["homography", "affine", "rotation", "rotation+centre"]
+RAY_MOTIONS = ("rotation", "rotation+centre")
 Image = NDArray[np.uint8]
 
 
@@ -82,6 +83,7 @@ class AlignmentConfig(BaseModel):
     sample_every: int = Field(default=5, ge=1)
     coarse_search: bool = True
     min_feature_inliers: int = 15
+    max_turn_deg: float = 25.0
     warm_levels: int = Field(default=1, ge=1)
     warm_iterations: int = Field(default=30, ge=1)
 
@@ -92,24 +94,61 @@ def load_alignment_config(path: Path | None) -> AlignmentConfig:
 
 @dataclass(frozen=True)
 class Alignment:
-    """A frame -> standard-image map (3x3, full-resolution pixels) and how it was obtained."""
+    """A frame -> standard-image map and how it was obtained.
+
+    Image-space models (homography, affine): ``frame_to_standard`` (3x3, full-resolution pixels)
+    is the map. Ray models (rotation, rotation+centre): the frame's camera is the standard camera
+    turned by ``rotation_rvec`` (camera frame, ``R_frame = R(rvec) @ R_standard``) with its principal
+    point moved by ``principal_shift_px``; that is exact for a turned camera at any depth, where a
+    homography between fisheye images is not. ``frame_to_standard`` then holds the homography that
+    best fits the ray map (for display and status only). ``map_points`` and ``aligned_camera`` need
+    the standard camera for ray models.
+    """
 
     frame_to_standard: FloatArray
     motion: Motion | Literal["identity"] = "identity"
     correlation: float | None = None
     converged: bool = True
     time_ns: int | None = None
+    rotation_rvec: tuple[float, float, float] | None = None
+    principal_shift_px: tuple[float, float] = (0.0, 0.0)
 
     @classmethod
     def identity(cls) -> Alignment:
         return cls(np.eye(3))
 
-    def map_points(self, uv: FloatArray) -> FloatArray:
-        return apply_homography(self.frame_to_standard, uv)
+    @property
+    def is_ray_model(self) -> bool:
+        return self.rotation_rvec is not None
 
-    def shift_px(self, centre: tuple[float, float]) -> float:
+    def aligned_camera(self, cam: FisheyeCamera) -> FisheyeCamera:
+        """The camera that took the frame: the standard camera turned and re-centred (ray models)."""
+        if not self.is_ray_model:
+            raise ValueError("aligned_camera is defined for ray-model alignments only")
+        i = cam.intrinsics
+        dx, dy = self.principal_shift_px
+        intr = KannalaBrandt(i.fx, i.fy, i.cx + dx, i.cy + dy, i.k, i.theta_max_rad)
+        circle = ImageCircle(cam.circle.cx_px + dx, cam.circle.cy_px + dy, cam.circle.radius_px)
+        rot = rodrigues(self.rotation_rvec) @ cam.rotation
+        return FisheyeCamera(intr, rot, cam.centre_enu_m, cam.image_size_px, circle, cam.max_range_m, cam.min_depression_deg, cam.rim_margin_px)
+
+    def map_points(self, uv: FloatArray, camera: FisheyeCamera | None = None) -> FloatArray:
+        """Frame pixels (N, 2) -> standard-image pixels (N, 2)."""
+        if not self.is_ray_model:
+            return apply_homography(self.frame_to_standard, uv)
+        if camera is None:
+            raise ValueError("a ray-model alignment needs the standard camera to map points")
+        frame_cam = self.aligned_camera(camera)
+        rays, _, ok = frame_cam.intrinsics.pixels_to_rays(uv)
+        back, _ = camera.intrinsics.project_camera(rays @ rodrigues(self.rotation_rvec))
+        back[~ok] = np.nan
+        return back
+
+    def shift_px(self, centre: tuple[float, float], camera: FisheyeCamera | None = None) -> float:
         c = np.array([centre], dtype=float)
-        return float(np.hypot(*(self.map_points(c) - c)[0]))
+        if self.is_ray_model and camera is None:
+            return float(np.hypot(*(apply_homography(self.frame_to_standard, c) - c)[0]))
+        return float(np.hypot(*(self.map_points(c, camera) - c)[0]))
 
 
 def to_gray(image: Image) -> Image:
@@ -248,6 +287,7 @@ class EccAligner:
             raise ValueError("alignment config: scales must increase, coarse to fine, within (0, 1]")
         self.cfg = cfg
         self.circle = circle
+        self.camera = camera
         self.size = (standard_bgr.shape[1], standard_bgr.shape[0])
         self.work_scale = cfg.scales[-1]
         self.work_size = self._scaled(self.work_scale)
@@ -378,7 +418,7 @@ class EccAligner:
             return "non-finite transform"
         if cc < self.cfg.min_correlation:
             return f"correlation {cc:.3f} below {self.cfg.min_correlation}"
-        shift = a.shift_px((self.circle.cx_px, self.circle.cy_px))
+        shift = a.shift_px((self.circle.cx_px, self.circle.cy_px), self.camera)
         if shift > self.cfg.max_shift_px:
             return f"shift {shift:.1f} px beyond {self.cfg.max_shift_px} px"
         j = a.frame_to_standard[:2, :2] / a.frame_to_standard[2, 2]
@@ -388,12 +428,215 @@ class EccAligner:
         return ""
 
 
-def warp_frame(frame: Image, alignment: Alignment, size: tuple[int, int] | None = None) -> Image:
-    """The paper's path: resample the frame into the standard image's geometry (WarpPerspective)."""
+def _remap_points(img: NDArray, xy: NDArray[np.float32], interp: int) -> NDArray:
+    """Sample ``img`` at points (N, 2) with cv2.remap (maps folded into rows: remap wants < 32767 columns)."""
+    import cv2
+
+    n = len(xy)
+    cols = 1024
+    rows = max(1, -(-n // cols))
+    pad = np.full((rows * cols, 2), -1.0, np.float32)
+    pad[:n] = xy
+    out = cv2.remap(img, pad[:, 0].reshape(rows, cols), pad[:, 1].reshape(rows, cols), interp, borderMode=cv2.BORDER_CONSTANT)
+    return out.reshape(-1)[:n]
+
+
+class RayAligner:
+    """Alignment as a camera turn (3 DOF), optionally with a principal-point shift (5 DOF).
+
+    Photometric Gauss-Newton on the same masked, CLAHE-normalised images as ``EccAligner``, with
+    the ECC objective (correlation of zero-mean, unit-norm intensities): template samples are the
+    standard image's masked pixels, whose rays are turned into the frame's camera and projected
+    with its lens. Why: a pole that bends tilts the camera, and a tilt is not a homography between
+    fisheye images (on a synthetic 2-degree tilt the best homography still leaves 0.27 m RMS on the
+    ground within 45 m); a turn of the rays is exact at any depth. A cold start converts the
+    homography of an ``EccAligner`` cold start into the nearest turn (Kabsch on rays).
+    """
+
+    PRIOR_SHIFT_PX = 10.0  # principal-point shift vs. 0: keeps it from trading off with a tilt
+    MAX_SAMPLES = 12000  # per level: plenty for 3-5 parameters; the cost is linear in it
+
+    def __init__(self, standard_bgr: Image, cfg: AlignmentConfig, circle: ImageCircle, camera: FisheyeCamera) -> None:
+        import cv2
+
+        if camera is None:
+            raise ValueError("a ray-model alignment needs the standard image's calibration")
+        self.cfg, self.circle, self.camera = cfg, circle, camera
+        self.ecc = EccAligner(standard_bgr, cfg.model_copy(update={"motion": "homography"}), circle, camera)
+        self.size, self.work_scale, self.mask = self.ecc.size, self.ecc.work_scale, self.ecc.mask
+        self.n_params = 5 if cfg.motion == "rotation+centre" else 3
+        self._levels = []
+        for s, tmpl, mask, in_mask in self.ecc._levels:
+            ys, xs = np.nonzero(mask)
+            step = max(1, int(math.ceil(len(xs) / self.MAX_SAMPLES)))
+            ys, xs = ys[::step], xs[::step]
+            uv = np.column_stack([(xs + 0.5) / s - 0.5, (ys + 0.5) / s - 0.5])
+            rays, _, ok = camera.intrinsics.pixels_to_rays(uv)
+            t = cv2.GaussianBlur(tmpl, (self.cfg.blur_px, self.cfg.blur_px), 0).astype(np.float32)[ys[ok], xs[ok]]
+            self._levels.append((s, rays[ok], t.astype(np.float64), in_mask))
+
+    def prepare_frame(self, frame: Image) -> Image:
+        return self.ecc.prepare_frame(frame)
+
+    def _project(self, rays: FloatArray, p: FloatArray) -> FloatArray:
+        """Standard-camera rays -> frame pixels (full resolution) for parameters p."""
+        i = self.camera.intrinsics
+        turned = rays @ rodrigues(p[:3]).T
+        dx, dy = (p[3], p[4]) if self.n_params == 5 else (0.0, 0.0)
+        intr = KannalaBrandt(i.fx, i.fy, i.cx + dx, i.cy + dy, i.k, i.theta_max_rad)
+        return intr.project_camera(turned)[0]
+
+    def _level(self, img: Image, s: float, rays: FloatArray, t: FloatArray, in_mask: Image, p: FloatArray, iters: int) -> tuple[FloatArray, float]:
+        import cv2
+
+        blur = cv2.GaussianBlur(img, (self.cfg.blur_px, self.cfg.blur_px), 0).astype(np.float32)
+        gx = cv2.Sobel(blur, cv2.CV_32F, 1, 0, ksize=3) / 8.0
+        gy = cv2.Sobel(blur, cv2.CV_32F, 0, 1, ksize=3) / 8.0
+        h, w = blur.shape
+
+        def sample(pp: FloatArray) -> tuple[FloatArray, np.ndarray, FloatArray]:
+            uf = self._project(rays, pp)
+            xl = (s * (uf + 0.5) - 0.5).astype(np.float32)
+            ok = (xl[:, 0] >= 0) & (xl[:, 1] >= 0) & (xl[:, 0] <= w - 1) & (xl[:, 1] <= h - 1)
+            ok &= _remap_points(in_mask, xl, cv2.INTER_NEAREST) > 0
+            vals = _remap_points(blur, xl, cv2.INTER_LINEAR).astype(np.float64)
+            return vals, ok, xl
+
+        # Element-wise sums, not BLAS: on a shared 2-core box BLAS threads stall (~5 ms per dot).
+        def corr(vals: FloatArray, ok: np.ndarray) -> float:
+            a, b = t[ok] - t[ok].mean(), vals[ok] - vals[ok].mean()
+            return float((a * b).sum() / (math.sqrt((a * a).sum() * (b * b).sum()) + 1e-12))
+
+        eps = np.array([1e-4, 1e-4, 1e-4, 0.05, 0.05])[: self.n_params]
+        cc = -1.0
+        for _ in range(iters):
+            vals, ok, xl = sample(p)
+            if ok.sum() < 500:
+                raise RuntimeError(f"only {int(ok.sum())} template pixels fall inside the frame")
+            cc = corr(vals, ok)
+            ix = _remap_points(gx, xl, cv2.INTER_LINEAR)[ok].astype(np.float64)
+            iy = _remap_points(gy, xl, cv2.INTER_LINEAR)[ok].astype(np.float64)
+            jac = np.empty((int(ok.sum()), self.n_params))
+            for k in range(self.n_params):
+                dp = np.zeros(self.n_params)
+                dp[k] = eps[k]
+                d = (s * self._project(rays[ok], p + dp) - s * self._project(rays[ok], p)) / eps[k]
+                jac[:, k] = ix * d[:, 0] + iy * d[:, 1]
+            tv, iv = t[ok] - t[ok].mean(), vals[ok] - vals[ok].mean()
+            tn, ni = tv / math.sqrt((tv * tv).sum()), math.sqrt((iv * iv).sum())
+            r = tn - iv / ni
+            jn = -(jac - jac.mean(axis=0)) / ni
+            a, b = np.einsum("ij,ik->jk", jn, jn), -np.einsum("ij,i->j", jn, r)
+            if self.n_params == 5:
+                wgt = 1.0 / (self.PRIOR_SHIFT_PX**2) * (r @ r) / max(len(r), 1) * 100.0
+                a[3:, 3:] += np.eye(2) * wgt
+                b[3:] -= wgt * p[3:]
+            step = np.linalg.solve(a + 1e-9 * np.eye(self.n_params), b)
+            for _ in range(4):  # backtrack if the correlation drops
+                v2, ok2, _ = sample(p + step)
+                if ok2.sum() >= 500 and corr(v2, ok2) >= cc - 1e-7:
+                    break
+                step = step / 2.0
+            p = p + step
+            if np.abs(step[:3]).max() < 1e-5 and (self.n_params == 3 or np.abs(step[3:]).max() < 1e-2):
+                break
+        vals, ok, _ = sample(p)
+        return p, corr(vals, ok)
+
+    def _from_homography(self, h_frame_to_std: FloatArray) -> FloatArray:
+        """The turn (Kabsch on rays) nearest to an image-space homography, over the masked region."""
+        _, rays_s, _, _ = self._levels[-1]
+        sub = rays_s[:: max(1, len(rays_s) // 3000)]
+        us, _ = self.camera.intrinsics.project_camera(sub)
+        uf = apply_homography(np.linalg.inv(h_frame_to_std), us)
+        rays_f, _, ok = self.camera.intrinsics.pixels_to_rays(uf)
+        a, b = sub[ok], rays_f[ok]
+        u, _, vt = np.linalg.svd(b.T @ a)
+        d = np.sign(np.linalg.det(u @ vt))
+        rot = u @ np.diag([1.0, 1.0, d]) @ vt
+        p = np.zeros(self.n_params)
+        p[:3] = rotation_to_rvec(rot)
+        return p
+
+    def align(self, frame_gray: Image, initial: Alignment | None = None) -> EccResult:
+        import cv2
+
+        t0 = time.perf_counter()
+        try:
+            work = self.prepare_frame(frame_gray)
+        except ValueError as exc:
+            return EccResult(None, None, str(exc), 0.0)
+        levels = self._levels
+        if initial is not None and initial.is_ray_model:
+            p = np.zeros(self.n_params)
+            p[:3] = initial.rotation_rvec
+            if self.n_params == 5:
+                p[3:] = initial.principal_shift_px
+            levels = levels[-self.cfg.warm_levels :]
+            iters = [self.cfg.warm_iterations] * len(levels)
+        else:
+            cold = self.ecc.align(work, initial)
+            p = self._from_homography(cold.alignment.frame_to_standard) if cold.alignment is not None else np.zeros(self.n_params)
+            iters = list(self.cfg.iterations)
+        frame = _prepare(work, self.cfg)
+        cc = -1.0
+        try:
+            for (s, rays, t, in_mask), it in zip(levels, iters, strict=True):
+                img = frame if s == self.work_scale else cv2.resize(frame, in_mask.shape[::-1], interpolation=cv2.INTER_AREA)
+                p, cc = self._level(img, s, rays, t, in_mask, p, it)
+        except (RuntimeError, np.linalg.LinAlgError) as exc:
+            return EccResult(None, None, f"ray alignment failed: {exc}", (time.perf_counter() - t0) * 1e3)
+        elapsed = (time.perf_counter() - t0) * 1e3
+        shift = (float(p[3]), float(p[4])) if self.n_params == 5 else (0.0, 0.0)
+        approx = self._display_homography(p)
+        a = Alignment(approx, self.cfg.motion, float(cc), True, time.time_ns(), tuple(float(v) for v in p[:3]), shift)  # type: ignore[arg-type]
+        problem = self.ecc._implausible(a, float(cc))
+        if not problem and math.degrees(float(np.linalg.norm(p[:3]))) > self.cfg.max_turn_deg:
+            problem = f"turn {math.degrees(float(np.linalg.norm(p[:3]))):.1f} deg beyond {self.cfg.max_turn_deg} deg"
+        return EccResult(None if problem else a, float(cc), problem or "ok", elapsed)
+
+    def _display_homography(self, p: FloatArray) -> FloatArray:
+        import cv2
+
+        _, rays, _, _ = self._levels[-1]
+        sub = rays[:: max(1, len(rays) // 150)]
+        us, _ = self.camera.intrinsics.project_camera(sub)
+        uf = self._project(sub, p)
+        h, _ = cv2.findHomography(uf, us, 0)
+        return h if h is not None else np.eye(3)
+
+
+def make_aligner(standard_bgr: Image, cfg: AlignmentConfig, circle: ImageCircle, camera: FisheyeCamera | None) -> EccAligner | RayAligner:
+    """The aligner for ``cfg.motion``: ECC for image-space models, ``RayAligner`` for ray models."""
+    if cfg.motion in RAY_MOTIONS:
+        if camera is None:
+            raise ValueError(f"motion {cfg.motion!r} needs the camera's calibration")
+        return RayAligner(standard_bgr, cfg, circle, camera)
+    return EccAligner(standard_bgr, cfg, circle, camera)
+
+
+def warp_frame(frame: Image, alignment: Alignment, camera: FisheyeCamera | None = None, size: tuple[int, int] | None = None) -> Image:
+    """The paper's path: resample the frame into the standard image's geometry.
+
+    ``cv2.warpPerspective`` for image-space models; for ray models a ``cv2.remap`` through the
+    standard camera's rays turned into the frame's camera (needs ``camera``).
+    """
     import cv2
 
     h, w = frame.shape[:2]
-    return cv2.warpPerspective(frame, alignment.frame_to_standard, size or (w, h), flags=cv2.INTER_LINEAR)
+    if not alignment.is_ray_model:
+        return cv2.warpPerspective(frame, alignment.frame_to_standard, size or (w, h), flags=cv2.INTER_LINEAR)
+    if camera is None:
+        raise ValueError("a ray-model alignment needs the standard camera to warp a frame")
+    ww, hh = size or (w, h)
+    yy, xx = np.mgrid[0:hh, 0:ww]
+    uv = np.column_stack([xx.ravel(), yy.ravel()]).astype(np.float64)
+    rays, _, ok = camera.intrinsics.pixels_to_rays(uv)
+    fwd, _ = alignment.aligned_camera(camera).intrinsics.project_camera(rays @ rodrigues(alignment.rotation_rvec).T)
+    fwd[~ok] = -1.0
+    mx = fwd[:, 0].reshape(hh, ww).astype(np.float32)
+    my = fwd[:, 1].reshape(hh, ww).astype(np.float32)
+    return cv2.remap(frame, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
 
 
 @dataclass
@@ -418,7 +661,7 @@ class BackgroundAligner:
     A failed update keeps the previous transform, counts the failure and says why in ``status()``.
     """
 
-    def __init__(self, aligner: EccAligner, clock_ns: Callable[[], int] = time.time_ns) -> None:
+    def __init__(self, aligner: EccAligner | RayAligner, clock_ns: Callable[[], int] = time.time_ns) -> None:
         self.aligner = aligner
         self.cfg = aligner.cfg
         self._clock = clock_ns
@@ -483,7 +726,7 @@ class BackgroundAligner:
                 converged=st.has_good and st.consecutive_failures == 0,
                 last_update_ns=st.last_update_ns,
                 correlation=corr,
-                shift_px=st.current.shift_px((self.aligner.circle.cx_px, self.aligner.circle.cy_px)),
+                shift_px=st.current.shift_px((self.aligner.circle.cx_px, self.aligner.circle.cy_px), self.aligner.camera),
                 failures=st.failures,
                 message=st.message[:500],
             )

@@ -38,7 +38,7 @@ def register_eval_geometry(parser: argparse.ArgumentParser) -> None:
     _common(parser)
     parser.add_argument("--json", action="store_true", help="print the results as JSON")
     parser.add_argument("--markdown", type=Path, default=None, help="also write the tables as Markdown to this file")
-    parser.add_argument("--motions", default="homography,affine", help="alignment models to measure, comma separated")
+    parser.add_argument("--motions", default="homography,affine,rotation,rotation+centre", help="alignment models to measure, comma separated")
     parser.set_defaults(handler=run_eval_geometry)
 
 

@@ -26,7 +26,7 @@ import numpy as np
 from msight_shared.camera import CalibrationModel, FisheyeCamera
 from msight_shared.site import SiteConfig
 
-from msight_edge_perception.geometry.align import EccAligner, load_alignment_config, temporal_median, to_gray
+from msight_edge_perception.geometry.align import load_alignment_config, make_aligner, temporal_median, to_gray
 from msight_edge_perception.geometry.landmarks import LandmarkSet
 from msight_edge_perception.geometry.localize import CameraLocalizer
 from msight_edge_perception.geometry.overlay import birdseye
@@ -103,7 +103,7 @@ def evaluate_alignment(
         _, gray = later_view_image(files.data_root, rel, base_cfg.median_frames, base_cfg.sample_every)
         for motion in motions:
             cfg = base_cfg.model_copy(update={"motion": motion})
-            aligner = EccAligner(std, cfg, circle, cam)
+            aligner = make_aligner(std, cfg, circle, cam)
             cold = aligner.align(gray, None)
             entry: dict[str, Any] = {"message": cold.message, "correlation": None if cold.correlation is None else round(cold.correlation, 3), "cold_ms": round(cold.elapsed_ms, 1)}
             if cold.alignment is not None:
@@ -111,9 +111,12 @@ def evaluate_alignment(
                 warm = aligner.align(gray, cold.alignment)
                 entry["update_ms"] = round((time.perf_counter() - t0) * 1e3, 1)
                 a = warm.alignment or cold.alignment
-                with_pos, _, _ = loc.pixels_to_enu(px, a.frame_to_standard)
+                with_pos, _, _ = loc.pixels_to_enu(px, a)
                 err = np.hypot(*(with_pos - enu).T)
-                entry.update({"rmse_m": _rmse(err), "median_m": _median(err), "shift_px": round(a.shift_px((circle.cx_px, circle.cy_px)), 1)})
+                entry.update({"rmse_m": _rmse(err), "median_m": _median(err), "shift_px": round(a.shift_px((circle.cx_px, circle.cy_px), cam), 1)})
+                if a.rotation_rvec is not None:
+                    entry["turn_deg"] = round(math.degrees(float(np.linalg.norm(a.rotation_rvec))), 3)
+                    entry["principal_shift_px"] = [round(v, 2) for v in a.principal_shift_px]
                 entry["per_landmark_m"] = {i: (None if not math.isfinite(e) else round(float(e), 3)) for i, e in zip(ids, err, strict=True)}
             row["with"][motion] = entry
         rows.append(row)
@@ -177,7 +180,7 @@ def tile_shifts(cam_a: FisheyeCamera, img_a: np.ndarray, cam_b: FisheyeCamera, i
     return out
 
 
-def evaluate_site(site: SiteConfig, data_root: Path, motions: tuple[str, ...] = ("homography", "affine")) -> dict[str, Any]:
+def evaluate_site(site: SiteConfig, data_root: Path, motions: tuple[str, ...] = ("homography", "affine", "rotation", "rotation+centre")) -> dict[str, Any]:
     """All three parts for every camera that has a landmark file."""
     sets: dict[str, tuple[CalibrationModel, LandmarkSet]] = {}
     calib_rows, align_rows = [], []

@@ -136,16 +136,31 @@ class CameraLocalizer:
             self.enu = enu
         self.noise = noise or PositionNoise()
         self._wgs84 = LocalWgs84(self.enu) if self.enu is not None else None
+        self._cache: tuple[object, FisheyeCamera] | None = None
 
-    def pixels_to_enu(self, uv_px: ArrayLike, frame_to_standard: FloatArray | None = None) -> LocalizedPoints:
-        """Frame pixels (N, 2) -> ``LocalizedPoints`` in site ENU metres."""
+    def pixels_to_enu(self, uv_px: ArrayLike, alignment: object | None = None) -> LocalizedPoints:
+        """Frame pixels (N, 2) -> ``LocalizedPoints`` in site ENU metres.
+
+        ``alignment``: None, a 3x3 frame -> standard map, or an ``align.Alignment``. A ray-model
+        alignment (a turned camera) is applied exactly by localizing with the turned camera.
+        """
         uv = as_points(uv_px, 2, "uv_px")
-        if frame_to_standard is not None:
-            uv = apply_homography(np.asarray(frame_to_standard, dtype=np.float64), uv)
-        hits = self.camera.pixels_to_ground(uv)
-        cov = self._covariance(hits.enu_m, hits.cos_nadir, hits.theta_rad)
+        cam = self.camera
+        if alignment is not None and getattr(alignment, "is_ray_model", False):
+            cam = self._aligned(alignment)
+        elif alignment is not None:
+            h = getattr(alignment, "frame_to_standard", alignment)
+            uv = apply_homography(np.asarray(h, dtype=np.float64), uv)
+        hits = cam.pixels_to_ground(uv)
+        cov = self._covariance(cam, hits.enu_m, hits.cos_nadir, hits.theta_rad)
         cov[~hits.valid] = np.nan
         return LocalizedPoints(hits.enu_m, cov, hits.valid)
+
+    def _aligned(self, alignment: object) -> FisheyeCamera:
+        """The turned camera of a ray-model alignment, built once per alignment object."""
+        if self._cache is None or self._cache[0] is not alignment:
+            self._cache = (alignment, alignment.aligned_camera(self.camera))  # type: ignore[attr-defined]
+        return self._cache[1]
 
     def enu_to_wgs84(self, enu_m: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Ground ENU (N, 2) -> (lat_deg, lon_deg); needs the site frame."""
@@ -153,8 +168,8 @@ class CameraLocalizer:
             raise ValueError("this localizer has no site ENU frame: construct it with enu=...")
         return self._wgs84(np.asarray(enu_m, dtype=np.float64))
 
-    def _covariance(self, enu: FloatArray, cos_nadir: FloatArray, theta: FloatArray) -> FloatArray:
-        cam, intr = self.camera, self.camera.intrinsics
+    def _covariance(self, cam: FisheyeCamera, enu: FloatArray, cos_nadir: FloatArray, theta: FloatArray) -> FloatArray:
+        intr = cam.intrinsics
         f = 0.5 * (intr.fx + intr.fy)
         radial = f * intr.distort_theta_derivative(theta)
         with np.errstate(invalid="ignore", divide="ignore"):
