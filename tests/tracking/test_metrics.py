@@ -6,7 +6,6 @@ import json
 
 import numpy as np
 import pytest
-
 from msight_edge_perception.metrics import (
     MetricsConfig,
     PerceivedFrame,

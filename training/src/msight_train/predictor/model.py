@@ -15,7 +15,7 @@ Decisions beyond the paper (written down in docs/tracking.md):
   lanes are) and the displacements of the past positions from the last one divided by
   ``motion_scale_m`` (the motion); both go through the mapping.
 * The mean head predicts a residual on a constant-velocity prior (least-squares velocity of the
-  history): the network learns curvature and speed changes instead of re-learning kinematics.
+  last ``prior_fit_points`` positions): the network learns curvature and speed changes instead of re-learning kinematics.
 * Attention is written with plain matmuls (not ``nn.MultiheadAttention``) so the legacy ONNX
   exporter keeps the number of objects dynamic.
 """
@@ -45,6 +45,7 @@ class PredictorConfig:
     site_scale_m: float = 60.0  # positions / this ~ [-1, 1] over the evaluation area
     motion_scale_m: float = 12.0  # largest expected 2 s displacement / this ~ 1..3
     residual_scale_m: float = 2.0  # mean-head output unit: residual on the CV prior
+    prior_fit_points: int = 3  # CV prior's velocity: LS over the last this many positions
     var_floor_m2: float = 1e-3
 
     def to_dict(self) -> dict[str, float | int]:
@@ -60,7 +61,7 @@ def positional_mapping(x: Tensor, n_freq: int) -> Tensor:
 
 
 def least_squares_velocity(past_m: Tensor, dt_s: float) -> Tensor:
-    """Velocity (m/s) of a straight-line fit through the history: (B, N, T, 2) -> (B, N, 2)."""
+    """Velocity (m/s) of a straight-line fit through the positions: (B, N, T, 2) -> (B, N, 2)."""
     n_past = past_m.shape[-2]
     t = torch.arange(n_past, dtype=past_m.dtype, device=past_m.device) * dt_s
     t = t - t.mean()
@@ -138,7 +139,7 @@ class TrajectoryPredictor(nn.Module):
         for layer in self.layers:
             h = layer(h, key_bias)
         last = past_enu_m[:, :, -1:, :]
-        velocity = least_squares_velocity(past_enu_m, cfg.dt_s).unsqueeze(-2)
+        velocity = least_squares_velocity(past_enu_m[:, :, -cfg.prior_fit_points :, :], cfg.dt_s).unsqueeze(-2)
         prior = last + velocity * self.future_t_s
         residual = self.mean_head(h).reshape(b, n, cfg.n_future, 2) * cfg.residual_scale_m
         var = nn.functional.softplus(self.var_head(h)).reshape(b, n, cfg.n_future, 2) + cfg.var_floor_m2

@@ -12,9 +12,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
-
 from msight_shared.contracts import ObjectClass
+from numpy.typing import ArrayLike, NDArray
 
 CLASSES: tuple[ObjectClass, ...] = tuple(ObjectClass)
 """``class_id`` i means ``CLASSES[i]`` (the contracts' order: car, truck/bus/trailer, VRU)."""
@@ -109,7 +108,7 @@ class GroundDetections:
 
         def full(value: ArrayLike, dtype: type) -> NDArray:
             arr = np.asarray(value, dtype=dtype)
-            return np.full(n, arr, dtype=dtype) if arr.ndim == 0 else arr
+            return np.repeat(arr[None], n) if arr.ndim == 0 else arr  # repeat keeps string widths
 
         return cls(xy.reshape(n, -1) if n else np.zeros((0, 2)), full(length_m, np.float64),
                    full(width_m, np.float64), full(yaw_deg, np.float64), full(class_id, np.int64),

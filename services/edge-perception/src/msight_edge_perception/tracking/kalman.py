@@ -1,10 +1,16 @@
-"""The SORT state in site ENU metres, as a filterpy Kalman filter.
+"""The SORT state in site ENU metres: a filterpy Kalman filter, batched over targets.
 
 State ``[x, y, s, r, vx, vy, vs, vr]``: centre (m), footprint area ``s = length * width`` (m^2),
 aspect ratio ``r = length / width``, and their rates per second; measurement ``[x, y, s, r]``.
 Motion is constant velocity in all four; the process noise is a piecewise-constant white
-acceleration per component (filterpy's ``Q_discrete_white_noise``), rebuilt for each frame's dt
-because the cycle is not guaranteed to be regular.
+acceleration per component (filterpy's ``Q_discrete_white_noise``), built once per frame for that
+frame's dt because the cycle is not guaranteed to be regular.
+
+``new_filter`` builds filterpy's ``KalmanFilter`` for one target: it is the reference model.
+The tracker runs the very same equations (filterpy's ``predict`` and its Joseph-form ``update``)
+on all targets at once with ``batch_predict`` / ``batch_update``, because 50 filterpy objects
+stepped one by one cost more than the whole 5 ms frame budget in Python overhead; the tests
+check that the batched step equals filterpy's, target by target.
 """
 
 from __future__ import annotations
@@ -73,13 +79,54 @@ def new_filter(z: FloatArray, cfg: KalmanConfig) -> KalmanFilter:
     kf = KalmanFilter(dim_x=DIM_X, dim_z=DIM_Z)
     kf.H = np.eye(DIM_Z, DIM_X)
     kf.R = cfg.meas_cov()
-    kf.x = np.concatenate([np.asarray(z, dtype=np.float64), np.zeros(4)]).reshape(DIM_X, 1)
-    rate_std = np.array([cfg.init_speed_std_mps, cfg.init_speed_std_mps, 1.0, 0.2])
-    kf.P = np.diag(np.concatenate([np.diag(kf.R), rate_std**2]))
+    x, p = initial_state(np.asarray(z)[None, :], cfg)
+    kf.x = x[0].reshape(DIM_X, 1)
+    kf.P = p[0]
     return kf
 
 
 def predict(kf: KalmanFilter, dt_s: float, cfg: KalmanConfig) -> None:
-    """Advance the filter by ``dt_s`` (a zero or negative step leaves it as it is)."""
+    """Advance one filterpy filter by ``dt_s`` (a zero or negative step leaves it as it is)."""
     if dt_s > 0.0:
         kf.predict(F=transition(dt_s), Q=process_noise(dt_s, cfg))
+
+
+def batch_predict(x: FloatArray, p: FloatArray, dt_s: float, cfg: KalmanConfig) -> tuple[FloatArray, FloatArray]:
+    """filterpy's predict for T targets at once: x (T, 8), P (T, 8, 8) -> x = F x, P = F P F' + Q."""
+    if dt_s <= 0.0 or len(x) == 0:
+        return x, p
+    f = transition(dt_s)
+    q = process_noise(dt_s, cfg)
+    return x @ f.T, f @ p @ f.T + q
+
+
+def batch_update(x: FloatArray, p: FloatArray, z: FloatArray, cfg: KalmanConfig) -> tuple[FloatArray, FloatArray]:
+    """filterpy's update (Joseph form) for T targets with measurements z (T, 4)."""
+    if len(x) == 0:
+        return x, p
+    r = cfg.meas_cov()
+    y = z - x[:, :DIM_Z]
+    pht = p[:, :, :DIM_Z]  # P H' with H = [I 0]
+    s = pht[:, :DIM_Z, :] + r
+    k = pht @ np.linalg.inv(s)
+    x_new = x + np.einsum("tij,tj->ti", k, y)
+    i_kh = np.broadcast_to(np.eye(DIM_X), p.shape).copy()
+    i_kh[:, :, :DIM_Z] -= k
+    p_new = i_kh @ p @ i_kh.transpose(0, 2, 1) + k @ r @ k.transpose(0, 2, 1)
+    return x_new, p_new
+
+
+def initial_state(z: FloatArray, cfg: KalmanConfig) -> tuple[FloatArray, FloatArray]:
+    """x (T, 8), P (T, 8, 8) of new targets at measurements z (T, 4), as ``new_filter`` sets them."""
+    z = np.asarray(z, dtype=np.float64).reshape(-1, DIM_Z)
+    x = np.concatenate([z, np.zeros((len(z), 4))], axis=1)
+    rate_std = np.array([cfg.init_speed_std_mps, cfg.init_speed_std_mps, 1.0, 0.2])
+    p0 = np.diag(np.concatenate([np.diag(cfg.meas_cov()), rate_std**2]))
+    return x, np.broadcast_to(p0, (len(z), DIM_X, DIM_X)).copy()
+
+
+def sizes_from_states(x: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """(length_m, width_m) arrays from states (T, 8); see ``size_from_state``."""
+    s_m2 = np.maximum(x[:, 2], 0.05)
+    r = np.maximum(x[:, 3], 0.1)
+    return np.sqrt(s_m2 * r), np.sqrt(s_m2 / r)

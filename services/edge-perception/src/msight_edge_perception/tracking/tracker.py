@@ -25,12 +25,11 @@ call's association and for the vehicle list.
 from __future__ import annotations
 
 import logging
-from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Literal
 
 import numpy as np
-from filterpy.kalman import KalmanFilter
+from msight_shared.contracts import PREDICTION_DT_S
 from numpy.typing import NDArray
 
 from msight_edge_perception.tracking import kalman
@@ -101,65 +100,67 @@ class TrackerConfig:
             raise ValueError(f"iou_min must be in [0, 1), got {self.iou_min}")
 
 
-class _Target:
-    """One target's mutable state (internal to the tracker)."""
+HISTORY_LEN = 32  # positions kept per target: 2 s of history even at 10 Hz cycles, with margin
+_OLD_S = -1e12  # time of unused history slots (older than anything)
 
-    __slots__ = ("track_id", "kf", "hits", "misses", "confirmed", "votes", "heading_deg",
-                 "hist_t_s", "hist_xy", "pred_t_s", "pred_mean", "pred_var")  # fmt: skip
 
-    def __init__(self, track_id: int, kf: KalmanFilter, t_s: float, class_id: int, score: float, yaw_deg: float) -> None:
-        self.track_id = track_id
-        self.kf = kf
-        self.hits = 1
-        self.misses = 0
-        self.confirmed = False
-        self.votes = np.zeros(len(CLASSES))
-        self.votes[class_id] += max(score, 1e-3)
-        self.heading_deg = float(yaw_deg) % 360.0 if np.isfinite(yaw_deg) else np.nan
-        self.hist_t_s: deque[float] = deque([t_s], maxlen=32)
-        self.hist_xy: deque[tuple[float, float]] = deque([self.xy()], maxlen=32)
-        self.pred_t_s = np.nan
-        self.pred_mean: FloatArray | None = None
-        self.pred_var: FloatArray | None = None
+@dataclass
+class _Targets:
+    """All targets as parallel arrays (struct of arrays): one row per target.
 
-    def xy(self) -> tuple[float, float]:
-        return float(self.kf.x[0, 0]), float(self.kf.x[1, 0])
+    ``x`` (T, 8) / ``p`` (T, 8, 8) Kalman state and covariance; ``hist_t`` (T, H) / ``hist_xy``
+    (T, H, 2) the last H positions, newest in the last column, unused slots at ``_OLD_S``;
+    ``pred_*`` the last prediction (made at ``pred_t``) of the n_future positions.
+    """
 
-    def velocity(self) -> tuple[float, float]:
-        return float(self.kf.x[4, 0]), float(self.kf.x[5, 0])
+    ids: NDArray[np.int64]
+    x: FloatArray
+    p: FloatArray
+    hits: NDArray[np.int64]
+    misses: NDArray[np.int64]
+    confirmed: NDArray[np.bool_]
+    votes: FloatArray
+    heading_deg: FloatArray
+    hist_t: FloatArray
+    hist_xy: FloatArray
+    pred_t: FloatArray
+    pred_mean: FloatArray
+    pred_var: FloatArray
 
-    def size_m(self) -> tuple[float, float]:
-        return kalman.size_from_state(float(self.kf.x[2, 0]), float(self.kf.x[3, 0]))
+    @classmethod
+    def empty(cls, n_future: int) -> _Targets:
+        return cls(np.zeros(0, np.int64), np.zeros((0, 8)), np.zeros((0, 8, 8)), np.zeros(0, np.int64),
+                   np.zeros(0, np.int64), np.zeros(0, bool), np.zeros((0, len(CLASSES))), np.zeros(0),
+                   np.zeros((0, HISTORY_LEN)), np.zeros((0, HISTORY_LEN, 2)), np.zeros(0),
+                   np.zeros((0, n_future, 2)), np.zeros((0, n_future, 2)))  # fmt: skip
 
-    def expected_xy(self, t_s: float, dt_pred_s: float, use_prediction: bool) -> tuple[float, float]:
-        """Where the target should be at ``t_s``: on its predicted path, or the Kalman prior."""
-        if not use_prediction or self.pred_mean is None:
-            return self.xy()
-        origin = np.asarray(self.hist_xy[-1])
-        path = np.vstack([origin, self.pred_mean])
-        times = np.arange(len(path)) * dt_pred_s
-        tau = t_s - self.pred_t_s
-        return float(np.interp(tau, times, path[:, 0])), float(np.interp(tau, times, path[:, 1]))
+    def __len__(self) -> int:
+        return len(self.ids)
 
-    def past(self, t_s: float, n_past: int, dt_s: float) -> FloatArray:
-        """The last ``n_past`` positions ``dt_s`` apart ending at ``t_s``, (n_past, 2).
+    def select(self, rows: NDArray) -> _Targets:
+        return _Targets(*(getattr(self, f.name)[rows] for f in fields(self)))
 
-        Interpolated in the track's history; before its first point, extrapolated backwards
-        along the current velocity, so a young track gets a history that moves like it does.
-        """
-        times = t_s - dt_s * np.arange(n_past - 1, -1, -1)
-        ht = np.asarray(self.hist_t_s)
-        hxy = np.asarray(self.hist_xy)
-        out = np.column_stack([np.interp(times, ht, hxy[:, 0]), np.interp(times, ht, hxy[:, 1])])
-        early = times < ht[0]
-        if early.any():
-            out[early] = hxy[0] + np.outer(times[early] - ht[0], self.velocity())
-        return out
+    def extend(self, other: _Targets) -> _Targets:
+        return _Targets(*(np.concatenate([getattr(self, f.name), getattr(other, f.name)]) for f in fields(self)))
 
-    def update_heading(self, min_speed_mps: float) -> None:
-        vx, vy = self.velocity()
-        if np.hypot(vx, vy) >= min_speed_mps:
-            self.heading_deg = float(np.degrees(np.arctan2(vx, vy)) % 360.0)
+    def push_history(self, t_s: float, xy: FloatArray) -> None:
+        """Append one position per target (every target gets one per frame, detected or not)."""
+        self.hist_t = np.concatenate([self.hist_t[:, 1:], np.full((len(self), 1), t_s)], axis=1)
+        self.hist_xy = np.concatenate([self.hist_xy[:, 1:], xy[:, None, :]], axis=1)
+
+
+def interp_rows(hist_t: FloatArray, hist_xy: FloatArray, query_t: FloatArray) -> FloatArray:
+    """Per-row linear interpolation: times (T, H) ascending, positions (T, H, 2), queries (T, M)
+    -> (T, M, 2), clamped to the first / last position outside the recorded span."""
+    n_hist = hist_t.shape[1]
+    hi = np.clip((hist_t[:, None, :] <= query_t[:, :, None]).sum(axis=-1), 1, n_hist - 1)  # (T, M)
+    lo = hi - 1
+    t_lo = np.take_along_axis(hist_t, lo, axis=1)
+    t_hi = np.take_along_axis(hist_t, hi, axis=1)
+    frac = np.clip((query_t - t_lo) / np.maximum(t_hi - t_lo, 1e-9), 0.0, 1.0)[..., None]
+    xy_lo = np.take_along_axis(hist_xy, lo[..., None], axis=1)
+    xy_hi = np.take_along_axis(hist_xy, hi[..., None], axis=1)
+    return xy_lo + frac * (xy_hi - xy_lo)
 
 
 class Tracker:
@@ -172,19 +173,34 @@ class Tracker:
             raise ValueError("association='predictor' needs a predictor (or use association='kalman')")
         self.predictor = predictor
         self._ids = id_counter or IdCounter()
-        self._targets: list[_Target] = []
+        self._n_future = predictor.n_future if predictor is not None else 0
+        self._tg = _Targets.empty(self._n_future)
         self._t_ns: int | None = None
         self._t0_ns: int | None = None
 
     def reset(self) -> None:
         """Forget every target and the clock (ids keep counting)."""
-        self._targets = []
+        self._tg = _Targets.empty(self._n_future)
         self._t_ns = self._t0_ns = None
 
     @property
     def n_targets(self) -> int:
         """Targets alive, tentative ones included."""
-        return len(self._targets)
+        return len(self._tg)
+
+    @property
+    def t_s(self) -> float:
+        """Seconds from the first call to the last (the clock of ``past_positions``)."""
+        return 0.0 if self._t_ns is None or self._t0_ns is None else (self._t_ns - self._t0_ns) / NS_PER_S
+
+    def target_xy(self) -> FloatArray:
+        """(T, 2) filtered positions of every target, tentative ones included (the rows of
+        ``past_positions``)."""
+        return self._tg.x[:, 0:2].copy()
+
+    def n_positions(self) -> NDArray[np.int64]:
+        """(T,) how many positions each target has in its history (capped at ``HISTORY_LEN``)."""
+        return (self._tg.hist_t > _OLD_S / 2).sum(axis=1)
 
     def update(self, detections: GroundDetections, t_ns: int) -> TrackSet:
         """Advance to ``t_ns`` with this frame's detections (possibly none); see the contract."""
@@ -197,100 +213,146 @@ class Tracker:
         dt_s = 0.0 if self._t_ns is None else (t_ns - self._t_ns) / NS_PER_S
         t_s = (t_ns - self._t0_ns) / NS_PER_S
         self._t_ns = t_ns
-        cfg = self.config
-        for tgt in self._targets:
-            kalman.predict(tgt.kf, dt_s, cfg.kalman)
+        cfg, tg = self.config, self._tg
+        tg.x, tg.p = kalman.batch_predict(tg.x, tg.p, dt_s, cfg.kalman)
+        expected = self._expected_xy(t_s)
         det_fp = detections.footprints()
-        matches, unmatched_dets = self._associate(det_fp, t_s)
-        matched_targets = set()
-        for d, k in matches:
-            self._update_target(self._targets[k], det_fp[d], detections, int(d), t_s)
-            matched_targets.add(int(k))
-        self._age_unmatched(matched_targets, t_s)
-        for d in unmatched_dets:
-            self._birth(det_fp[d], detections, int(d), t_s)
+        matches, unmatched_dets = self._associate(det_fp, expected)
+        matched = np.zeros(len(tg), dtype=bool)
+        matched[matches[:, 1]] = True
+        self._update_matched(matches, det_fp, detections)
+        tg.misses[~matched] += 1
+        tg.push_history(t_s, np.where(matched[:, None], tg.x[:, 0:2], expected))
+        limit = np.where(tg.confirmed, cfg.max_misses, cfg.tentative_max_misses)
+        alive = tg.misses < limit
+        self._tg = tg = tg.select(alive)
+        matched = matched[alive]
+        if len(unmatched_dets):
+            self._tg = tg = tg.extend(self._births(det_fp[unmatched_dets], detections.select(unmatched_dets), t_s))
+            matched = np.concatenate([matched, np.ones(len(unmatched_dets), dtype=bool)])
         self._predict_all(t_s)
-        return self._report(t_ns, matched_targets)
+        report = tg.confirmed & (matched | cfg.report_coasting)
+        return self._report(t_ns, np.nonzero(report)[0])
 
     # -- steps -------------------------------------------------------------------------------
 
-    def _uses_prediction(self, tgt: _Target) -> bool:
-        return self.config.association == "predictor" and tgt.hits >= self.config.min_hits_predictor
+    def _uses_prediction(self) -> NDArray[np.bool_]:
+        tg = self._tg
+        if self.config.association != "predictor" or self._n_future == 0:
+            return np.zeros(len(tg), dtype=bool)
+        return (tg.hits >= self.config.min_hits_predictor) & np.isfinite(tg.pred_t)
 
-    def _target_footprints(self, t_s: float) -> FloatArray:
-        dt_pred = self._pred_dt()
-        rows = []
-        for tgt in self._targets:
-            x, y = tgt.expected_xy(t_s, dt_pred, self._uses_prediction(tgt))
-            length, width = tgt.size_m()
-            rows.append((x, y, length, width, tgt.heading_deg))
-        return np.asarray(rows, dtype=np.float64).reshape(-1, 5)
+    def _expected_xy(self, t_s: float) -> FloatArray:
+        """Where each target should be at ``t_s``: on its predicted path, or the Kalman prior.
 
-    def _associate(self, det_fp: FloatArray, t_s: float) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+        The path starts at the position the target had when the prediction was made (the newest
+        history point) and runs through the predicted means ``dt_s`` apart.
+        """
+        tg = self._tg
+        out = tg.x[:, 0:2].copy()
+        use = self._uses_prediction()
+        if use.any():
+            dt_pred = self.predictor.dt_s  # type: ignore[union-attr]
+            path = np.concatenate([tg.hist_xy[use, -1:, :], tg.pred_mean[use]], axis=1)  # (U, K+1, 2)
+            steps = np.clip((t_s - tg.pred_t[use]) / dt_pred, 0.0, self._n_future)
+            lo = np.minimum(np.floor(steps).astype(np.int64), self._n_future - 1)
+            frac = (steps - lo)[:, None]
+            rows = np.arange(len(lo))
+            out[use] = path[rows, lo] + frac * (path[rows, lo + 1] - path[rows, lo])
+        return out
+
+    def _associate(self, det_fp: FloatArray, expected: FloatArray) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
         """Stage 1: IoU Hungarian over everything (the paper). Stage 2: centre distance for what is
         left, gated per target (``young_gate_m`` without a velocity yet, else ``second_gate_m``)."""
-        cfg = self.config
-        trk_fp = self._target_footprints(t_s)
+        cfg, tg = self.config, self._tg
+        length, width = kalman.sizes_from_states(tg.x)
+        trk_fp = np.column_stack([expected, length, width, tg.heading_deg])
         grown_d, grown_t = det_fp.copy(), trk_fp.copy()
         for fp in (grown_d, grown_t):
             fp[:, 2:4] = np.maximum(fp[:, 2:4], cfg.min_assoc_size_m)
         matches, u_det, u_trk = associate_iou(iou_matrix(grown_d, grown_t), cfg.iou_min)
         if len(u_det) and len(u_trk):
-            gate = np.array([cfg.young_gate_m if self._targets[k].hits == 1 else cfg.second_gate_m for k in u_trk])
-            dist = np.linalg.norm(det_fp[u_det, None, 0:2] - trk_fp[None, u_trk, 0:2], axis=-1)
+            gate = np.where(tg.hits[u_trk] == 1, cfg.young_gate_m, cfg.second_gate_m)
+            dist = np.linalg.norm(det_fp[u_det, None, 0:2] - expected[None, u_trk, :], axis=-1)
             m2, u_det2, _ = associate_distance(dist / gate[None, :], 1.0)
             if len(m2):
                 matches = np.vstack([matches, np.column_stack([u_det[m2[:, 0]], u_trk[m2[:, 1]]])])
             u_det = u_det[u_det2]
-        return matches, u_det
+        return matches.astype(np.int64).reshape(-1, 2), u_det
 
-    def _update_target(self, tgt: _Target, fp: FloatArray, dets: GroundDetections, d: int, t_s: float) -> None:
-        tgt.kf.update(kalman.measurement(fp[None, :])[0].reshape(kalman.DIM_Z, 1))
-        tgt.hits += 1
-        tgt.misses = 0
-        tgt.votes[dets.class_id[d]] += max(float(dets.score[d]), 1e-3)
-        if tgt.hits >= self.config.min_hits:
-            tgt.confirmed = True
-        tgt.update_heading(self.config.min_heading_speed_mps)
-        if np.isnan(tgt.heading_deg) and np.isfinite(fp[4]):
-            tgt.heading_deg = float(fp[4]) % 360.0
-        tgt.hist_t_s.append(t_s)
-        tgt.hist_xy.append(tgt.xy())
+    def _update_matched(self, matches: NDArray[np.int64], det_fp: FloatArray, dets: GroundDetections) -> None:
+        if len(matches) == 0:
+            return
+        cfg, tg = self.config, self._tg
+        d, k = matches[:, 0], matches[:, 1]
+        tg.x[k], tg.p[k] = kalman.batch_update(tg.x[k], tg.p[k], kalman.measurement(det_fp[d]), cfg.kalman)
+        tg.hits[k] += 1
+        tg.misses[k] = 0
+        np.add.at(tg.votes, (k, dets.class_id[d]), np.maximum(dets.score[d], 1e-3))
+        tg.confirmed[k] |= tg.hits[k] >= cfg.min_hits
+        vx, vy = tg.x[k, 4], tg.x[k, 5]
+        moving = np.hypot(vx, vy) >= cfg.min_heading_speed_mps
+        heading = np.where(moving, np.degrees(np.arctan2(vx, vy)) % 360.0, tg.heading_deg[k])
+        from_det = np.isnan(heading) & np.isfinite(det_fp[d, 4])
+        tg.heading_deg[k] = np.where(from_det, det_fp[d, 4] % 360.0, heading)
 
-    def _age_unmatched(self, matched: set[int], t_s: float) -> None:
-        cfg = self.config
-        alive = []
-        for k, tgt in enumerate(self._targets):
-            if k not in matched:
-                tgt.misses += 1
-                limit = cfg.max_misses if tgt.confirmed else cfg.tentative_max_misses
-                if tgt.misses >= limit:
-                    continue
-                tgt.hist_t_s.append(t_s)
-                tgt.hist_xy.append(tgt.expected_xy(t_s, self._pred_dt(), self._uses_prediction(tgt)))
-            alive.append(tgt)
-        self._targets = alive
+    def _births(self, fp: FloatArray, dets: GroundDetections, t_s: float) -> _Targets:
+        n = len(fp)
+        x, p = kalman.initial_state(kalman.measurement(fp), self.config.kalman)
+        votes = np.zeros((n, len(CLASSES)))
+        votes[np.arange(n), dets.class_id] = np.maximum(dets.score, 1e-3)
+        hist_t = np.full((n, HISTORY_LEN), _OLD_S)
+        hist_t[:, -1] = t_s
+        hist_xy = np.repeat(fp[:, None, 0:2], HISTORY_LEN, axis=1)
+        yaw = np.where(np.isfinite(fp[:, 4]), fp[:, 4] % 360.0, np.nan)
+        k = self._n_future
+        return _Targets(np.array([self._ids() for _ in range(n)], dtype=np.int64), x, p, np.ones(n, np.int64),
+                        np.zeros(n, np.int64), np.full(n, self.config.min_hits <= 1), votes, yaw, hist_t, hist_xy,
+                        np.full(n, np.nan), np.zeros((n, k, 2)), np.zeros((n, k, 2)))  # fmt: skip
 
-    def _pred_dt(self) -> float:
-        return self.predictor.dt_s if self.predictor is not None else 0.0
+    def past_positions(self, t_s: float, n_past: int, dt_s: float) -> FloatArray:
+        """Every target's last ``n_past`` positions ``dt_s`` apart ending at ``t_s``: (T, n_past, 2).
 
-    def _birth(self, fp: FloatArray, dets: GroundDetections, d: int, t_s: float) -> None:
-        kf = kalman.new_filter(kalman.measurement(fp[None, :])[0], self.config.kalman)
-        tgt = _Target(self._ids(), kf, t_s, int(dets.class_id[d]), float(dets.score[d]), float(fp[4]))
-        tgt.confirmed = self.config.min_hits <= 1
-        self._targets.append(tgt)
+        Interpolated in the history; before a target's first position, extrapolated backwards
+        along its current velocity, so a young target's history moves the way it does.
+        """
+        tg = self._tg
+        query = t_s - dt_s * np.arange(n_past - 1, -1, -1)[None, :].repeat(len(tg), axis=0)
+        out = interp_rows(tg.hist_t, tg.hist_xy, query)
+        first_slot = np.argmax(tg.hist_t > _OLD_S / 2, axis=1)
+        rows = np.arange(len(tg))
+        t_first = tg.hist_t[rows, first_slot]
+        xy_first = tg.hist_xy[rows, first_slot]
+        early = query < t_first[:, None]
+        back = xy_first[:, None, :] + (query - t_first[:, None])[..., None] * tg.x[:, None, 4:6]
+        return np.where(early[..., None], back, out)
 
     def _predict_all(self, t_s: float) -> None:
         """One predictor call over every target (the scene), kept for association and output."""
-        if self.predictor is None or not self._targets:
+        tg, p = self._tg, self.predictor
+        if p is None or len(tg) == 0:
             return
-        p = self.predictor
-        past = np.stack([tgt.past(t_s, p.n_past, p.dt_s) for tgt in self._targets])
-        mean, var = p.predict(past)
-        for tgt, m, v in zip(self._targets, mean, var, strict=True):
-            tgt.pred_t_s, tgt.pred_mean, tgt.pred_var = t_s, m, v
+        tg.pred_mean, tg.pred_var = p.predict(self.past_positions(t_s, p.n_past, p.dt_s))
+        tg.pred_t = np.full(len(tg), t_s)
 
-    def _report(self, t_ns: int, matched: set[int]) -> TrackSet:
-        keep = [k for k, tgt in enumerate(self._targets)
-                if tgt.confirmed and (k in matched or self.config.report_coasting)]  # fmt: skip
-        return TrackSet.from_targets([self._targets[k] for k in keep], t_ns, self.predictor)
+    def _report(self, t_ns: int, rows: NDArray[np.int64]) -> TrackSet:
+        tg = self._tg
+        length, width = kalman.sizes_from_states(tg.x[rows])
+        votes = tg.votes[rows]
+        total = votes.sum(axis=1)
+        return TrackSet(
+            t_ns=t_ns,
+            track_id=tg.ids[rows].copy(),
+            xy_enu_m=tg.x[rows, 0:2].copy(),
+            velocity_enu_mps=tg.x[rows, 4:6].copy(),
+            heading_deg=tg.heading_deg[rows].copy(),
+            length_m=length,
+            width_m=width,
+            class_id=votes.argmax(axis=1).astype(np.int64) if len(rows) else np.zeros(0, np.int64),
+            class_confidence=votes.max(axis=1) / total if len(rows) else np.zeros(0),
+            cov_enu_m2=np.column_stack([tg.p[rows, 0, 0], tg.p[rows, 0, 1], tg.p[rows, 1, 1]]),
+            misses=tg.misses[rows].copy(),
+            pred_mean_enu_m=tg.pred_mean[rows].copy(),
+            pred_var_enu_m2=tg.pred_var[rows].copy(),
+            pred_dt_s=self.predictor.dt_s if self.predictor is not None else PREDICTION_DT_S,
+        )

@@ -10,20 +10,14 @@ detected in this frame), and, with a predictor, ``pred_mean_enu_m`` / ``pred_var
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from numpy.typing import NDArray
-
 from msight_shared.contracts import PREDICTION_DT_S, PREDICTION_STEPS, DetectedObject, Prediction
 from msight_shared.geodesy import EnuFrame
+from numpy.typing import NDArray
 
 from msight_edge_perception.tracking.detections import CLASSES
-
-if TYPE_CHECKING:
-    from msight_edge_perception.tracking.baselines import MotionPredictor
 
 FloatArray = NDArray[np.float64]
 _MAX_SPEED_MPS, _MAX_LENGTH_M, _MAX_WIDTH_M = 163.8, 40.0, 10.0
@@ -52,35 +46,6 @@ class TrackSet:
     @property
     def speed_mps(self) -> FloatArray:
         return np.linalg.norm(self.velocity_enu_mps, axis=1)
-
-    @classmethod
-    def from_targets(cls, targets: Sequence[Any], t_ns: int, predictor: MotionPredictor | None) -> TrackSet:
-        """Snapshot of the tracker's internal targets (``_Target``)."""
-        n = len(targets)
-        k = predictor.n_future if predictor is not None else 0
-        state = np.array([t.kf.x[:, 0] for t in targets]).reshape(n, 8)
-        cov = np.array([[t.kf.P[0, 0], t.kf.P[0, 1], t.kf.P[1, 1]] for t in targets]).reshape(n, 3)
-        sizes = np.array([t.size_m() for t in targets]).reshape(n, 2)
-        votes = np.array([t.votes for t in targets]).reshape(n, len(CLASSES))
-        has_pred = k > 0 and all(t.pred_mean is not None for t in targets)
-        mean = np.array([t.pred_mean for t in targets]).reshape(n, k, 2) if has_pred else np.zeros((n, 0, 2))
-        var = np.array([t.pred_var for t in targets]).reshape(n, k, 2) if has_pred else np.zeros((n, 0, 2))
-        return cls(
-            t_ns=t_ns,
-            track_id=np.array([t.track_id for t in targets], dtype=np.int64),
-            xy_enu_m=state[:, 0:2].copy(),
-            velocity_enu_mps=state[:, 4:6].copy(),
-            heading_deg=np.array([t.heading_deg for t in targets], dtype=np.float64),
-            length_m=sizes[:, 0].copy(),
-            width_m=sizes[:, 1].copy(),
-            class_id=votes.argmax(axis=1).astype(np.int64) if n else np.zeros(0, np.int64),
-            class_confidence=(votes.max(axis=1) / votes.sum(axis=1)) if n else np.zeros(0),
-            cov_enu_m2=cov,
-            misses=np.array([t.misses for t in targets], dtype=np.int64),
-            pred_mean_enu_m=mean,
-            pred_var_enu_m2=var,
-            pred_dt_s=predictor.dt_s if predictor is not None else PREDICTION_DT_S,
-        )
 
     def to_detected_objects(self, enu: EnuFrame) -> list[DetectedObject]:
         """Wire objects (``msight_shared.contracts.DetectedObject``) with WGS84 positions."""

@@ -1,0 +1,160 @@
+"""Predictor training code: scenes from trajectories, the paper's model and loss, ONNX export.
+
+Needs torch (the training extra); the runtime tests (test_predictor_runtime.py) prove the
+service side without it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import json
+import zipfile
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+
+from msight_edge_perception.tracking import OnnxPredictor  # noqa: E402
+from msight_train.predictor.dataset import Trajectories, build_scenes, load_twin_recording, split_by_time  # noqa: E402
+from msight_train.predictor.export import export_onnx  # noqa: E402
+from msight_train.predictor.model import (  # noqa: E402
+    PredictorConfig,
+    TrajectoryPredictor,
+    paper_loss,
+    positional_mapping,
+)
+from msight_train.predictor.synthetic import simulate  # noqa: E402
+from msight_train.predictor.train import TrainConfig, train  # noqa: E402
+
+TINY = PredictorConfig(d_model=32, n_layers=1, n_heads=4, d_ff=64, n_freq=3)
+
+
+def line_trajectories(n_frames: int = 60) -> Trajectories:
+    """Object 0: x = t m (1 m/s east) over all frames; object 1 appears at frame 30, y = 2 t."""
+    rows = [(f, 0, 0.1 * f, 0.0) for f in range(n_frames)] + [(f, 1, 0.0, 0.2 * (f - 30)) for f in range(30, n_frames)]
+    a = np.array(rows, float)
+    return Trajectories.from_samples(a[:, 0].astype(int), a[:, 1].astype(int), a[:, 2:4], np.full(len(a), 90.0),
+                                     np.zeros(2, int), n_frames)  # fmt: skip
+
+
+def test_scenes_cut_past_and_future_at_0_4_s():
+    scenes = build_scenes(line_trajectories(), anchor_stride=1)
+    s = int(np.nonzero(scenes.anchor_frame == 25)[0][0])
+    row = scenes.start[s]
+    assert scenes.start[s + 1] - row == 1  # object 1 is not there yet
+    assert np.allclose(scenes.past[row, :, 0], [0.5, 0.9, 1.3, 1.7, 2.1, 2.5])
+    assert np.allclose(scenes.future[row, :, 0], [2.9, 3.3, 3.7, 4.1, 4.5])
+    assert scenes.future_valid[row].all() and scenes.n_real_past[row] == 6
+
+
+def test_young_object_history_is_extrapolated_backwards_and_future_masked():
+    scenes = build_scenes(line_trajectories(), anchor_stride=1)
+    s = int(np.nonzero(scenes.anchor_frame == 34)[0][0])  # object 1 seen at frames 30 and 34 only
+    rows = range(scenes.start[s], scenes.start[s + 1])
+    young = [r for r in rows if scenes.n_real_past[r] == 2][0]
+    # Recorded at 0.0 (frame 30) and 0.8 (frame 34); the four earlier ones continue the line back.
+    assert np.allclose(scenes.past[young, :, 1], [-3.2, -2.4, -1.6, -0.8, 0.0, 0.8])
+    s_end = int(np.nonzero(scenes.anchor_frame == 50)[0][0])  # frames 54, 58 exist; 62, 66, 70 do not
+    end_row = scenes.start[s_end]
+    assert list(scenes.future_valid[end_row]) == [True, True, False, False, False]
+
+
+def test_split_by_time_keeps_a_gap():
+    scenes = build_scenes(simulate(120.0, seed=1))
+    train_set, held = split_by_time(scenes, 0.25, gap_frames=60)
+    assert train_set.n_scenes > 2 * held.n_scenes > 0
+    assert train_set.anchor_frame.max() + 60 <= held.anchor_frame.min()
+
+
+def test_synthetic_traffic_yields():
+    """Someone stops at an entry while the ring is busy: the data has yielding in it."""
+    traj = simulate(240.0, seed=2, arrivals_per_leg_s=1 / 5.0)
+    speeds = np.linalg.norm(np.diff(traj.xy_m, axis=0), axis=1) / 0.1
+    same_obj = np.diff(np.repeat(np.arange(len(traj.first)), traj.length)) == 0
+    r = np.linalg.norm(traj.xy_m[1:], axis=1)
+    stopped_at_entry = (speeds < 0.3) & same_obj & (r > 19.0) & (r < 30.0)
+    assert stopped_at_entry.sum() > 10
+
+
+def test_twin_recording_reader(tmp_path):
+    meta = {"schema": "msight-twin-recording/1", "dt_s": 0.1, "n_frames": 3, "classes": ["sedan", "bus", "pedestrian"]}
+    arrays = {"s_frame": np.array([0, 1, 2, 1], np.uint32), "s_obj": np.array([0, 0, 0, 1], np.uint32),
+              "s_x_cm": np.array([0, 100, 200, 5], np.int32), "s_y_cm": np.array([0, 0, 0, 7], np.int32),
+              "s_heading_cdeg": np.array([0, 0, 0, 9000], np.uint16), "obj_class": np.array([1, 2], np.uint8)}  # fmt: skip
+    path = tmp_path / "traffic.npz"
+    with zipfile.ZipFile(path, "w") as zf:
+        zf.writestr("meta.json", json.dumps(meta))
+        for name, arr in arrays.items():
+            buf = io.BytesIO()
+            np.save(buf, arr)
+            zf.writestr(f"{name}.npy", buf.getvalue())
+    traj = load_twin_recording(path)
+    assert list(traj.class_id) == [1, 2]  # bus -> truck/bus/trailer, pedestrian -> VRU
+    assert np.allclose(traj.xy_m[:3, 0], [0.0, 1.0, 2.0])
+    assert traj.heading_deg[0] == pytest.approx(90.0)  # CCW from east 0 -> clockwise from north 90
+    assert traj.heading_deg[3] == pytest.approx(0.0)
+
+
+def test_positional_mapping_is_2l_plus_1_per_value():
+    x = torch.tensor([[0.25, -0.5]])
+    out = positional_mapping(x, 3)
+    assert out.shape == (1, 2 * 7)
+    assert torch.allclose(out[0, :2], x[0])
+    assert out[0, 2].item() == pytest.approx(np.sin(np.pi * 0.25))  # sin(2^0 pi x) of the first value
+
+
+def test_paper_loss_by_hand():
+    mean = torch.zeros(1, 1, 1, 2)
+    var = torch.tensor([[[[1.0, 2.0]]]])
+    target = torch.tensor([[[[1.0, 2.0]]]])
+    total, l_mu, l_var = paper_loss(mean, var, target, torch.ones(1, 1, 1, dtype=torch.bool))
+    assert l_mu.item() == pytest.approx(1.0 + 4.0)
+    assert l_var.item() == pytest.approx((1.0 - 1.0) ** 2 + (4.0 - 2.0) ** 2)
+    assert total.item() == pytest.approx(9.0)
+
+
+def test_model_shapes_padding_and_constant_velocity_start():
+    torch.manual_seed(0)
+    model = TrajectoryPredictor(TINY).eval()
+    t = torch.arange(6, dtype=torch.float32) * 0.4
+    past = torch.stack([5.0 * t, 0.0 * t], dim=-1).expand(1, 3, 6, 2).clone()
+    past[0, 1, :, 1] += 4.0
+    pad = torch.tensor([[False, False, True]])
+    with torch.no_grad():
+        mean, var = model(past, pad)
+        past_other = past.clone()
+        past_other[0, 2] = 1e3  # whatever is in a padding row must not matter
+        mean2, _ = model(past_other, pad)
+    assert mean.shape == var.shape == (1, 3, 5, 2) and (var > 0).all()
+    assert torch.allclose(mean[0, :2], mean2[0, :2], atol=1e-5)
+    # The mean head starts at zero: an untrained model is constant velocity (5 m/s east).
+    assert torch.allclose(mean[0, 0, :, 0], 10.0 + 5.0 * 0.4 * torch.arange(1, 6), atol=1e-4)
+
+
+def test_short_training_and_onnx_export_agree(tmp_path):
+    scenes = build_scenes(simulate(90.0, seed=3))
+    train_set, val_set = split_by_time(scenes, 0.3, gap_frames=10)
+    model, log = train(train_set, val_set, TINY, TrainConfig(max_steps=30, eval_every=15, eval_scenes=20, batch_scenes=4))
+    assert log["steps"] == 30 and len(log["history"]) == 2
+    path = tmp_path / "predictor.onnx"
+    export_onnx(model, path)
+    runtime = OnnxPredictor(path)
+    assert (runtime.n_past, runtime.n_future, runtime.dt_s) == (6, 5, 0.4)
+    rows = slice(int(val_set.start[0]), int(val_set.start[1]))
+    got, _ = runtime.predict(val_set.past[rows])
+    with torch.no_grad():
+        ref, _ = model(torch.from_numpy(val_set.past[rows].astype(np.float32))[None], torch.zeros(1, rows.stop - rows.start, dtype=torch.bool))
+    assert np.allclose(got, ref[0].numpy(), atol=1e-3)
+
+
+def test_cli_registers_arguments():
+    from msight_train.predictor.cli import register
+
+    parser = argparse.ArgumentParser()
+    register(parser)
+    args = parser.parse_args(["--synthetic-minutes", "1", "--minutes", "0.5"])
+    assert args.handler is not None and args.synthetic_minutes == 1.0 and args.minutes == 0.5
+    with pytest.raises(SystemExit):
+        parser.parse_args([])  # a data source is required

@@ -1,0 +1,59 @@
+"""``msight train predictor``: scenes from the twin's traffic -> train (bounded) -> compare -> ONNX.
+
+Light at import (argparse only); torch and the data code load inside the handler.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+from pathlib import Path
+
+log = logging.getLogger(__name__)
+DEFAULT_OUT = Path("services/edge-perception/src/msight_edge_perception/models/predictor.onnx")
+
+
+def register(parser: argparse.ArgumentParser) -> None:
+    src = parser.add_mutually_exclusive_group(required=True)
+    src.add_argument("--recording", type=Path, action="append",
+                     help="twin traffic recording (.npz, msight-twin-recording/1); repeat for several")  # fmt: skip
+    src.add_argument("--synthetic-minutes", type=float, help="simulate this much synthetic roundabout traffic instead")
+    parser.add_argument("--out", type=Path, default=DEFAULT_OUT, help="ONNX file to write (default: %(default)s)")
+    parser.add_argument("--report", type=Path, help="JSON report (default: beside --out, .json)")
+    parser.add_argument("--minutes", type=float, default=12.0, help="training wall-time budget (default: 12)")
+    parser.add_argument("--held-out", type=float, default=0.2, help="last fraction of the traffic held out for the test")
+    parser.add_argument("--noise-max-m", type=float, default=0.3, help="history noise std upper bound in training")
+    parser.add_argument("--d-ff", type=int, default=512, help="MLP width of each encoder layer")
+    parser.add_argument("--n-freq", type=int, default=6, help="positional-mapping frequencies L")
+    parser.add_argument("--tracked-seeds", type=int, default=0,
+                        help="also train on the tracker's histories of simulated detections (this many noise seeds x 4 phases)")  # fmt: skip
+    parser.add_argument("--batch-scenes", type=int, default=8, help="scenes per optimiser step")
+    parser.add_argument("--threads", type=int, default=1, help="torch threads (1: the CPU is shared)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.set_defaults(handler=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    try:
+        import torch  # noqa: F401
+    except ImportError:
+        log.error("torch is not installed: `.venv/bin/pip install torch==2.13.0` (CPU wheel), or `make train-deps`")
+        return 2
+    from msight_train.predictor.pipeline import PipelineOptions, run_pipeline
+
+    try:
+        report = run_pipeline(PipelineOptions(
+            recordings=args.recording or [], synthetic_minutes=args.synthetic_minutes, out=args.out,
+            minutes=args.minutes, held_out=args.held_out, noise_max_m=args.noise_max_m, d_ff=args.d_ff,
+            n_freq=args.n_freq, threads=args.threads, seed=args.seed, batch_scenes=args.batch_scenes, tracked_seeds=args.tracked_seeds))  # fmt: skip
+    except (ValueError, FileNotFoundError) as exc:
+        log.error("%s", exc)
+        return 2
+    report_path = args.report or args.out.with_suffix(".json")
+    report_path.parent.mkdir(parents=True, exist_ok=True)
+    report_path.write_text(json.dumps(report, indent=1) + "\n")
+    log.info("wrote %s and %s", args.out, report_path)
+    log.info("held-out FDE@1.2s: %s", json.dumps(report["test"], indent=1))
+    return 0
