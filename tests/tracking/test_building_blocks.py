@@ -139,3 +139,14 @@ def test_baselines_refuse_bad_shapes(shape):
     for p in (ConstantVelocity(), ConstantTurnRate()):
         with pytest.raises(ValueError, match="expected shape"):
             p.predict(np.zeros(shape))
+
+
+def test_detections_from_fusion_output():
+    from msight_edge_perception.geometry.fusion import FusedDetections
+
+    fused = FusedDetections(np.array([[1.0, 2.0], [3.0, 4.0]]), np.zeros((2, 3)), np.array([0, 1]), np.array([0.8, 0.6]),
+                            [[("NE", 0)], [("SW", 3), ("SE", 1)]])  # fmt: skip
+    dets = GroundDetections.from_fused(fused)
+    assert dets.xy_enu_m.tolist() == [[1.0, 2.0], [3.0, 4.0]]
+    assert dets.camera.tolist() == ["NE", "SW"] and dets.class_id.tolist() == [0, 1]
+    assert np.isnan(dets.length_m).all()

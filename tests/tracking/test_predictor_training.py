@@ -158,3 +158,44 @@ def test_cli_registers_arguments():
     assert args.handler is not None and args.synthetic_minutes == 1.0 and args.minutes == 0.5
     with pytest.raises(SystemExit):
         parser.parse_args([])  # a data source is required
+
+
+def test_context_only_objects_are_never_targets():
+    traj = line_trajectories()
+    scenes = build_scenes(traj, anchor_stride=1, context_only=np.array([1]))
+    s = int(np.nonzero(scenes.anchor_frame == 40)[0][0])
+    rows = np.arange(scenes.start[s], scenes.start[s + 1])
+    assert len(rows) == 2  # object 1 is in the scene ...
+    assert scenes.future_valid[rows].sum(axis=1).tolist().count(0) == 1  # ... but has no target
+
+
+def test_tracked_scenes_come_from_the_tracker_on_noisy_detections():
+    from msight_train.predictor.dataset import DetectionNoise, tracked_scenes
+
+    traj = simulate(60.0, seed=4)
+    clean = tracked_scenes(traj, phases=(0,), noise=DetectionNoise(0.0, 0.0, 0.0, 0.0))
+    noisy = tracked_scenes(traj, phases=(0,), noise=DetectionNoise(0.5, 0.7, 0.1, 1.0))
+    assert clean.n_scenes > 50 and noisy.n_scenes > 50
+    med = {}
+    for name, scenes in (("clean", clean), ("noisy", noisy)):
+        ok = scenes.future_valid[:, :2].all(axis=1) & (scenes.n_real_past == 6)
+        now_true = 2 * scenes.future[ok, 0] - scenes.future[ok, 1]  # back one step from t + 0.4 s
+        med[name] = float(np.median(np.linalg.norm(scenes.past[ok, -1] - now_true, axis=1)))
+    # The last past position is the tracker's estimate of where the road user is now.
+    assert med["clean"] < 0.3
+    assert med["clean"] < med["noisy"] < 1.0
+
+
+def test_probe_trip_reader_converts_heading(tmp_path):
+    import gzip
+
+    from msight_train.predictor.probe_eval import read_probe_trips
+
+    path = tmp_path / "trips.csv.gz"
+    header = "trip,manoeuvre,t_s,utc,x_m,y_m,lat_deg,lon_deg,heading_deg,speed_mps,in_eval_area\n"
+    rows = "".join(f"p1,m,{0.02 * i:.2f},u,0.0,{0.2 * i:.4f},0,0,90.000,10.0,1\n" for i in range(5))  # moving north
+    with gzip.open(path, "wt") as f:
+        f.write(header + rows)
+    truth = read_probe_trips(path)["p1"]
+    assert np.allclose(truth.heading_deg, 0.0)  # CCW from east 90 = clockwise from north 0
+    assert truth.t_ns[1] == 20_000_000

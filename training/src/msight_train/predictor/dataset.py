@@ -43,10 +43,11 @@ class Trajectories:
     heading_deg: FloatArray
     class_id: NDArray[np.int64]
     n_frames: int
+    names: NDArray[np.str_] | None = None  # per object, when the source has ids
 
     @classmethod
     def from_samples(cls, frame: NDArray, obj: NDArray, xy_m: FloatArray, heading_deg: FloatArray,
-                     obj_class: NDArray, n_frames: int) -> Trajectories:  # fmt: skip
+                     obj_class: NDArray, n_frames: int, obj_names: NDArray | None = None) -> Trajectories:  # fmt: skip
         """From one row per (frame, object). Objects must be seen in consecutive frames."""
         order = np.lexsort((frame, obj))
         frame, obj = np.asarray(frame, np.int64)[order], np.asarray(obj, np.int64)[order]
@@ -56,8 +57,15 @@ class Trajectories:
         gaps = frame[offset + length - 1] - first + 1 != length
         if gaps.any():
             raise ValueError(f"{int(gaps.sum())} objects are not recorded in consecutive frames")
+        names = None if obj_names is None else np.asarray(obj_names).astype(str)[objs]
         return cls(first, offset.astype(np.int64), length.astype(np.int64), xy_m, heading_deg,
-                   np.asarray(obj_class, np.int64)[objs], int(n_frames))  # fmt: skip
+                   np.asarray(obj_class, np.int64)[objs], int(n_frames), names)  # fmt: skip
+
+    def objects_named(self, prefix: str) -> NDArray[np.int64]:
+        """Objects whose id starts with ``prefix`` (e.g. the twin's probes: ``probe``)."""
+        if self.names is None:
+            return np.zeros(0, np.int64)
+        return np.nonzero(np.char.startswith(self.names, prefix))[0]
 
     def present(self, frame: int) -> NDArray[np.int64]:
         """Objects recorded at ``frame``."""
@@ -83,7 +91,8 @@ def load_twin_recording(path: Path) -> Trajectories:
     heading_ccw_east = a["s_heading_cdeg"].astype(np.float64) / 100.0
     heading_cw_north = (90.0 - heading_ccw_east) % 360.0
     obj_class = twin_class_to_object_class(a["obj_class"], list(meta.get("classes", [])))
-    return Trajectories.from_samples(a["s_frame"], a["s_obj"], xy, heading_cw_north, obj_class, int(meta["n_frames"]))
+    names = a.get("obj_id")
+    return Trajectories.from_samples(a["s_frame"], a["s_obj"], xy, heading_cw_north, obj_class, int(meta["n_frames"]), names)
 
 
 def twin_class_to_object_class(cls: NDArray, names: list[str]) -> NDArray[np.int64]:
@@ -136,9 +145,14 @@ class Scenes:
 
 def build_scenes(traj: Trajectories, *, step_frames: int = 4, n_past: int = 6, n_future: int = 5,
                  anchor_stride: int = 2, min_real_past: int = 2, max_objects: int = 96,
-                 scene_radius_m: float = 90.0) -> Scenes:  # fmt: skip
+                 scene_radius_m: float = 90.0, context_only: NDArray | None = None) -> Scenes:  # fmt: skip
     """Cut scenes every ``anchor_stride`` frames (0.2 s: neighbouring scenes overlap, which is
-    augmentation, so split train / held-out by time, never by scene)."""
+    augmentation, so split train / held-out by time, never by scene).
+
+    Objects in ``context_only`` (e.g. the probe vehicles, kept for the probe-trip evaluation)
+    are in the scenes as context but never targets: their future is marked invalid.
+    """
+    context = set(np.asarray(context_only if context_only is not None else [], np.int64).tolist())
     past_l, fut_l, fval_l, fhd_l, nreal_l, cls_l, sizes, anchors = [], [], [], [], [], [], [], []
     back = step_frames * np.arange(n_past - 1, -1, -1)
     ahead = step_frames * np.arange(1, n_future + 1)
@@ -159,7 +173,7 @@ def build_scenes(traj: Trajectories, *, step_frames: int = 4, n_past: int = 6, n
             if not real.all():
                 past = _extrapolate_back(past, real, step_frames * SOURCE_DT_S)
             fut_local = local + ahead
-            valid = fut_local < traj.length[k]
+            valid = (fut_local < traj.length[k]) & (int(k) not in context)
             fut = np.zeros((n_future, 2))
             fut[valid] = traj.xy_m[base + fut_local[valid]]
             hd = np.zeros(n_future)
@@ -245,15 +259,17 @@ def simulated_detections(traj: Trajectories, frame: int, rng: np.random.Generato
 
 def tracked_scenes(traj: Trajectories, *, seeds: tuple[int, ...] = (0,), phases: tuple[int, ...] = (0, 1, 2, 3),
                    noise: DetectionNoise | None = None, step_frames: int = 4, n_past: int = 6, n_future: int = 5,
-                   match_m: float = 2.5) -> Scenes:  # fmt: skip
+                   match_m: float = 2.5, context_only: NDArray | None = None) -> Scenes:  # fmt: skip
     """Scenes whose histories are what the tracker makes of noisy detections (the run-time input).
 
     The recording is replayed at 2.5 Hz (starting at each of ``phases`` of the 10 Hz clock, with
     each seed's detection noise) through a Kalman-association ``Tracker``; at every frame each
     target's last 6 positions come from ``Tracker.past_positions`` and, when the target is
     within ``match_m`` of a road user (Hungarian on distance), its future is that road user's
-    recorded future. Unmatched targets (false tracks) stay in the scene as context only.
+    recorded future. Unmatched targets (false tracks) and targets on ``context_only`` road
+    users stay in the scene as context only.
     """
+    context = set(np.asarray(context_only if context_only is not None else [], np.int64).tolist())
     from msight_edge_perception.tracking import Tracker, TrackerConfig
     from scipy.optimize import linear_sum_assignment
 
@@ -280,6 +296,8 @@ def tracked_scenes(traj: Trajectories, *, seeds: tuple[int, ...] = (0,), phases:
                     ok = dist[rows, cands] < match_m
                     for r, c in zip(rows[ok], cands[ok], strict=True):
                         k = objs[c]
+                        if int(k) in context:
+                            continue
                         local = frame - traj.first[k] + ahead
                         v = local < traj.length[k]
                         future[r, v] = traj.xy_m[traj.offset[k] + local[v]]

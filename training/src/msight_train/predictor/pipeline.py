@@ -64,11 +64,13 @@ def load_scenes(opts: PipelineOptions) -> tuple[Scenes, Scenes, dict[str, Scenes
     parts: dict[str, list[Scenes]] = {"train": [], "val": [], "test_truth": [], "test_tracked": []}
     info = {}
     for name, traj in sources:
-        kinds = {"truth": build_scenes(traj)}
+        probes = traj.objects_named("probe")  # the probe-trip vehicles are never training targets
+        kinds = {"truth": build_scenes(traj, context_only=probes)}
         if opts.tracked_seeds:
-            kinds["tracked"] = tracked_scenes(traj, seeds=tuple(range(opts.tracked_seeds)))
+            kinds["tracked"] = tracked_scenes(traj, seeds=tuple(range(opts.tracked_seeds)), context_only=probes)
         cut = time_cut(kinds["truth"], opts.held_out)
-        info[name] = {"objects": len(traj.first), "minutes": traj.n_frames * 0.1 / 60, "test_from_s": cut / 10.0}
+        info[name] = {"objects": len(traj.first), "minutes": traj.n_frames * 0.1 / 60, "test_from_s": cut / 10.0,
+                      "context_only_objects": [str(traj.names[k]) for k in probes] if traj.names is not None else []}  # fmt: skip
         for kind, scenes in kinds.items():
             rest, test = split_at(scenes, cut)
             train, val = split_at(rest, time_cut(rest, 0.1))

@@ -25,13 +25,12 @@ from msight_edge_perception.metrics import MetricsConfig, PerceivedFrame, TruthT
 from msight_edge_perception.tracking import (
     ConstantTurnRate,
     ConstantVelocity,
-    GroundDetections,
     OnnxPredictor,
     Tracker,
     TrackerConfig,
 )
 
-from msight_train.predictor.dataset import Trajectories, load_twin_recording
+from msight_train.predictor.dataset import DetectionNoise, load_twin_recording, simulated_detections
 
 NS = 1_000_000_000
 
@@ -50,38 +49,24 @@ def read_probe_trips(path: Path) -> dict[str, TruthTrajectory]:
     return out
 
 
-def detections_at(traj: Trajectories, frame: int, rng: np.random.Generator, *, sigma_lat_m: float, sigma_lon_m: float,
-                  p_drop: float, false_per_frame: float, range_m: float) -> GroundDetections:  # fmt: skip
-    objs = traj.present(frame)
-    idx = traj.offset[objs] + frame - traj.first[objs]
-    xy, hd = traj.xy_m[idx], np.radians(traj.heading_deg[idx])
-    keep = (np.linalg.norm(xy, axis=1) <= range_m) & (rng.random(len(xy)) > p_drop)
-    xy, hd, cls = xy[keep], hd[keep], traj.class_id[objs][keep]
-    fwd = np.column_stack([np.sin(hd), np.cos(hd)])
-    right = np.column_stack([fwd[:, 1], -fwd[:, 0]])
-    noisy = xy + fwd * rng.normal(0, sigma_lon_m, (len(xy), 1)) + right * rng.normal(0, sigma_lat_m, (len(xy), 1))
-    n_false = rng.poisson(false_per_frame)
-    fake = rng.uniform(-0.7, 0.7, (n_false, 2)) * range_m
-    return GroundDetections.from_arrays(np.vstack([noisy, fake]), class_id=np.concatenate([cls, np.zeros(n_false, int)]),
-                                        score=0.9)  # fmt: skip
-
-
 def run(recording: Path, trips: Path, model: Path | None, *, seed: int = 0, sigma_lat_m: float = 0.5,
         sigma_lon_m: float = 0.7, p_drop: float = 0.1, false_per_frame: float = 1.0, range_m: float = 90.0,
         train_until_s: float | None = None) -> dict:  # fmt: skip
     traj = load_twin_recording(recording)
+    noise = DetectionNoise(sigma_lat_m, sigma_lon_m, p_drop, false_per_frame, range_m)
     truths = read_probe_trips(trips)
     variants: dict[str, Tracker] = {}
     if model is not None:
-        variants["transformer"] = Tracker(TrackerConfig(association="predictor"), predictor=OnnxPredictor(model))
+        onnx = OnnxPredictor(model)
+        variants["transformer"] = Tracker(TrackerConfig(association="predictor"), predictor=onnx)
+        variants["kalman_assoc_transformer_pred"] = Tracker(TrackerConfig(association="kalman"), predictor=onnx)
     variants["ctrv"] = Tracker(TrackerConfig(association="predictor"), predictor=ConstantTurnRate())
     variants["cv"] = Tracker(TrackerConfig(association="predictor"), predictor=ConstantVelocity())
     variants["kalman_assoc_cv_pred"] = Tracker(TrackerConfig(association="kalman"), predictor=ConstantVelocity())
     frames: dict[str, list[PerceivedFrame]] = {k: [] for k in variants}
     rng = np.random.default_rng(seed)
     for frame in range(0, traj.n_frames, 4):  # 2.5 Hz on the 10 Hz clock
-        dets = detections_at(traj, frame, rng, sigma_lat_m=sigma_lat_m, sigma_lon_m=sigma_lon_m, p_drop=p_drop,
-                             false_per_frame=false_per_frame, range_m=range_m)  # fmt: skip
+        dets, _, _ = simulated_detections(traj, frame, rng, noise)
         t_ns = frame * NS // 10
         for name, tracker in variants.items():
             out = tracker.update(dets, t_ns + 1)

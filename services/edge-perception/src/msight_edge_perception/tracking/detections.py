@@ -115,6 +115,17 @@ class GroundDetections:
                    full(score, np.float64), full(camera, np.str_))  # fmt: skip
 
     @classmethod
+    def from_fused(cls, fused: object) -> GroundDetections:
+        """From the multi-camera fusion's ``FusedDetections`` (``enu_m``, ``class_id``,
+        ``confidence``, ``sources``): footprints unknown, camera = the first source's camera."""
+        sources = getattr(fused, "sources", None) or []
+        camera = [src[0][0] if src else "" for src in sources]
+        xy = np.asarray(fused.enu_m, dtype=np.float64).reshape(-1, 2)
+        return cls.from_arrays(xy, class_id=np.asarray(fused.class_id, dtype=np.int64),
+                               score=np.clip(np.asarray(fused.confidence, dtype=np.float64), 0.0, 1.0),
+                               camera=camera if len(camera) == len(xy) else "")  # fmt: skip
+
+    @classmethod
     def concatenate(cls, parts: Sequence[GroundDetections]) -> GroundDetections:
         """One frame from several (e.g. per-camera) frames."""
         if not parts:
