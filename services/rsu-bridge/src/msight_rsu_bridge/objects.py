@@ -30,9 +30,13 @@ def object_class_from_vehicle_class(vehicle_class: int | None) -> ObjectClass:
     return ObjectClass.CAR
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class V2XObject:
-    """One decoded road user. ``object_id`` is the SDSM objectID, ``temp_id`` the BSM id (hex)."""
+    """One decoded road user. ``object_id`` is the SDSM objectID, ``temp_id`` the BSM id (hex).
+
+    Treat it as read-only. It is not ``frozen`` because a frozen dataclass costs three times as
+    much to construct, and the vehicle side builds one per object of every message (phase 2).
+    """
 
     source: Source
     object_class: ObjectClass | None
