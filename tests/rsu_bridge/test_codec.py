@@ -9,11 +9,9 @@ from pathlib import Path
 import pytest
 from msight_rsu_bridge import codec, fastuper
 
-VECTORS_JSON = Path("/work/shared/v2x/test-vectors-decoded.json")
-VECTORS_TXT = Path("/work/shared/v2x/test-vectors.txt")
-_SHARED = Path(__file__).resolve().parents[3] / "shared" / "v2x"
-if not VECTORS_JSON.exists() and (_SHARED / "test-vectors-decoded.json").exists():
-    VECTORS_JSON, VECTORS_TXT = _SHARED / "test-vectors-decoded.json", _SHARED / "test-vectors.txt"
+# ../shared beside the repository (read-only data): the public vectors and their decoded values.
+_V2X = Path(__file__).resolve().parents[3] / "shared" / "v2x"
+VECTORS_JSON, VECTORS_TXT = _V2X / "test-vectors-decoded.json", _V2X / "test-vectors.txt"
 
 VECTORS = json.loads(VECTORS_JSON.read_text())
 
