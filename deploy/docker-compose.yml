@@ -109,11 +109,23 @@ services:
       - ../sites:/sites:ro
     depends_on:
       zenoh-edge: {condition: service_healthy}
+      rsu-emulator: {condition: service_healthy}
     healthcheck:
       test: ["CMD", "msight-rsu-bridge", "--config", "/config/rsu-bridge.yaml", "--healthcheck"]
       interval: 10s
       timeout: 5s
       retries: 6
+
+  # Stands in for the roadside unit until a real one is configured in deploy/config/rsu-bridge.yaml.
+  rsu-emulator:
+    build: {context: .., dockerfile: services/rsu-bridge/Dockerfile}
+    command: ["python", "-m", "msight_rsu_bridge.emulator", "--listen", "0.0.0.0:1516", "--forward", "127.0.0.1:46800"]
+    healthcheck:
+      test: ["CMD-SHELL", "grep -q ':05EC ' /proc/net/udp || exit 1"]
+      interval: 10s
+      timeout: 3s
+      retries: 6
+    restart: unless-stopped
 
   edge-perception:
     <<: *service

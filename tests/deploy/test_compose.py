@@ -12,7 +12,7 @@ import yaml
 
 REPO = Path(__file__).resolve().parents[2]
 DEPLOY = REPO / "deploy"
-EXPECTED = {"zenoh-edge", "zenoh-cloud", "seaweedfs", "cloud-gateway", "archiver", "trajectory-api", "rsu-bridge", "edge-perception"}
+EXPECTED = {"zenoh-edge", "zenoh-cloud", "seaweedfs", "cloud-gateway", "archiver", "trajectory-api", "rsu-bridge", "rsu-emulator", "edge-perception"}
 
 
 def _console_scripts() -> set[str]:
@@ -48,8 +48,13 @@ def test_dockerfiles_and_entry_points_exist(resolved):
         if "build" in svc:
             dockerfile = REPO / svc["build"]["dockerfile"]
             assert dockerfile.is_file(), f"{name}: {dockerfile} missing"
-            assert svc["command"][0] in scripts, f"{name}: no console script {svc['command'][0]}"
-            assert svc["command"][0] in dockerfile.read_text(), f"{name}: Dockerfile does not run {svc['command'][0]}"
+            cmd = svc["command"]
+            if cmd[:2] == ["python", "-m"]:
+                module = REPO.glob(f"**/src/{cmd[2].replace('.', '/')}.py")
+                assert any(".venv" not in m.parts for m in module), f"{name}: no module {cmd[2]}"
+            else:
+                assert cmd[0] in scripts, f"{name}: no console script {cmd[0]}"
+                assert cmd[0] in dockerfile.read_text(), f"{name}: Dockerfile does not run {cmd[0]}"
         else:
             assert "image" in svc
 

@@ -9,6 +9,7 @@ def test_key_layout():
     assert keys.alive("s1", "rsu-bridge") == "msight/s1/alive/rsu-bridge"
     assert keys.alive("cloud", "archiver") == "msight/cloud/alive/archiver"
     assert keys.cloud_vehicles("s1") == "msight/cloud/sites/s1/vehicles"
+    assert keys.service_status("s1", "rsu-bridge") == "msight/s1/status/rsu-bridge"
     assert keys.site_of_cloud_vehicles(keys.cloud_vehicles("s1")) == "s1"
 
 

@@ -8,6 +8,7 @@ Edge (roadside router):
     msight/<site>/vehicles                    VehicleList, ~2.5 Hz
     msight/<site>/cameras/<camera>/status     CameraStatus, ~1 Hz
     msight/<site>/alive/<service>             liveliness token + SitePresence queryable
+    msight/<site>/status/<service>            queryable: the service's counters (JSON)
 Cloud (cloud router, fan-out by the gateway):
     msight/cloud/sites/<site>/vehicles        VehicleList accepted by the gateway
     msight/cloud/alive/<service>              liveliness token + SitePresence queryable
@@ -55,6 +56,11 @@ def alive(scope: str, service: str) -> str:
 def alive_all(scope: str) -> str:
     scope = scope if scope == CLOUD else _check("site", scope)
     return f"{ROOT}/{scope}/alive/*"
+
+
+def service_status(site: str, service: str) -> str:
+    """Queryable where an edge service answers with its counters (messages, drops, clamps...)."""
+    return f"{ROOT}/{_check('site', site)}/status/{_check('service', service)}"
 
 
 def cloud_vehicles(site: str) -> str:

@@ -36,10 +36,10 @@ _LOG_FIRST = 10
 
 
 def status_key(site_id: str) -> str:
-    """Where the bridge answers status queries (to move into msight_shared.keys)."""
+    """Where the bridge answers status queries."""
     from msight_shared import keys
 
-    return keys.vehicles(site_id).rsplit("/", 1)[0] + f"/status/{SERVICE}"
+    return keys.service_status(site_id, SERVICE)
 
 
 @dataclass
