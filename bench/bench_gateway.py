@@ -92,7 +92,7 @@ def run_subscriber(router: str, out: Path, seconds: float) -> None:
         time.sleep(0.1)
     session.close()
     with lock:
-        out.write_text(json.dumps({"latency_ns": lat_ns, "received_total": counts["all"]}))
+        out.write_text(json.dumps({"latency_ns": lat_ns, "received_total": counts["all"], "cpu_s": time.process_time()}))
 
 
 async def _http_edge(port: int, site: str, key: str, tpl: bytes, per_s: float, batch: int, stop_ns: int, stats: dict) -> None:
@@ -169,7 +169,7 @@ def run_load(args: argparse.Namespace, port: int, keys_: list[tuple[str, str]], 
         await asyncio.gather(*jobs)
 
     asyncio.run(main())
-    out.write_text(json.dumps({**stats, "elapsed_s": (time.time_ns() - start_ns) / 1e9}))
+    out.write_text(json.dumps({**stats, "elapsed_s": (time.time_ns() - start_ns) / 1e9, "cpu_s": time.process_time()}))
 
 
 # --- orchestration ----------------------------------------------------------------------------
@@ -258,11 +258,14 @@ def orchestrate(args: argparse.Namespace) -> dict:
         time.sleep(0.5)
         keys_file = work / "keys.json"
         keys_file.write_text(json.dumps(edges))
+        others = {"router": procs[0].pid, **({"weed": procs[1].pid} if not args.no_s3 else {})}
+        others_cpu0 = {k: _cpu_s(pid) for k, pid in others.items()}
         cpu0, t0 = _cpu_s(gw.pid), time.monotonic()
         load = subprocess.run([*me, "--role", "load", "--port", str(gw_port), "--keys", str(keys_file),
                                "--out", str(work / "load.json"), *common], stdout=log, stderr=log,
                               timeout=args.seconds + 60)  # fmt: skip
         gw_cpu_s, wall_s = _cpu_s(gw.pid) - cpu0, time.monotonic() - t0
+        others_cores = {k: round((_cpu_s(pid) - others_cpu0[k]) / wall_s, 2) for k, pid in others.items()}
         sub.wait(timeout=30)
         metrics = httpx.get(f"http://127.0.0.1:{gw_port}/metrics", timeout=5).text
         if load.returncode != 0:
@@ -286,6 +289,8 @@ def orchestrate(args: argparse.Namespace) -> dict:
             "latency_ms": {"p50": pct(50), "p95": pct(95), "p99": pct(99), "max": pct(100)},
             "gateway_internal_ms_bucket_upper": internal,
             "gateway_cpu_cores": round(gw_cpu_s / wall_s, 2),
+            "other_cpu_cores": {**others_cores, "load_generator": round(lres["cpu_s"] / lres["elapsed_s"], 2),
+                                "subscriber": round(sres["cpu_s"] / wall_s, 2)},
             "gateway_extra": json.loads(args.gateway_extra),
             "loadavg_1min_after": os.getloadavg()[0],
         }  # fmt: skip

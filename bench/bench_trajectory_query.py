@@ -81,6 +81,11 @@ def _stop(proc: subprocess.Popen) -> None:
             proc.wait()
 
 
+def _cpu_s(pid: int) -> float:
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
 def _iso(ns: int) -> str:
     return time.strftime("%Y-%m-%dT%H:%M:%S", time.gmtime(ns // 10**9)) + f".{ns % 10**9 // 1000:06d}Z"
 
@@ -128,25 +133,32 @@ def run(args: argparse.Namespace) -> dict:
         _wait(up, "trajectory-api")
         rng = random.Random(7)
         results = {}
+        api_pid = procs[-1].pid
         with httpx.Client(timeout=30) as client:
             for limit in args.limits:
-                times_ms, points, tracks = [], [], []
+                times_ms, parse_ms, points, tracks = [], [], [], []
+                cpu0 = None
                 for i in range(args.queries + 2):  # the first two warm the footer cache and connections
                     start = day0 + rng.randrange(0, 24 * 3600 - 600) * 10**9
                     params = {"site": SITE, "start": _iso(start), "end": _iso(start + 600 * 10**9), "limit": limit}
+                    if i == 2:
+                        cpu0 = _cpu_s(api_pid)
                     a = time.perf_counter()
-                    r = client.get(f"{url}/v1/trajectories", params=params)
+                    r = client.get(f"{url}/v1/trajectories", params=params)  # returns with the whole body read
+                    b = time.perf_counter()
                     body = r.json()
-                    dt = (time.perf_counter() - a) * 1000
                     assert r.status_code == 200, r.text
                     if i >= 2:
-                        times_ms.append(dt)
+                        times_ms.append((b - a) * 1000)
+                        parse_ms.append((time.perf_counter() - b) * 1000)
                         points.append(sum(t["n_points"] for t in body["trajectories"]))
                         tracks.append(body["count"])
                 q = statistics.quantiles(times_ms, n=20)
                 results[f"limit={limit}"] = {"p50_ms": round(statistics.median(times_ms), 1), "p95_ms": round(q[18], 1),
                                              "max_ms": round(max(times_ms), 1), "tracks_per_page": round(statistics.mean(tracks), 1),
-                                             "points_per_page": round(statistics.mean(points))}  # fmt: skip
+                                             "points_per_page": round(statistics.mean(points)),
+                                             "server_cpu_ms_per_query": round((_cpu_s(api_pid) - cpu0) * 1000 / args.queries, 1),
+                                             "client_json_parse_p50_ms": round(statistics.median(parse_ms), 1)}  # fmt: skip
         return {"rows_total": rows, "hours": 24, "generate_and_upload_s": round(gen_s, 1), "queries": args.queries,
                 "window_s": 600, "results": results, "loadavg_1min": os.getloadavg()[0]}  # fmt: skip
     finally:

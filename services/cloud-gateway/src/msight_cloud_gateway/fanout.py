@@ -6,7 +6,8 @@ detection let a subscriber that was down (the archiver restarting) query what it
 heartbeat lets subscribers notice and recover a gap while running.
 
 The stream API does not tap the ingest path: it subscribes the fan-out like any other consumer
-(``StreamHub``), so what a third party sees is exactly what is on zenoh.
+(``StreamHub``, one subscriber per site while someone streams it), so what a third party
+sees is exactly what is on zenoh.
 """
 
 from __future__ import annotations
@@ -82,46 +83,64 @@ class StreamClient:
 
 
 class StreamHub:
-    """One zenoh subscriber on every site's fan-out; dispatches to registered stream clients."""
+    """Per-site zenoh subscribers on the fan-out, declared while a stream client wants that site.
+
+    Subscribing only on demand keeps the gateway from receiving its own fan-out back (12 KB per
+    list) when nobody streams: that alone cost a tenth of a core at 1,000 lists/s.
+    """
 
     def __init__(self, session: Any, loop: asyncio.AbstractEventLoop, *, queue_max: int) -> None:
+        self._session = session
         self._loop = loop
         self._queue_max = queue_max
         self._clients: dict[str, set[StreamClient]] = {}
+        self._subscribers: dict[str, Any] = {}
         self._lock = threading.Lock()
-        self._sub = session.declare_subscriber(keys.cloud_vehicles_all(), self._on_sample)
 
     def register(self, site: str, on_drop: Callable[[], None] | None = None) -> StreamClient:
+        """Called on the event loop."""
         client = StreamClient(site, asyncio.Queue(maxsize=self._queue_max), on_drop=on_drop)
         with self._lock:
             self._clients.setdefault(site, set()).add(client)
+            first = site not in self._subscribers
+        if first:
+            sub = self._session.declare_subscriber(keys.cloud_vehicles(site), lambda s: self._on_sample(site, s))
+            with self._lock:
+                self._subscribers[site] = sub
         return client
 
     def unregister(self, client: StreamClient) -> None:
+        sub = None
         with self._lock:
             group = self._clients.get(client.site)
             if group is not None:
                 group.discard(client)
                 if not group:
                     del self._clients[client.site]
+                    sub = self._subscribers.pop(client.site, None)
+        if sub is not None:
+            _undeclare(sub)
 
-    def _on_sample(self, sample: Any) -> None:
-        """zenoh thread: only wake the loop when someone listens to this site."""
-        try:
-            site = keys.site_of_cloud_vehicles(str(sample.key_expr))
-        except ValueError:
-            return
+    def _on_sample(self, site: str, sample: Any) -> None:
+        """zenoh thread: hand the bytes to the loop, which fans them out to the site's clients."""
         with self._lock:
             targets = tuple(self._clients.get(site, ()))
         if targets:
-            payload = sample.payload.to_bytes()
-            self._loop.call_soon_threadsafe(_deliver, targets, payload)
+            self._loop.call_soon_threadsafe(_deliver, targets, sample.payload.to_bytes())
 
     def close(self) -> None:
-        try:
-            self._sub.undeclare()
-        except Exception as exc:  # noqa: BLE001 - zenoh's ZError, session already closed
-            log.debug("undeclare stream subscriber: %s", exc)
+        with self._lock:
+            subs = list(self._subscribers.values())
+            self._subscribers.clear()
+        for sub in subs:
+            _undeclare(sub)
+
+
+def _undeclare(handle: Any) -> None:
+    try:
+        handle.undeclare()
+    except Exception as exc:  # noqa: BLE001 - zenoh's ZError, session already closed
+        log.debug("undeclare stream subscriber: %s", exc)
 
 
 def _deliver(targets: tuple[StreamClient, ...], payload: bytes) -> None:

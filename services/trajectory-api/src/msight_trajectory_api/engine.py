@@ -15,7 +15,6 @@ import threading
 import time
 from dataclasses import dataclass
 from datetime import UTC, datetime
-from typing import Any
 
 import numpy as np
 import pyarrow as pa
@@ -197,34 +196,24 @@ def _empty() -> pa.Table:
 
 
 @dataclass
-class Track:
-    track_id: int
-    object_class: str
-    columns: dict[str, list[Any]]
+class Page:
+    """Tracks of one page: rows ``offsets[i]:offsets[i+1]`` of ``table`` are track ``track_ids[i]``.
 
+    ``text[c][i]`` is track i's values of column ``c`` as comma-joined JSON numbers, formatted and
+    joined by Arrow in C++ (no Python float per point), which is what keeps a 45,000-point page
+    within the latency budget.
+    """
 
-def group_tracks(table: pa.Table, *, after_track: int | None, limit: int) -> tuple[list[Track], int | None]:
-    """Tracks of a sorted point table, ``limit`` at a time after ``after_track``; and the next cursor."""
-    if table.num_rows == 0:
-        return [], None
-    ids = table.column("track_id").to_numpy()
-    if after_track is not None:
-        first = int(np.searchsorted(ids, after_track, side="right"))
-        table, ids = table.slice(first), ids[first:]
-    if len(ids) == 0:
-        return [], None
-    starts = np.flatnonzero(np.r_[True, ids[1:] != ids[:-1]])
-    more = len(starts) > limit
-    bounds = np.r_[starts[: limit + 1], len(ids)] if not more else starts[: limit + 1]
-    end_row = int(bounds[-1]) if more else len(ids)
-    page = table.slice(0, end_row)
-    cols = {c: _rounded(page.column(c), c).to_pylist() for c in POINT_COLUMNS}
-    classes = page.column("object_class").to_pylist()
-    tracks = []
-    for a, b in zip(bounds[:-1], bounds[1:], strict=True):
-        a, b = int(a), int(b)
-        tracks.append(Track(int(ids[a]), _majority(classes[a:b]), {c: v[a:b] for c, v in cols.items()}))
-    return tracks, (tracks[-1].track_id if more else None)
+    track_ids: list[int]
+    classes: list[str]
+    start_ns: list[int]
+    end_ns: list[int]
+    counts: list[int]
+    text: dict[str, list[str]]
+    coords_text: list[str]  # "[lon,lat],[lon,lat],..." per track, for GeoJSON
+
+    def __len__(self) -> int:
+        return len(self.track_ids)
 
 
 # Output precision: 1e-7 deg is ~1 cm, as are 0.01 m. Shorter numbers make the JSON about 40 %
@@ -232,13 +221,60 @@ def group_tracks(table: pa.Table, *, after_track: int | None, limit: int) -> tup
 DECIMALS = {"lat_deg": 7, "lon_deg": 7, "x_m": 2, "y_m": 2, "heading_deg": 1, "speed_mps": 2}
 
 
-def _rounded(column: pa.ChunkedArray, name: str) -> pa.ChunkedArray:
+def _number_text(column: pa.ChunkedArray, name: str) -> pa.Array:
+    """JSON number text of each value (rounded to the output precision), "null" for nulls."""
     digits = DECIMALS.get(name)
-    return column if digits is None else pc.round(column.cast(pa.float64()), digits)
+    if digits is not None:
+        column = pc.round(column.cast(pa.float64()), digits)
+    return pc.fill_null(pc.cast(column, pa.string()), "null").combine_chunks()
 
 
-def _majority(values: list[str]) -> str:
-    counts: dict[str, int] = {}
-    for v in values:
-        counts[v] = counts.get(v, 0) + 1
-    return max(counts, key=counts.__getitem__)
+def _joined(values: pa.Array, offsets: pa.Array) -> list[str]:
+    return pc.binary_join(pa.ListArray.from_arrays(offsets, values), ",").to_pylist()
+
+
+def paginate(table: pa.Table, *, after_track: int | None, limit: int) -> tuple[Page, int | None]:
+    """The first ``limit`` tracks after ``after_track`` of a table sorted by (track_id, t_ns), and
+    the cursor value for the next page (None on the last page)."""
+    ids = table.column("track_id").to_numpy()
+    if after_track is not None:
+        first = int(np.searchsorted(ids, after_track, side="right"))
+        table, ids = table.slice(first), ids[first:]
+    starts = np.flatnonzero(np.r_[True, ids[1:] != ids[:-1]]) if len(ids) else np.zeros(0, np.int64)
+    more = len(starts) > limit
+    end_row = int(starts[limit]) if more else len(ids)
+    starts = starts[:limit]
+    page = table.slice(0, end_row)
+    offsets_np = np.r_[starts, end_row].astype(np.int32)
+    offsets = pa.array(offsets_np, pa.int32())
+    text = {c: _joined(_number_text(page.column(c), c), offsets) for c in POINT_COLUMNS} if len(starts) else {c: [] for c in POINT_COLUMNS}
+    coords: list[str] = []
+    if len(starts):
+        pair = pc.binary_join_element_wise(pa.scalar("["), _number_text(page.column("lon_deg"), "lon_deg"), pa.scalar(","),
+                                           _number_text(page.column("lat_deg"), "lat_deg"), pa.scalar("]"), "")  # fmt: skip
+        coords = _joined(pair, offsets)
+    t_ns = page.column("t_ns").to_numpy()
+    track_ids = [int(ids[i]) for i in starts]
+    result = Page(
+        track_ids=track_ids,
+        classes=_majorities(page.column("object_class"), offsets_np),
+        start_ns=[int(t_ns[i]) for i in starts],
+        end_ns=[int(t_ns[j - 1]) for j in offsets_np[1:]],
+        counts=[int(n) for n in np.diff(offsets_np)],
+        text=text,
+        coords_text=coords,
+    )
+    return result, (track_ids[-1] if more else None)
+
+
+def _majorities(column: pa.ChunkedArray, offsets: np.ndarray) -> list[str]:
+    """The most frequent class of each track (a track's class can flip while it is far away)."""
+    if len(offsets) < 2:
+        return []
+    encoded = pc.dictionary_encode(column).combine_chunks()
+    codes = encoded.indices.to_numpy(zero_copy_only=False)
+    names = encoded.dictionary.to_pylist()
+    out = []
+    for a, b in zip(offsets[:-1], offsets[1:], strict=True):
+        out.append(names[int(np.bincount(codes[a:b]).argmax())])
+    return out

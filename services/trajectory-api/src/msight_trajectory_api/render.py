@@ -1,17 +1,17 @@
 """Response bodies: JSON (columnar points per track) and GeoJSON (one LineString per track).
 
-Bodies are built as plain lists and dumped once with ``json.dumps``: FastAPI's generic encoder
-is several times slower for tens of thousands of points.
+Bodies are assembled from per-track number text that Arrow formatted (see ``engine.Page``):
+FastAPI's generic encoder, or even ``json.dumps`` of Python floats, is several times slower for
+tens of thousands of points.
 """
 
 from __future__ import annotations
 
 import json
-from typing import Any
 
 from pydantic import BaseModel, Field
 
-from msight_trajectory_api.engine import Track
+from msight_trajectory_api.engine import POINT_COLUMNS, Page
 
 GEOJSON = "application/geo+json"
 
@@ -38,42 +38,39 @@ class TrajectoryPage(BaseModel):
     trajectories: list[TrajectoryOut]
 
 
-def _track_dict(t: Track) -> dict[str, Any]:
-    times = t.columns["t_ns"]
-    return {
-        "track_id": t.track_id,
-        "object_class": t.object_class,
-        "start_ns": times[0],
-        "end_ns": times[-1],
-        "n_points": len(times),
-        "points": t.columns,
-    }
+def _track_json(page: Page, i: int) -> str:
+    pts = ",".join(f'"{c}":[{page.text[c][i]}]' for c in POINT_COLUMNS)
+    return (f'{{"track_id":{page.track_ids[i]},"object_class":{json.dumps(page.classes[i])},'
+            f'"start_ns":{page.start_ns[i]},"end_ns":{page.end_ns[i]},"n_points":{page.counts[i]},"points":{{{pts}}}}}')  # fmt: skip
 
 
-def _feature(t: Track, site: str) -> dict[str, Any]:
-    coords = [[lon, lat] for lon, lat in zip(t.columns["lon_deg"], t.columns["lat_deg"], strict=True)]
-    geometry = {"type": "LineString", "coordinates": coords} if len(coords) > 1 else {"type": "Point", "coordinates": coords[0]}
-    times = t.columns["t_ns"]
-    props = {"site": site, "track_id": t.track_id, "object_class": t.object_class, "start_ns": times[0],
-             "end_ns": times[-1], "t_ns": times, "speed_mps": t.columns["speed_mps"],
-             "heading_deg": t.columns["heading_deg"]}  # fmt: skip
-    return {"type": "Feature", "id": f"{site}/{t.track_id}/{times[0]}", "geometry": geometry, "properties": props}
+def _feature_json(page: Page, i: int, site: str) -> str:
+    if page.counts[i] > 1:
+        geometry = f'{{"type":"LineString","coordinates":[{page.coords_text[i]}]}}'
+    else:
+        geometry = f'{{"type":"Point","coordinates":{page.coords_text[i]}}}'
+    props = (f'{{"site":{json.dumps(site)},"track_id":{page.track_ids[i]},"object_class":{json.dumps(page.classes[i])},'
+             f'"start_ns":{page.start_ns[i]},"end_ns":{page.end_ns[i]},"t_ns":[{page.text["t_ns"][i]}],'
+             f'"speed_mps":[{page.text["speed_mps"][i]}],"heading_deg":[{page.text["heading_deg"][i]}]}}')  # fmt: skip
+    fid = json.dumps(f"{site}/{page.track_ids[i]}/{page.start_ns[i]}")
+    return f'{{"type":"Feature","id":{fid},"geometry":{geometry},"properties":{props}}}'
 
 
-def page_json(*, site: str, start_ns: int, end_ns: int, tracks: list[Track], next_cursor: str | None) -> bytes:
-    body = {"site": site, "start_ns": start_ns, "end_ns": end_ns, "count": len(tracks), "next_cursor": next_cursor,
-            "trajectories": [_track_dict(t) for t in tracks]}  # fmt: skip
-    return json.dumps(body, separators=(",", ":")).encode()
+def page_json(*, site: str, start_ns: int, end_ns: int, page: Page, next_cursor: str | None) -> bytes:
+    tracks = ",".join(_track_json(page, i) for i in range(len(page)))
+    head = (f'{{"site":{json.dumps(site)},"start_ns":{start_ns},"end_ns":{end_ns},"count":{len(page)},'
+            f'"next_cursor":{json.dumps(next_cursor)},"trajectories":[')  # fmt: skip
+    return (head + tracks + "]}").encode()
 
 
-def page_geojson(*, site: str, tracks: list[Track], next_cursor: str | None) -> bytes:
-    body = {"type": "FeatureCollection", "features": [_feature(t, site) for t in tracks], "next_cursor": next_cursor}
-    return json.dumps(body, separators=(",", ":")).encode()
+def page_geojson(*, site: str, page: Page, next_cursor: str | None) -> bytes:
+    features = ",".join(_feature_json(page, i, site) for i in range(len(page)))
+    return f'{{"type":"FeatureCollection","features":[{features}],"next_cursor":{json.dumps(next_cursor)}}}'.encode()
 
 
-def track_json(site: str, track: Track) -> bytes:
-    return json.dumps({"site": site, **_track_dict(track)}, separators=(",", ":")).encode()
+def track_json(site: str, page: Page) -> bytes:
+    return f'{{"site":{json.dumps(site)},{_track_json(page, 0)[1:]}'.encode()
 
 
-def track_geojson(site: str, track: Track) -> bytes:
-    return json.dumps(_feature(track, site), separators=(",", ":")).encode()
+def track_geojson(site: str, page: Page) -> bytes:
+    return _feature_json(page, 0, site).encode()

@@ -11,7 +11,7 @@ from msight_shared.contracts import ID_PATTERN
 
 from msight_trajectory_api.deps import FormatParam, OptTimeParam, StateDep, wants_geojson, window_ns
 from msight_trajectory_api.engine import Query as TrajQuery
-from msight_trajectory_api.engine import StorageUnavailable, group_tracks
+from msight_trajectory_api.engine import StorageUnavailable, paginate
 from msight_trajectory_api.render import GEOJSON, TrajectoryOut, track_geojson, track_json
 
 router = APIRouter(tags=["tracks"])
@@ -44,12 +44,12 @@ def get_track(
         raise HTTPException(503, f"trajectory storage unavailable: {exc}") from None
     if skipped:
         state.metrics.skipped.inc(skipped)
-    tracks, _ = group_tracks(table, after_track=None, limit=1)
+    page, _ = paginate(table, after_track=None, limit=1)
     state.metrics.latency.labels("tracks").observe(time.perf_counter() - t0)
-    if not tracks:
+    if not len(page):
         state.metrics.queries.labels("tracks", "not_found").inc()
         raise HTTPException(404, f"no points of track {track_id} at {site} in the window")
     state.metrics.queries.labels("tracks", "ok").inc()
     if wants_geojson(format, accept):
-        return Response(track_geojson(site, tracks[0]), media_type=GEOJSON)
-    return Response(track_json(site, tracks[0]), media_type="application/json")
+        return Response(track_geojson(site, page), media_type=GEOJSON)
+    return Response(track_json(site, page), media_type="application/json")

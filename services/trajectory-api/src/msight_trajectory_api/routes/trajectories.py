@@ -19,7 +19,7 @@ from msight_trajectory_api.deps import (
     window_ns,
 )
 from msight_trajectory_api.engine import Query as TrajQuery
-from msight_trajectory_api.engine import StorageUnavailable, group_tracks
+from msight_trajectory_api.engine import StorageUnavailable, paginate
 from msight_trajectory_api.render import GEOJSON, TrajectoryPage, page_geojson, page_json
 
 router = APIRouter(tags=["trajectories"])
@@ -62,11 +62,11 @@ def get_trajectories(
         raise HTTPException(503, f"trajectory storage unavailable: {exc}") from None
     if skipped:
         state.metrics.skipped.inc(skipped)
-    tracks, last = group_tracks(table, after_track=after, limit=limit)
+    page, last = paginate(table, after_track=after, limit=limit)
     next_cursor = cursors.encode(last, parts) if last is not None else None
     state.metrics.latency.labels("trajectories").observe(time.perf_counter() - t0)
     state.metrics.queries.labels("trajectories", "ok").inc()
     if wants_geojson(format, accept):
-        return Response(page_geojson(site=site, tracks=tracks, next_cursor=next_cursor), media_type=GEOJSON)
-    body = page_json(site=site, start_ns=start_ns, end_ns=end_ns, tracks=tracks, next_cursor=next_cursor)
+        return Response(page_geojson(site=site, page=page, next_cursor=next_cursor), media_type=GEOJSON)
+    body = page_json(site=site, start_ns=start_ns, end_ns=end_ns, page=page, next_cursor=next_cursor)
     return Response(body, media_type="application/json")
