@@ -254,3 +254,12 @@ def test_ray_model_warp_path_matches_point_path(standard, tilted):
     patch_std = cv2.cvtColor(std, cv2.COLOR_BGR2GRAY)[300:660, 400:880].astype(float)
     patch_w = cv2.cvtColor(warped, cv2.COLOR_BGR2GRAY)[300:660, 400:880].astype(float)
     assert np.corrcoef(patch_std.ravel(), patch_w.ravel())[0, 1] > 0.95
+
+
+def test_another_cameras_view_is_refused(standard, syn_site):
+    std, cam = standard
+    _, data, _ = syn_site
+    other = cv2.imread(str(data / "standard" / "nw_std.png"))  # the NW camera: same ground, other place
+    res = EccAligner(std, AlignmentConfig(exclude_vegetation=False), cam.circle, cam).align(to_gray(other))
+    assert res.alignment is None
+    assert any(word in res.message for word in ("correlation", "shift", "scale", "converge"))

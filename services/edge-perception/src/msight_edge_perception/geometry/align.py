@@ -12,9 +12,12 @@ image that shows the same ground point; the standard image's calibration applies
 * ECC (``cv2.findTransformECCWithMask``) coarse to fine (``scales``, e.g. 1/4 then 1/2), homography
   or affine. OpenCV's warp maps template -> input coordinates, i.e. standard -> frame; the
   frame -> standard map is its inverse.
-* Convergence check: ECC must not raise, its correlation must reach ``min_correlation``, and the
-  transform must be plausible (image-centre shift, scale). Otherwise the previous good transform is
-  kept and the failure is counted and reported.
+* Convergence check: ECC must not raise, the transform must be plausible (image-centre shift,
+  scale) and its correlation must reach ``min_correlation`` -- or, on a cold start after a season
+  change (correlation of a right answer drops to ~0.45, a wrong camera reaches ~0.37), at least
+  ``correlation_floor`` with the feature-matched homography agreeing with ECC; routine updates then
+  need at least the cold start's correlation less ``correlation_drop``. Otherwise the previous good
+  transform is kept and the failure is counted and reported.
 * ``BackgroundAligner`` runs this every ``interval_s`` on a worker thread, off the frame path:
   the frame path only hands it a reference to every ``sample_every``-th frame.
 """
@@ -76,6 +79,9 @@ class AlignmentConfig(BaseModel):
     clutter_polygons_px: list[list[tuple[float, float]]] = Field(default_factory=list)
     clutter_dilate_px: int = 15
     min_correlation: float = 0.5
+    correlation_floor: float = 0.3
+    correlation_drop: float = 0.1
+    feature_agreement_px: float = 8.0
     max_shift_px: float = 80.0
     max_scale_change: float = 0.15
     interval_s: float = Field(default=30.0, gt=0.0)
@@ -273,6 +279,7 @@ class EccResult:
     correlation: float | None
     message: str
     elapsed_ms: float
+    cold: bool = False  # a cold start (no previous transform): its correlation becomes the reference
 
 
 class EccAligner:
@@ -321,10 +328,11 @@ class EccAligner:
             raise ValueError(f"frame size {gray.shape[::-1]} != standard image {self.size}")
         return cv2.resize(gray, self.work_size, interpolation=cv2.INTER_AREA)
 
-    def align(self, frame_gray: Image, initial: Alignment | None = None) -> EccResult:
+    def align(self, frame_gray: Image, initial: Alignment | None = None, min_correlation: float | None = None) -> EccResult:
         """Frame (grey, full size or ``prepare_frame``d; e.g. a temporal median) -> alignment or failure.
 
         From ``initial`` (the previous good transform) only the finest ``warm_levels`` run.
+        ``min_correlation`` overrides the config's (the background aligner passes its reference).
         """
         import cv2
 
@@ -337,8 +345,10 @@ class EccAligner:
         # ECC's warp is standard (template) -> frame (input).
         warp = np.eye(3) if initial is None else np.linalg.inv(initial.frame_to_standard)
         levels = list(zip(self._levels, self.cfg.iterations, strict=True))
+        feature_h: FloatArray | None = None
         if initial is None and self.cfg.coarse_search:
-            warp = self._coarse(frame, warp)
+            feature_h = self._feature_init(frame)
+            warp = feature_h if feature_h is not None else self._rotation_init(frame, warp)
         elif initial is not None:
             levels = [(lv, self.cfg.warm_iterations) for lv, _ in levels[-self.cfg.warm_levels :]]
         cc = None
@@ -352,25 +362,30 @@ class EccAligner:
                 cc, w = _ecc(tmpl, img, mask, in_mask, w, motion, crit, self.cfg.blur_px)
             except cv2.error as exc:
                 msg = str(exc).strip().splitlines()[-1] if str(exc).strip() else "ECC error"
-                return EccResult(None, None, f"ECC did not converge at scale {s}: {msg}", (time.perf_counter() - t0) * 1e3)
+                return EccResult(None, None, f"ECC did not converge at scale {s}: {msg}", (time.perf_counter() - t0) * 1e3, initial is None)
             w3 = np.vstack([w, [0, 0, 1]]) if w.shape[0] == 2 else w
             warp = _scale_warp(w3.astype(np.float64), 1.0 / s)
         elapsed = (time.perf_counter() - t0) * 1e3
         inv = np.linalg.inv(warp)
         alignment = Alignment(inv / inv[2, 2], self.cfg.motion, float(cc), True, time.time_ns())
-        problem = self._implausible(alignment, float(cc))
+        threshold = self.cfg.min_correlation if min_correlation is None else min_correlation
+        problem = self._implausible(alignment, float(cc), threshold)
+        if problem.startswith("correlation") and feature_h is not None:
+            agree = self._disagreement_px(warp, feature_h)
+            if float(cc) >= self.cfg.correlation_floor and agree <= self.cfg.feature_agreement_px:
+                return EccResult(alignment, float(cc), f"ok (correlation {float(cc):.3f}; feature homography agrees within {agree:.1f} px)", elapsed, True)
+            problem += f"; feature homography {agree:.1f} px away"
         if problem:
-            return EccResult(None, float(cc), problem, elapsed)
-        return EccResult(alignment, float(cc), "ok", elapsed)
+            return EccResult(None, float(cc), problem, elapsed, initial is None)
+        return EccResult(alignment, float(cc), "ok", elapsed, initial is None)
 
-    def _coarse(self, frame: Image, warp: FloatArray) -> FloatArray:
-        """Cold start: a feature-matched homography, else the best turn about the circle centre.
-
-        Why: ECC converges only from a few pixels / degrees away; a re-mounted camera moves by
-        far more (the NE camera moved ~150 px between June and October 2022).
-        """
-        h = self._feature_init(frame)
-        return h if h is not None else self._rotation_init(frame, warp)
+    def _disagreement_px(self, warp_a: FloatArray, warp_b: FloatArray) -> float:
+        """Largest distance between two standard -> frame maps over the masked region (95th pct)."""
+        ys, xs = np.nonzero(self.mask[::16, ::16])
+        pts = np.column_stack([xs * 16.0, ys * 16.0])
+        if len(pts) == 0:
+            return float("inf")
+        return float(np.percentile(np.hypot(*(apply_homography(warp_a, pts) - apply_homography(warp_b, pts)).T), 95))
 
     def _feature_init(self, frame: Image) -> FloatArray | None:
         """SIFT on the masked work-scale images, ratio test, MAGSAC homography (standard -> frame)."""
@@ -413,11 +428,10 @@ class EccAligner:
                 best, best_cc = _scale_warp(w, 1.0 / s), cc
         return best
 
-    def _implausible(self, a: Alignment, cc: float) -> str:
+    def _implausible(self, a: Alignment, cc: float, threshold: float | None = None) -> str:
+        """Why a result is not acceptable ("" when it is); correlation is checked last."""
         if not np.all(np.isfinite(a.frame_to_standard)):
             return "non-finite transform"
-        if cc < self.cfg.min_correlation:
-            return f"correlation {cc:.3f} below {self.cfg.min_correlation}"
         shift = a.shift_px((self.circle.cx_px, self.circle.cy_px), self.camera)
         if shift > self.cfg.max_shift_px:
             return f"shift {shift:.1f} px beyond {self.cfg.max_shift_px} px"
@@ -425,6 +439,9 @@ class EccAligner:
         scale = math.sqrt(abs(np.linalg.det(j)))
         if abs(scale - 1.0) > self.cfg.max_scale_change:
             return f"scale change {scale:.3f} beyond +-{self.cfg.max_scale_change}"
+        threshold = self.cfg.min_correlation if threshold is None else threshold
+        if cc < threshold:
+            return f"correlation {cc:.3f} below {threshold:.3f}"
         return ""
 
 
@@ -558,7 +575,10 @@ class RayAligner:
         p[:3] = rotation_to_rvec(rot)
         return p
 
-    def align(self, frame_gray: Image, initial: Alignment | None = None) -> EccResult:
+    def align(self, frame_gray: Image, initial: Alignment | None = None, min_correlation: float | None = None) -> EccResult:
+        """As ``EccAligner.align``. A cold start is accepted when the ECC cold start it starts from
+        was, and the turn correlates at least ``correlation_drop`` as well (a turn has fewer degrees of
+        freedom than a homography, so it may correlate a little less)."""
         import cv2
 
         t0 = time.perf_counter()
@@ -567,6 +587,7 @@ class RayAligner:
         except ValueError as exc:
             return EccResult(None, None, str(exc), 0.0)
         levels = self._levels
+        cold_ok, threshold = False, self.cfg.min_correlation if min_correlation is None else min_correlation
         if initial is not None and initial.is_ray_model:
             p = np.zeros(self.n_params)
             p[:3] = initial.rotation_rvec
@@ -575,9 +596,13 @@ class RayAligner:
             levels = levels[-self.cfg.warm_levels :]
             iters = [self.cfg.warm_iterations] * len(levels)
         else:
-            cold = self.ecc.align(work, initial)
-            p = self._from_homography(cold.alignment.frame_to_standard) if cold.alignment is not None else np.zeros(self.n_params)
+            cold = self.ecc.align(work, None)
+            if cold.alignment is None:
+                return EccResult(None, cold.correlation, f"cold start: {cold.message}", (time.perf_counter() - t0) * 1e3, True)
+            p = self._from_homography(cold.alignment.frame_to_standard)
             iters = list(self.cfg.iterations)
+            cold_ok = True
+            threshold = max(self.cfg.correlation_floor, min(threshold, float(cold.correlation or 0.0) - self.cfg.correlation_drop))
         frame = _prepare(work, self.cfg)
         cc = -1.0
         try:
@@ -585,15 +610,15 @@ class RayAligner:
                 img = frame if s == self.work_scale else cv2.resize(frame, in_mask.shape[::-1], interpolation=cv2.INTER_AREA)
                 p, cc = self._level(img, s, rays, t, in_mask, p, it)
         except (RuntimeError, np.linalg.LinAlgError) as exc:
-            return EccResult(None, None, f"ray alignment failed: {exc}", (time.perf_counter() - t0) * 1e3)
+            return EccResult(None, None, f"ray alignment failed: {exc}", (time.perf_counter() - t0) * 1e3, cold_ok)
         elapsed = (time.perf_counter() - t0) * 1e3
         shift = (float(p[3]), float(p[4])) if self.n_params == 5 else (0.0, 0.0)
         approx = self._display_homography(p)
         a = Alignment(approx, self.cfg.motion, float(cc), True, time.time_ns(), tuple(float(v) for v in p[:3]), shift)  # type: ignore[arg-type]
-        problem = self.ecc._implausible(a, float(cc))
+        problem = self.ecc._implausible(a, float(cc), threshold)
         if not problem and math.degrees(float(np.linalg.norm(p[:3]))) > self.cfg.max_turn_deg:
             problem = f"turn {math.degrees(float(np.linalg.norm(p[:3]))):.1f} deg beyond {self.cfg.max_turn_deg} deg"
-        return EccResult(None if problem else a, float(cc), problem or "ok", elapsed)
+        return EccResult(None if problem else a, float(cc), problem or "ok", elapsed, cold_ok)
 
     def _display_homography(self, p: FloatArray) -> FloatArray:
         import cv2
@@ -649,6 +674,7 @@ class _State:
     consecutive_failures: int = 0
     message: str = "no alignment yet"
     last_elapsed_ms: float | None = None
+    reference_correlation: float | None = None  # of the last accepted cold start
 
 
 class BackgroundAligner:
@@ -697,7 +723,9 @@ class BackgroundAligner:
             return EccResult(None, None, bad, 0.0)
         with self._lock:
             prev = self._state.current if self._state.has_good else None
-        result = self.aligner.align(gray, prev)
+            ref = self._state.reference_correlation
+        floor = self.cfg.min_correlation if ref is None else max(self.cfg.correlation_floor, min(self.cfg.min_correlation, ref - self.cfg.correlation_drop))
+        result = self.aligner.align(gray, prev, floor if prev is not None else None)
         if result.alignment is None and prev is not None:
             # Retry from scratch once: the last good transform may be far from the new view.
             retry = self.aligner.align(gray, None)
@@ -709,6 +737,8 @@ class BackgroundAligner:
             st.last_elapsed_ms = result.elapsed_ms
             st.last_correlation = result.correlation
             if result.alignment is not None:
+                if result.cold:
+                    st.reference_correlation = result.correlation
                 st.current = replace(result.alignment, time_ns=now)
                 st.has_good, st.last_update_ns, st.consecutive_failures, st.message = True, now, 0, "ok"
             else:
