@@ -6,7 +6,7 @@ The whole path is what the service runs per frame: letterbox, session.run, decod
 (``OnnxDetector.detect_frames``). Bare and whole-path runs are interleaved (A, B, A, B, ...) so that
 load from other processes on the shared cores hits both alike; medians are reported. Without
 ``--model`` it uses the shipped model, else exports a random-weight YOLOX-nano (needs torch).
-Inputs are real 1280x960 fisheye frames from ../shared/real-site when present, noise otherwise.
+The order of the four measurements is shuffled every round. Inputs are real 1280x960 fisheye frames from ../shared/real-site when present, noise otherwise.
 """
 
 from __future__ import annotations
@@ -58,12 +58,14 @@ def measure(det: OnnxDetector, frames: list[dict[str, np.ndarray]], runs: int, w
         letterbox_into(frames[0][c], bare4[i])
     times: dict[str, list[float]] = {"bare_1": [], "full_1": [], "bare_4": [], "full_4": []}
     post: list[float] = []
+    order_rng = np.random.default_rng(0)
     for r in range(warmup + runs):
         fs = frames[r % len(frames)]
         one = {"NE": fs["NE"]}
         steps = (("bare_1", lambda: det.run_raw(bare1)), ("full_1", lambda one=one: det.detect_frames(one)),
                  ("bare_4", lambda: det.run_raw(bare4)), ("full_4", lambda fs=fs: det.detect_frames(fs)))  # fmt: skip
-        for name, fn in steps:
+        for j in order_rng.permutation(len(steps)):  # shuffled: the first step of a round pays thread wake-up
+            name, fn = steps[j]
             t0 = time.perf_counter()
             fn()
             if r >= warmup:

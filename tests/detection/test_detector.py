@@ -120,3 +120,16 @@ def test_non_finite_model_output_skips_the_frame(detector: OnnxDetector) -> None
     detector.run_raw = lambda batch: np.full((batch.shape[0], 84, 8), np.nan, np.float32)  # a broken model
     res = detector.detect_frames({"a": gray_image()})
     assert res["a"].detections is None or len(res["a"].detections) == 0
+
+
+def test_shipped_model_loads_and_fits_the_budget() -> None:
+    from msight_edge_perception.detection.evaluate import default_model_path
+
+    path = default_model_path()
+    if not path.is_file():
+        pytest.skip(f"no shipped model at {path}")
+    assert path.stat().st_size <= 4 * 1024 * 1024
+    det = OnnxDetector(DetectorSettings(model_path=path))
+    assert det.input_hw == (640, 640) and det.fixed_batch is None
+    res = det.detect_frames({c: np.full((960, 1280, 3), 90, np.uint8) for c in ("NE", "NW", "SE", "SW")})
+    assert all(r.detections is not None for r in res.values())
