@@ -147,6 +147,11 @@ def test_short_training_and_onnx_export_agree(tmp_path):
     with torch.no_grad():
         ref, _ = model(torch.from_numpy(val_set.past[rows].astype(np.float32))[None], torch.zeros(1, rows.stop - rows.start, dtype=torch.bool))
     assert np.allclose(got, ref[0].numpy(), atol=1e-3)
+    # The exported file loads back into torch (fine-tuning starts from the shipped model).
+    from msight_train.predictor.export import load_onnx_weights, onnx_config, verify_onnx
+
+    back = load_onnx_weights(TrajectoryPredictor(onnx_config(path)), path).eval()
+    assert back.cfg == TINY and verify_onnx(back, path) < 1e-4
 
 
 def test_cli_registers_arguments():

@@ -28,6 +28,9 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--n-freq", type=int, default=6, help="positional-mapping frequencies L")
     parser.add_argument("--tracked-seeds", type=int, default=0,
                         help="also train on the tracker's histories of simulated detections (this many noise seeds x 4 phases)")  # fmt: skip
+    parser.add_argument("--tracked-phases", type=int, default=4, help="replays per seed (phases of the 10 Hz clock)")
+    parser.add_argument("--init-from", type=Path, help="fine-tune an exported predictor.onnx instead of starting afresh")
+    parser.add_argument("--lr", type=float, default=4e-4, help="peak learning rate (fine-tuning: lower, e.g. 1.5e-4)")
     parser.add_argument("--batch-scenes", type=int, default=8, help="scenes per optimiser step")
     parser.add_argument("--threads", type=int, default=1, help="torch threads (1: the CPU is shared)")
     parser.add_argument("--seed", type=int, default=0)
@@ -47,7 +50,8 @@ def run(args: argparse.Namespace) -> int:
         report = run_pipeline(PipelineOptions(
             recordings=args.recording or [], synthetic_minutes=args.synthetic_minutes, out=args.out,
             minutes=args.minutes, held_out=args.held_out, noise_max_m=args.noise_max_m, d_ff=args.d_ff,
-            n_freq=args.n_freq, threads=args.threads, seed=args.seed, batch_scenes=args.batch_scenes, tracked_seeds=args.tracked_seeds))  # fmt: skip
+            n_freq=args.n_freq, threads=args.threads, seed=args.seed, batch_scenes=args.batch_scenes, tracked_seeds=args.tracked_seeds,
+            tracked_phases=tuple(range(args.tracked_phases)), init_from=args.init_from, lr=args.lr))  # fmt: skip
     except (ValueError, FileNotFoundError) as exc:
         log.error("%s", exc)
         return 2

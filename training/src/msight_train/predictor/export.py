@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from msight_train.predictor.model import TrajectoryPredictor
+from msight_train.predictor.model import PredictorConfig, TrajectoryPredictor
 
 log = logging.getLogger(__name__)
 
@@ -81,3 +81,48 @@ def verify_onnx(model: TrajectoryPredictor, path: Path, tol_m: float = 1e-3) -> 
         raise RuntimeError(f"ONNX export differs from torch by {worst:.2e} (> {tol_m:.0e})")
     log.info("ONNX %s verified against torch: max abs difference %.2e", path, worst)
     return worst
+
+
+def onnx_config(path: Path) -> PredictorConfig:
+    """The ``PredictorConfig`` stored in an exported file's metadata."""
+    import onnx
+
+    meta = {p.key: p.value for p in onnx.load(str(path)).metadata_props}
+    if "config" not in meta:
+        raise ValueError(f"{path}: no 'config' metadata: not exported by msight_train")
+    return PredictorConfig(**json.loads(meta["config"]))
+
+
+def load_onnx_weights(model: TrajectoryPredictor, path: Path) -> TrajectoryPredictor:
+    """Load the weights of an exported predictor back into ``model`` (same config), to fine-tune
+    the shipped model on new data without a separate checkpoint format.
+
+    Biases and norms keep their parameter names in the export; a linear layer's weight is stored
+    transposed as the second input of the ``MatMul`` node named after the module
+    (``/layers.0/attn/qkv/MatMul`` -> ``layers.0.attn.qkv.weight``, ``/layers.0/mlp/mlp.0/MatMul`` ->
+    ``layers.0.mlp.0.weight``).
+    """
+    import onnx
+    from onnx import numpy_helper
+
+    proto = onnx.load(str(path))
+    init = {i.name: numpy_helper.to_array(i) for i in proto.graph.initializer}
+    state = {}
+    for node in proto.graph.node:
+        if node.op_type == "MatMul" and node.input[1] in init and node.name.endswith("/MatMul"):
+            parts: list[str] = []
+            for seg in node.name.strip("/").removesuffix("/MatMul").split("/"):
+                if parts and seg.startswith(parts[-1] + "."):  # a Sequential child: "mlp" / "mlp.0"
+                    parts[-1] = seg
+                else:
+                    parts.append(seg)
+            state[f"{'.'.join(parts)}.weight"] = torch.from_numpy(init[node.input[1]].T.copy())
+    for name, value in init.items():
+        if not name.startswith("onnx::"):
+            state[name] = torch.from_numpy(value.copy())
+    expected = set(model.state_dict())
+    if set(state) != expected:
+        raise ValueError(f"{path}: weights do not match the model: missing {sorted(expected - set(state))[:4]}, "
+                         f"unexpected {sorted(set(state) - expected)[:4]}")  # fmt: skip
+    model.load_state_dict(state)
+    return model

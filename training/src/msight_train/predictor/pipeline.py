@@ -43,6 +43,9 @@ class PipelineOptions:
     seed: int = 0
     batch_scenes: int = 8
     tracked_seeds: int = 0
+    tracked_phases: tuple[int, ...] = (0, 1, 2, 3)
+    init_from: Path | None = None
+    lr: float = 4e-4
 
 
 def load_scenes(opts: PipelineOptions) -> tuple[Scenes, Scenes, dict[str, Scenes], dict]:
@@ -67,7 +70,8 @@ def load_scenes(opts: PipelineOptions) -> tuple[Scenes, Scenes, dict[str, Scenes
         probes = traj.objects_named("probe")  # the probe-trip vehicles are never training targets
         kinds = {"truth": build_scenes(traj, context_only=probes)}
         if opts.tracked_seeds:
-            kinds["tracked"] = tracked_scenes(traj, seeds=tuple(range(opts.tracked_seeds)), context_only=probes)
+            kinds["tracked"] = tracked_scenes(traj, seeds=tuple(range(opts.tracked_seeds)), phases=opts.tracked_phases,
+                                              context_only=probes)
         cut = time_cut(kinds["truth"], opts.held_out)
         info[name] = {"objects": len(traj.first), "minutes": traj.n_frames * 0.1 / 60, "test_from_s": cut / 10.0,
                       "context_only_objects": [str(traj.names[k]) for k in probes] if traj.names is not None else []}  # fmt: skip
@@ -111,8 +115,8 @@ def compare(tests: dict[str, Scenes], onnx_path: Path | None) -> dict[str, dict]
 
 
 def run_pipeline(opts: PipelineOptions) -> dict:
-    from msight_train.predictor.export import export_onnx
-    from msight_train.predictor.model import PredictorConfig
+    from msight_train.predictor.export import export_onnx, load_onnx_weights, onnx_config
+    from msight_train.predictor.model import PredictorConfig, TrajectoryPredictor
     from msight_train.predictor.train import TrainConfig, train
 
     train_set, val_set, tests, info = load_scenes(opts)
@@ -120,9 +124,14 @@ def run_pipeline(opts: PipelineOptions) -> dict:
     if min(train_set.n_scenes, val_set.n_scenes, tests["truth"].n_scenes) == 0:
         raise ValueError(f"too little data for train / validation / test: {info}")
     model_cfg = PredictorConfig(d_ff=opts.d_ff, n_freq=opts.n_freq)
+    init = None
+    if opts.init_from is not None:
+        init = load_onnx_weights(TrajectoryPredictor(onnx_config(opts.init_from)), opts.init_from)
+        model_cfg = init.cfg
     train_cfg = TrainConfig(max_minutes=opts.minutes, noise_max_m=opts.noise_max_m, threads=opts.threads, seed=opts.seed,
-                            batch_scenes=opts.batch_scenes)
-    model, log_ = train(train_set, val_set, model_cfg, train_cfg)
+                            batch_scenes=opts.batch_scenes, lr=opts.lr)
+    model, log_ = train(train_set, val_set, model_cfg, train_cfg, init=init)
     export_onnx(model, opts.out, extra_metadata={"data": ",".join(info), "steps": str(log_["steps"])})
-    report = {"data": info, "training": log_, "test": compare(tests, opts.out), "onnx": str(opts.out)}
+    report = {"data": info, "training": log_, "test": compare(tests, opts.out), "onnx": str(opts.out),
+              "init_from": str(opts.init_from) if opts.init_from else None}
     return report

@@ -75,19 +75,25 @@ def scene_predict_fn(model: TrajectoryPredictor):
 
 
 def train(train_set: Scenes, val_set: Scenes, model_cfg: PredictorConfig | None = None,
-          cfg: TrainConfig | None = None) -> tuple[TrajectoryPredictor, dict]:  # fmt: skip
-    """Train within the time budget; returns the best model (validation 2-D FDE) and a log."""
+          cfg: TrainConfig | None = None, init: TrajectoryPredictor | None = None) -> tuple[TrajectoryPredictor, dict]:  # fmt: skip
+    """Train within the time budget (from ``init`` when given: fine-tuning); returns the best model
+    (validation 2-D FDE, the starting point included) and a log."""
     cfg = cfg or TrainConfig()
     torch.manual_seed(cfg.seed)
     torch.set_num_threads(cfg.threads)
     rng = np.random.default_rng(cfg.seed)
-    model = TrajectoryPredictor(model_cfg)
+    model = init if init is not None else TrajectoryPredictor(model_cfg)
     opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     val_idx = np.sort(rng.choice(val_set.n_scenes, size=min(cfg.eval_scenes, val_set.n_scenes), replace=False))
     val_small = val_set.subset(val_idx)
     budget_s = cfg.max_minutes * 60.0
     t0 = time.monotonic()
-    best = (math.inf, None)
+    best: tuple[float, dict | None] = (math.inf, None)
+    if init is not None:
+        model.eval()
+        start = fde(scene_predict_fn(model), val_small, noise_m=cfg.noise_max_m / 2)
+        best = (start["fde_m"], {k: v.detach().clone() for k, v in model.state_dict().items()})
+        log.info("starting point: %s", start)
     history = []
     step = 0
     while step < cfg.max_steps and time.monotonic() - t0 < budget_s:

@@ -8,8 +8,9 @@ Contract of ``Tracker.update(detections, t_ns)``:
 * ``t_ns`` is the capture time of the fused frame and must increase from call to call; a time
   that does not is refused with ``ValueError`` and the state is left untouched.
 * It returns a ``TrackSet``: the confirmed tracks (``min_hits`` detections) that were detected
-  in this call, plus, when ``report_coasting``, confirmed tracks coasting through a miss. Every
-  track carries a prediction of ``n_future`` positions when a predictor is configured.
+  in this call, plus, when ``report_coasting``, confirmed tracks coasting through a miss (at their
+  expected position: on the predicted path, or the Kalman prior). Every track carries a
+  prediction of ``n_future`` positions when a predictor is configured.
 * ``reset()`` forgets every track; track ids come from the ``IdCounter`` passed in, so ids stay
   unique across resets and across tracker instances that share a counter.
 
@@ -343,7 +344,7 @@ class Tracker:
         return TrackSet(
             t_ns=t_ns,
             track_id=tg.ids[rows].copy(),
-            xy_enu_m=tg.x[rows, 0:2].copy(),
+            xy_enu_m=tg.hist_xy[rows, -1].copy(),  # filtered when detected, expected when coasting
             velocity_enu_mps=tg.x[rows, 4:6].copy(),
             heading_deg=tg.heading_deg[rows].copy(),
             length_m=length,
