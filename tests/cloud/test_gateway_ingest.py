@@ -62,8 +62,9 @@ BAD_CASES = [
 ]  # fmt: skip
 
 
-def test_bad_input_is_refused_counted_and_harmless(gateway_factory, zenoh_client):
-    gw = gateway_factory(max_body_bytes=64 * 1024, max_batch_lists=5)
+@pytest.mark.parametrize("workers", [0, 2])  # validated inline, and in a pool of two processes
+def test_bad_input_is_refused_counted_and_harmless(gateway_factory, zenoh_client, workers):
+    gw = gateway_factory(max_body_bytes=64 * 1024, max_batch_lists=5, validation_workers=workers)
     seen = Collector()
     sub = zenoh_client.declare_subscriber(keys.cloud_vehicles_all(), seen)
     time.sleep(0.5)

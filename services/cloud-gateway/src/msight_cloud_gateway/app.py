@@ -27,6 +27,7 @@ from msight_cloud_gateway.settings import Settings, get_settings
 from msight_cloud_gateway.spool import Spool
 from msight_cloud_gateway.state import AppState
 from msight_cloud_gateway.storage import StorageLink, make_s3_client
+from msight_cloud_gateway.validation import Validator
 
 log = logging.getLogger(__name__)
 SERVICE = "cloud-gateway"
@@ -53,6 +54,8 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
     state.session = session
     presence = None
     try:
+        state.validator = Validator(s.validation_workers)
+        await state.validator.start()
         state.gateway = _build_gateway(state, session)
         state.hub = StreamHub(session, asyncio.get_running_loop(), queue_max=s.stream_queue_max)
         state.storage = StorageLink(
@@ -73,6 +76,8 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
             state.hub.close()
         if state.gateway is not None:
             state.gateway.fanout.close()
+        if state.validator is not None:
+            state.validator.close()
         session.close()
         log.info("gateway stopped")
 

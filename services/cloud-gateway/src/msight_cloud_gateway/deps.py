@@ -11,6 +11,7 @@ from starlette.requests import HTTPConnection
 from msight_cloud_gateway.auth import Principal, Role
 from msight_cloud_gateway.service import Gateway
 from msight_cloud_gateway.state import AppState
+from msight_cloud_gateway.validation import Validator
 
 API_KEY_HEADER = "X-API-Key"
 api_key_scheme = APIKeyHeader(name=API_KEY_HEADER, auto_error=False, description="edge key or reader key")
@@ -30,6 +31,15 @@ async def get_gateway(state: StateDep) -> Gateway:
 
 
 GatewayDep = Annotated[Gateway, Depends(get_gateway)]
+
+
+async def get_validator(state: StateDep) -> Validator:
+    if state.validator is None or not state.ready:
+        raise HTTPException(status.HTTP_503_SERVICE_UNAVAILABLE, "gateway is starting")
+    return state.validator
+
+
+ValidatorDep = Annotated[Validator, Depends(get_validator)]
 
 
 async def get_principal(state: StateDep, key: Annotated[str | None, Security(api_key_scheme)]) -> Principal:

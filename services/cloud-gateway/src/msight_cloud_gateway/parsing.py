@@ -47,13 +47,18 @@ def parse_one(raw: bytes, where: str = "") -> tuple[VehicleList, bytes]:
     return vl, wire_bytes(vl, raw.strip())
 
 
-def parse_ndjson(body: bytes, *, max_lists: int) -> list[tuple[VehicleList, bytes]]:
-    lines = [line for line in body.split(b"\n") if line.strip()]
+def split_ndjson(body: bytes, *, max_lists: int) -> list[bytes]:
+    """The non-blank lines of an NDJSON body, stripped; refuses empty and oversized batches."""
+    lines = [stripped for line in body.split(b"\n") if (stripped := line.strip())]
     if not lines:
         raise BadInput(422, "malformed", "<body>: empty batch (send one VehicleList per line)")
     if len(lines) > max_lists:
         raise BadInput(413, "too_many_lists", f"{len(lines)} lists in one batch; at most {max_lists}")
-    return [parse_one(line, f"line {i + 1}") for i, line in enumerate(lines)]
+    return lines
+
+
+def parse_ndjson(body: bytes, *, max_lists: int) -> list[tuple[VehicleList, bytes]]:
+    return [parse_one(line, f"line {i + 1}") for i, line in enumerate(split_ndjson(body, max_lists=max_lists))]
 
 
 def parse_json_batch(body: bytes, *, max_lists: int) -> list[tuple[VehicleList, bytes]]:

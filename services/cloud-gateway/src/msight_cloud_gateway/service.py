@@ -12,8 +12,8 @@ import logging
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Protocol
 
-from msight_shared.contracts import VehicleList
 from pydantic import BaseModel, Field
 
 from msight_cloud_gateway.dedup import SeqWindow, Verdict
@@ -22,6 +22,17 @@ from msight_cloud_gateway.metrics import Metrics
 from msight_cloud_gateway.spool import Spool
 
 log = logging.getLogger(__name__)
+
+
+class ListKey(Protocol):
+    """What the gateway needs of a validated list (a VehicleList, or the validator's ListMeta)."""
+
+    @property
+    def site_id(self) -> str: ...
+    @property
+    def seq(self) -> int: ...
+    @property
+    def capture_time_ns(self) -> int: ...
 
 
 class ListResult(BaseModel):
@@ -50,7 +61,7 @@ class Gateway:
     metrics: Metrics
     max_future_skew_s: float
 
-    def check_clock(self, items: Sequence[tuple[VehicleList, bytes]], *, now_ns: int) -> None:
+    def check_clock(self, items: Sequence[tuple[ListKey, bytes]], *, now_ns: int) -> None:
         limit_ns = now_ns + int(self.max_future_skew_s * 1e9)
         for vl, _ in items:
             if vl.capture_time_ns > limit_ns:
@@ -59,7 +70,7 @@ class Gateway:
                     f"(more than {self.max_future_skew_s:.0f} s): check the edge clock"
                 )
 
-    def accept(self, items: Sequence[tuple[VehicleList, bytes]], *, received_ns: int) -> IngestResult:
+    def accept(self, items: Sequence[tuple[ListKey, bytes]], *, received_ns: int) -> IngestResult:
         """Store and publish each new list; callers have checked the site and the clock.
 
         ``items`` pairs each validated list with its wire bytes (one line of JSON, as validated),

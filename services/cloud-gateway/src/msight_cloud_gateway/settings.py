@@ -78,6 +78,10 @@ class Settings(BaseSettings):
     max_ws_message_bytes: Annotated[int, Field(ge=1024, le=64 * 2**20)] = 2 * 2**20
     max_future_skew_s: Annotated[float, Field(gt=0.0)] = 300.0
 
+    # Processes that validate request bodies beside the event loop (0: validate inline). One
+    # worker lets the gateway use a second core; more only help with more idle cores.
+    validation_workers: Annotated[int, Field(ge=0, le=16)] = 1
+
     # Idempotency: distinct (site, seq) remembered per site. A resend older than this window is
     # stored again; a larger window costs ~100 B of memory per list.
     dedup_window_lists: Annotated[int, Field(ge=1000)] = 500_000

@@ -11,6 +11,7 @@ from msight_cloud_gateway.metrics import Metrics
 from msight_cloud_gateway.service import Gateway
 from msight_cloud_gateway.settings import Settings
 from msight_cloud_gateway.storage import StorageLink
+from msight_cloud_gateway.validation import Validator
 
 
 @dataclass
@@ -21,6 +22,7 @@ class AppState:
     gateway: Gateway | None = None
     hub: StreamHub | None = None
     storage: StorageLink | None = None
+    validator: Validator | None = None
     session: Any = None
     ready: bool = False
     extras: dict[str, Any] = field(default_factory=dict)

@@ -18,8 +18,8 @@ from msight_shared.contracts import ID_PATTERN
 from starlette.websockets import WebSocketDisconnect
 
 from msight_cloud_gateway.auth import Role
-from msight_cloud_gateway.deps import API_KEY_HEADER, EdgeDep, GatewayDep, StateDep
-from msight_cloud_gateway.parsing import BadInput, parse_json_batch, parse_ndjson, parse_one
+from msight_cloud_gateway.deps import API_KEY_HEADER, EdgeDep, GatewayDep, StateDep, ValidatorDep
+from msight_cloud_gateway.parsing import BadInput
 from msight_cloud_gateway.service import ClockSkewError, IngestResult
 
 log = logging.getLogger(__name__)
@@ -70,6 +70,7 @@ async def post_vehicle_lists(
     edge: EdgeDep,
     state: StateDep,
     gateway: GatewayDep,
+    validator: ValidatorDep,
 ) -> Response:
     received_ns = time.time_ns()
     if edge.site != site:
@@ -78,10 +79,8 @@ async def post_vehicle_lists(
     s = state.settings
     try:
         body = await read_limited(request, s.max_body_bytes)
-        if request.headers.get("content-type", "").split(";")[0].strip() == NDJSON:
-            items = parse_ndjson(body, max_lists=s.max_batch_lists)
-        else:
-            items = parse_json_batch(body, max_lists=s.max_batch_lists)
+        kind = "ndjson" if request.headers.get("content-type", "").split(";")[0].strip() == NDJSON else "json"
+        items = await validator.validate(kind, body, max_lists=s.max_batch_lists)
         for i, (vl, _) in enumerate(items):
             if vl.site_id != site:
                 raise BadInput(422, "site_mismatch", f"list {i}: site_id {vl.site_id!r} differs from the path's {site!r}")
@@ -115,12 +114,13 @@ async def ws_ingest(websocket: WebSocket, state: StateDep) -> None:
     stays open). A message over ``max_ws_message_bytes`` closes the socket with 1009.
     """
     principal = state.keyring.lookup(websocket.headers.get(API_KEY_HEADER))
-    if principal is None or principal.role is not Role.EDGE or state.gateway is None or not state.ready:
+    gateway, validator = state.gateway, state.validator
+    if principal is None or principal.role is not Role.EDGE or gateway is None or validator is None or not state.ready:
         code = 503 if principal is not None and principal.role is Role.EDGE else (401 if principal is None else 403)
         state.metrics.rejected.labels({401: "unauthorized", 403: "forbidden", 503: "not_ready"}[code]).inc()
         await websocket.send_denial_response(JSONResponse({"detail": "refused"}, status_code=code))
         return
-    gateway, limit = state.gateway, state.settings.max_ws_message_bytes
+    limit = state.settings.max_ws_message_bytes
     await websocket.accept()
     state.metrics.ingest_connections.inc()
     try:
@@ -137,7 +137,7 @@ async def ws_ingest(websocket: WebSocket, state: StateDep) -> None:
                 await websocket.close(code=1009, reason=f"message exceeds {limit} B")
                 break
             try:
-                item = parse_one(raw)
+                (item,) = await validator.validate("one", raw, max_lists=1)
                 if item[0].site_id != principal.site:
                     state.metrics.rejected.labels("wrong_site").inc()
                     await websocket.send_text(_ack(item[0].seq, "error", 403, f"this key publishes for {principal.site!r} only"))

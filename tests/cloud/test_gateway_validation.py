@@ -1,0 +1,50 @@
+"""The validator's contract: what comes back for each kind of body, inline and in a worker pool."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+
+import pytest
+from cloudkit import SITE_A, make_list, ndjson
+from msight_cloud_gateway.parsing import BadInput
+from msight_cloud_gateway.validation import ListMeta, Validator
+
+
+def run(workers: int, kind: str, body: bytes, max_lists: int = 10):
+    async def go():
+        v = Validator(workers)
+        try:
+            await v.start()
+            return await v.validate(kind, body, max_lists=max_lists)
+        finally:
+            v.close()
+
+    return asyncio.run(go())
+
+
+@pytest.mark.parametrize("workers", [0, 1])
+def test_ndjson_lines_are_forwarded_as_received(workers):
+    lists = [make_list(SITE_A, s, n_objects=2) for s in (5, 6)]
+    items = run(workers, "ndjson", b"\n" + ndjson(lists) + b"\n\n")
+    assert [m for m, _ in items] == [ListMeta(SITE_A, 5, lists[0].capture_time_ns), ListMeta(SITE_A, 6, lists[1].capture_time_ns)]
+    assert [p for _, p in items] == [vl.to_wire() for vl in lists]
+
+
+@pytest.mark.parametrize("workers", [0, 1])
+def test_a_pretty_printed_message_is_reserialised_to_one_line(workers):
+    vl = make_list(SITE_A, 9, n_objects=1)
+    pretty = json.dumps(json.loads(vl.to_wire()), indent=2).encode()
+    ((meta, payload),) = run(workers, "one", pretty)
+    assert meta.seq == 9 and b"\n" not in payload and json.loads(payload) == json.loads(vl.to_wire())
+
+
+@pytest.mark.parametrize("workers", [0, 1])
+@pytest.mark.parametrize(("kind", "body", "status"), [
+    ("ndjson", b"", 422), ("ndjson", b"{]", 422), ("json", b'{"lists": "x"}', 422), ("one", b"[]", 422),
+    ("ndjson", ndjson([make_list(SITE_A, s, n_objects=0) for s in range(11)]), 413),
+])  # fmt: skip
+def test_bad_bodies_raise_bad_input(workers, kind, body, status):
+    with pytest.raises(BadInput) as info:
+        run(workers, kind, body)
+    assert info.value.status_code == status and info.value.message
