@@ -105,7 +105,9 @@ def test_restart_loses_nothing_published_while_down(gateway, archiver_factory, w
     lists = [make_list(SITE_A, s, n_objects=4, t_ns=t0 + s * 10**8) for s in range(400)]
     post(gateway, SITE_A, EDGE_KEY_A, lists[:100])
     time.sleep(1.0)
-    svc.stop()  # the archiver is down ...
+    t0 = time.monotonic()
+    assert svc.stop() == 0  # the archiver is down (SIGTERM: clean, within 5 s) ...
+    assert time.monotonic() - t0 < 5.0
     for i in range(100, 300, 25):  # ... while 200 lists are published over ~4 s (more than 60 s at 2.5 Hz)
         post(gateway, SITE_A, EDGE_KEY_A, lists[i : i + 25])
         time.sleep(0.5)

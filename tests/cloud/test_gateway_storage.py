@@ -116,7 +116,9 @@ def test_restart_keeps_idempotency_and_spooled_data(gateway_factory, own_weed, t
     t = past_minute(2)
     lists = [make_list(SITE_A, s, t_ns=t + s * 10**8) for s in range(40)]
     assert post(gw, SITE_A, EDGE_KEY_A, lists[:30])["accepted"] == 30
+    t0 = time.monotonic()
     assert gw.stop() in (0, -15)  # SIGTERM (uvicorn re-raises it after its graceful shutdown)
+    assert time.monotonic() - t0 < 5.0  # the msight up contract: stop cleanly within 5 s
     assert "gateway stopped" in gw.service.log_path.read_text()  # the lifespan ran to its end
     gw2 = gateway_factory(weed_server=own_weed, spool=spool)
     again = post(gw2, SITE_A, EDGE_KEY_A, lists)  # the edge resends everything it was unsure of

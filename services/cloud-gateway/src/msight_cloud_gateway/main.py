@@ -62,7 +62,7 @@ def main(argv: list[str] | None = None) -> int:
         ws_max_size=settings.max_ws_message_bytes + 1024,
         log_level=settings.log_level.lower(),
         access_log=False,
-        timeout_graceful_shutdown=2,
+        timeout_graceful_shutdown=1,  # then the lifespan flushes: all within the 5 s of SIGTERM
     )
     return 0
 

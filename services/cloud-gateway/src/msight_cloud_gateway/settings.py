@@ -95,7 +95,7 @@ class Settings(BaseSettings):
     fsync_interval_s: Annotated[float, Field(gt=0.0, le=60.0)] = 1.0
     upload_retry_initial_s: Annotated[float, Field(gt=0.0)] = 0.5
     upload_retry_max_s: Annotated[float, Field(gt=0.0)] = 10.0
-    shutdown_flush_s: Annotated[float, Field(ge=0.0, le=4.0)] = 2.5
+    shutdown_flush_s: Annotated[float, Field(ge=0.0, le=3.0)] = 2.0
 
     # Fan-out: the advanced publisher keeps this many recent lists per site so that a subscriber
     # that was down (the archiver restarting) recovers them. 1000 lists = 400 s at 2.5 Hz.

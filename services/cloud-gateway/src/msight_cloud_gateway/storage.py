@@ -65,10 +65,11 @@ class StorageLink:
         self._stop.set()
         self._spool.ready_event.set()
         for thread in self._threads:
-            thread.join(timeout=2.0)
+            thread.join(timeout=1.0)
         self._spool.close_all()
         deadline = time.monotonic() + flush_s
-        busy = any(t.is_alive() for t in self._threads)  # an upload still in flight: leave it spooled
+        # An upload still in flight, or storage known down: leave everything spooled for next time.
+        busy = any(t.is_alive() for t in self._threads) or not self.up
         for path in [] if busy else self._spool.ready_segments():
             if time.monotonic() >= deadline or not self._upload_one(path):
                 break
