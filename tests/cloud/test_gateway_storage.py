@@ -157,3 +157,20 @@ def test_put_rights_per_identity(weed, identity, bucket, allowed):
         with pytest.raises(ClientError) as info:
             client.put_object(Bucket=bucket, Key=f"probe/{identity}.txt", Body=b"no")
         assert info.value.response["Error"]["Code"] == "AccessDenied"
+
+
+def test_sigkill_loses_nothing_acked(gateway_factory, own_weed, tmp_path):
+    spool = tmp_path / "spool-kill"
+    gw = gateway_factory(weed_server=own_weed, spool=spool, segment_grace_s=600)  # nothing closes by itself
+    t = past_minute(2)
+    lists = [make_list(SITE_A, s, t_ns=t + s * 10**8) for s in range(25)]
+    assert post(gw, SITE_A, EDGE_KEY_A, lists)["accepted"] == 25
+    assert gw.service.proc is not None
+    gw.service.proc.kill()  # no shutdown at all
+    gw.service.proc.wait(timeout=10)
+    gw.service.proc = None
+    gw2 = gateway_factory(weed_server=own_weed, spool=spool)
+    assert post(gw2, SITE_A, EDGE_KEY_A, lists)["duplicate"] == 25  # the window survived the kill
+    assert wait_for(lambda: spool_empty(gw2))
+    _, stored = stored_lists(own_weed)
+    assert sorted(vl.seq for vl in stored) == list(range(25))

@@ -48,3 +48,14 @@ def test_bad_bodies_raise_bad_input(workers, kind, body, status):
     with pytest.raises(BadInput) as info:
         run(workers, kind, body)
     assert info.value.status_code == status and info.value.message
+
+
+def test_a_slow_stream_client_loses_its_oldest_lists_only():
+    from msight_cloud_gateway.fanout import StreamClient
+
+    drops: list[int] = []
+    client = StreamClient("s", asyncio.Queue(maxsize=3), on_drop=lambda: drops.append(1))
+    for i in range(5):
+        client.offer(b"%d" % i)
+    got = [client.queue.get_nowait() for _ in range(client.queue.qsize())]
+    assert got == [b"2", b"3", b"4"] and client.dropped == 2 and len(drops) == 2

@@ -1,0 +1,92 @@
+"""Spool and idempotency window: recovery from every crash point, in-process (no services needed)."""
+
+from __future__ import annotations
+
+import os
+import time
+
+import pytest
+from cloudkit import SITE_A, make_list
+from msight_cloud_gateway.dedup import SeqWindow, Verdict
+from msight_cloud_gateway.spool import SegmentName, Spool, read_index
+
+MINUTE_NS = 60 * 10**9
+
+
+def spool(tmp_path, boot="b1", **kw) -> Spool:
+    return Spool(tmp_path, boot=boot, max_segment_bytes=kw.get("max_bytes", 10**8), max_open=kw.get("max_open", 8))
+
+
+def test_crash_with_open_segment_and_torn_line_recovers_every_whole_list(tmp_path):
+    s = spool(tmp_path)
+    t = (time.time_ns() // MINUTE_NS - 5) * MINUTE_NS
+    for seq in range(10):
+        vl = make_list(SITE_A, seq, n_objects=1, t_ns=t + seq)
+        s.append(SITE_A, vl.capture_time_ns, seq, vl.to_wire())
+    (path,) = list(s.open_dir.glob("*.jsonl"))
+    with open(path, "ab") as fh:
+        fh.write(b'{"schema_version":1,"site_id":"site-a","seq":10,')  # killed mid-write
+    s2 = spool(tmp_path, boot="b2")  # the next start (the first never closed anything)
+    entries = s2.recover()
+    assert sorted(seq for _, seq, _ in entries) == list(range(10))
+    ready = s2.ready_segments()
+    assert len(ready) == 1 and ready[0].read_bytes().count(b"\n") == 10 and ready[0].read_bytes().endswith(b"\n")
+    assert [seq for seq, _ in read_index(ready[0].with_suffix(".idx"))] == list(range(10))
+
+
+def test_uploaded_but_not_deleted_is_uploaded_again_not_lost(tmp_path):
+    s = spool(tmp_path)
+    t = (time.time_ns() // MINUTE_NS - 5) * MINUTE_NS
+    s.append(SITE_A, t, 1, make_list(SITE_A, 1, n_objects=1, t_ns=t).to_wire())
+    s.close_all()
+    (seg,) = s.ready_segments()
+    os.replace(seg.with_suffix(".idx"), s.done_dir / seg.with_suffix(".idx").name)  # crash inside mark_uploaded
+    s2 = spool(tmp_path, boot="b2")
+    assert [seq for _, seq, _ in s2.recover()] == [1]
+    assert s2.ready_segments() == [seg] and seg.with_suffix(".idx").exists()
+
+
+def test_segments_split_by_site_minute_and_size(tmp_path):
+    line = make_list(SITE_A, 0, n_objects=1).to_wire()
+    s = spool(tmp_path, max_bytes=3 * (len(line) + 1))
+    t = (time.time_ns() // MINUTE_NS - 5) * MINUTE_NS
+    for seq in range(7):
+        s.append(SITE_A, t, seq, line)  # 3 per part: parts 0, 1 closed, 2 open
+    s.append(SITE_A, t + MINUTE_NS, 7, line)
+    s.append("site-b", t, 0, line)
+    s.close_all()
+    names = sorted((SegmentName.parse(p.stem) for p in s.ready_segments()), key=lambda n: (n.site, n.minute_label, n.part))
+    assert [(n.site, n.part) for n in names] == [("site-a", 0), ("site-a", 1), ("site-a", 2), ("site-a", 0), ("site-b", 0)]
+    assert len({n.minute_label for n in names if n.site == SITE_A}) == 2
+    keys = {n.object_key("raw") for n in names}
+    assert len(keys) == 5  # every part its own object
+
+
+def test_close_due_waits_for_the_minute_to_end_and_go_idle(tmp_path):
+    s = spool(tmp_path)
+    now = time.time_ns()
+    s.append(SITE_A, now, 1, b"{}")
+    assert s.close_due(now_ns=now, grace_s=0.0, idle_s=0.0) == 0  # its minute is not over
+    later = (now // MINUTE_NS + 1) * MINUTE_NS + 10**9
+    assert s.close_due(now_ns=later, grace_s=5.0, idle_s=0.0) == 0  # within the grace
+    assert s.close_due(now_ns=later, grace_s=0.5, idle_s=3600.0) == 0  # written too recently
+    assert s.close_due(now_ns=later, grace_s=0.5, idle_s=0.0) == 1
+
+
+@pytest.mark.parametrize(("ops", "expected"), [
+    ([("add", 1, 10), ("check", 1, 10)], Verdict.DUPLICATE),
+    ([("add", 1, 10), ("check", 1, 11)], Verdict.CONFLICT),
+    ([("add", 1, 10), ("check", 2, 10)], Verdict.NEW),
+    ([("add", s, s) for s in range(5)] + [("check", 0, 0)], Verdict.NEW),  # evicted: capacity 4
+    ([("add", s, s) for s in range(5)] + [("check", 1, 1)], Verdict.DUPLICATE),
+])  # fmt: skip
+def test_seq_window(ops, expected):
+    w = SeqWindow(4)
+    verdict = None
+    for op, seq, cap in ops:
+        if op == "add":
+            w.add(SITE_A, seq, cap)
+        else:
+            verdict = w.check(SITE_A, seq, cap)
+    assert verdict is expected
+    assert w.check("other-site", 1, 10) is Verdict.NEW
