@@ -76,6 +76,21 @@ def test_eval_geometry_reports_all_three_parts(site_copy, capsys, tmp_path):
         assert row["without_rmse_m"] > 0.2  # the later view is turned
         for motion in ("homography", "affine"):
             assert row["with"][motion]["rmse_m"] < row["june_rmse_m"] + 0.1
-    pair = res["cross_camera"]["tile_pairs"][0]
+    pair = res["cross_camera"]["june_standard"]["pairs"][0]
     assert pair["tiles"] >= 5 and pair["median_m"] < 0.3
     assert "## Alignment" in md.read_text()
+
+
+@pytest.mark.parametrize("offset_m", [0.0, 0.6])
+def test_cross_camera_tiles_measure_a_known_offset(syn_site, offset_m):
+    from msight_edge_perception.geometry.evaluate import tile_shifts
+    from msight_shared.camera import FisheyeCamera
+
+    _, data, truth = syn_site
+    ne, nw = truth["NE"], truth["NW"]
+    moved = FisheyeCamera(nw.intrinsics, nw.rotation, nw.centre_enu_m + [offset_m, 0.0, 0.0], nw.image_size_px, nw.circle)
+    img_ne = cv2.imread(str(data / "standard" / "ne_std.png"))
+    img_nw = cv2.imread(str(data / "standard" / "nw_std.png"))
+    shifts = np.array([t["shift_m"] for t in tile_shifts(ne, img_ne, moved, img_nw)])
+    assert len(shifts) >= 10
+    assert abs(np.median(shifts) - offset_m) < 0.1

@@ -43,8 +43,9 @@ log = logging.getLogger(__name__)
 SAME_SPOT_M = 1.0
 TILE_M = 8.0
 GRID_RES_M = 0.1
-TILE_MAX_RANGE_M = 40.0
-TILE_MIN_RESPONSE = 0.15
+TILE_MAX_RANGE_M = 45.0
+TILE_MIN_GRADIENT = 8.0
+TILE_MIN_ISOTROPY = 0.15
 TILE_MAX_SHIFT_M = 3.0
 
 
@@ -142,65 +143,92 @@ def _common_landmarks(sets: dict[str, tuple[CalibrationModel, LandmarkSet]]) -> 
     return out
 
 
-def tile_shifts(cam_a: FisheyeCamera, img_a: np.ndarray, cam_b: FisheyeCamera, img_b: np.ndarray, extent_m: float = 70.0) -> list[dict[str, float]]:
-    """Phase-correlation shift (metres) of each textured ground tile seen well by both cameras."""
+def _gradient(img_bgr: np.ndarray) -> np.ndarray:
+    import cv2
+
+    g = cv2.GaussianBlur(cv2.cvtColor(img_bgr, cv2.COLOR_BGR2GRAY).astype(np.float32), (0, 0), 1.5)
+    return cv2.magnitude(cv2.Sobel(g, cv2.CV_32F, 1, 0), cv2.Sobel(g, cv2.CV_32F, 0, 1))
+
+
+def tile_shifts(
+    cam_a: FisheyeCamera, img_a: np.ndarray, cam_b: FisheyeCamera, img_b: np.ndarray,
+    align_a: object | None = None, align_b: object | None = None, extent_m: float = 70.0,
+) -> list[dict[str, float]]:
+    """Shift (metres) between two cameras' ground images, per textured tile seen well by both.
+
+    Both images are resampled onto one ENU grid (``GRID_RES_M``) through their calibrations (and
+    alignments, for frames that are not the standard image). Per ``TILE_M`` tile: gradient magnitude
+    (paint edges, not brightness: the cameras see different exposure and shadows), ECC translation
+    both ways; a tile counts when its structure is two-dimensional (no aperture problem along a
+    single line), both directions agree within 0.2 m and the correlation is at least 0.5.
+    """
     import cv2
 
     box = (-extent_m, extent_m)
-    ba, va = birdseye(cam_a, img_a, box, box, GRID_RES_M)
-    bb, vb = birdseye(cam_b, img_b, box, box, GRID_RES_M)
-    n_px = ba.shape[0]
+    ta = None if align_a is None else getattr(align_a, "frame_to_standard", align_a)
+    tb = None if align_b is None else getattr(align_b, "frame_to_standard", align_b)
+    ba, va = birdseye(cam_a, img_a, box, box, GRID_RES_M, ta)
+    bb, vb = birdseye(cam_b, img_b, box, box, GRID_RES_M, tb)
     ee, nn = np.meshgrid(np.arange(box[0], box[1], GRID_RES_M), np.arange(box[1], box[0], -GRID_RES_M))
     close = (np.hypot(ee - cam_a.centre_enu_m[0], nn - cam_a.centre_enu_m[1]) < TILE_MAX_RANGE_M) & (
         np.hypot(ee - cam_b.centre_enu_m[0], nn - cam_b.centre_enu_m[1]) < TILE_MAX_RANGE_M
     )
     ok = va & vb & close
-    ga = cv2.cvtColor(ba, cv2.COLOR_BGR2GRAY).astype(np.float32)
-    gb = cv2.cvtColor(bb, cv2.COLOR_BGR2GRAY).astype(np.float32)
+    ga, gb = _gradient(ba), _gradient(bb)
     t = int(round(TILE_M / GRID_RES_M))
-    win = cv2.createHanningWindow((t, t), cv2.CV_32F)
+    crit = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 100, 1e-5)
     out = []
-    for r in range(0, n_px - t + 1, t):
-        for c in range(0, ga.shape[1] - t + 1, t):
+    for r in range(0, ga.shape[0] - t + 1, t // 2):
+        for c in range(0, ga.shape[1] - t + 1, t // 2):
             if ok[r : r + t, c : c + t].mean() < 0.95:
                 continue
             pa, pb = ga[r : r + t, c : c + t], gb[r : r + t, c : c + t]
-            if min(cv2.Laplacian(pa, cv2.CV_32F).std(), cv2.Laplacian(pb, cv2.CV_32F).std()) < 6.0:
+            if min(pa.mean(), pb.mean()) < TILE_MIN_GRADIENT:
                 continue
-            (dx, dy), resp = cv2.phaseCorrelate(pa, pb, win)
-            shift = math.hypot(dx, dy) * GRID_RES_M
-            if resp < TILE_MIN_RESPONSE or shift > TILE_MAX_SHIFT_M:
+            gx, gy = cv2.Sobel(pa, cv2.CV_32F, 1, 0), cv2.Sobel(pa, cv2.CV_32F, 0, 1)
+            w = np.linalg.eigvalsh(np.array([[np.sum(gx * gx), np.sum(gx * gy)], [np.sum(gx * gy), np.sum(gy * gy)]]))
+            if w[0] < TILE_MIN_ISOTROPY * w[1]:
+                continue
+            try:
+                cc, fwd = cv2.findTransformECC(pa, pb, np.eye(2, 3, dtype=np.float32), cv2.MOTION_TRANSLATION, crit, None, 5)
+                _, bwd = cv2.findTransformECC(pb, pa, np.eye(2, 3, dtype=np.float32), cv2.MOTION_TRANSLATION, crit, None, 5)
+            except cv2.error:
+                continue
+            d = fwd[:, 2].astype(float)
+            shift = math.hypot(*d) * GRID_RES_M
+            if cc < 0.5 or math.hypot(*(d + bwd[:, 2])) * GRID_RES_M > 0.2 or shift > TILE_MAX_SHIFT_M:
                 continue
             out.append({
                 "east_m": round(float(ee[r + t // 2, c + t // 2]), 1),
                 "north_m": round(float(nn[r + t // 2, c + t // 2]), 1),
                 "shift_m": round(shift, 3),
-                "response": round(float(resp), 3),
+                "correlation": round(float(cc), 3),
             })
     return out
 
 
-def evaluate_site(site: SiteConfig, data_root: Path, motions: tuple[str, ...] = ("homography", "affine", "rotation", "rotation+centre")) -> dict[str, Any]:
-    """All three parts for every camera that has a landmark file."""
-    sets: dict[str, tuple[CalibrationModel, LandmarkSet]] = {}
-    calib_rows, align_rows = [], []
-    for cam_cfg in site.cameras:
-        files = CameraFiles.of(site, cam_cfg.id, data_root)
-        if not files.landmarks.exists():
-            continue
-        model = current_calibration(site, files)
-        lms, _, _ = load_camera_landmarks(site, files)
-        sets[cam_cfg.id] = (model, lms)
-        calib_rows.append(report_row(model))
-        align_rows += evaluate_alignment(model, lms, files, motions)
-    tiles: list[dict[str, Any]] = []
-    for a, b in combinations(sorted(sets), 2):
-        ma, mb = sets[a][0], sets[b][0]
-        ia = read_image(data_root / ma.reference_image)
-        ib = read_image(data_root / mb.reference_image)
-        shifts = tile_shifts(ma.camera(), ia, mb.camera(), ib)
+def december_view(model: CalibrationModel, lms: LandmarkSet, files: CameraFiles, n_frames: int = 15) -> tuple[np.ndarray, object | None]:
+    """The camera's December 2023 view without traffic (colour median of frames spread over the
+    sequence) and its alignment to the standard image (None: no frames, or alignment failed)."""
+    folder = lms.file.frames_folder
+    if not folder or not (files.data_root / folder).is_dir():
+        raise FileNotFoundError(f"no frames folder for camera {model.camera_id}")
+    frames = sorted((files.data_root / folder).glob("*.jpg"))
+    pick = frames[:: max(1, len(frames) // n_frames)][:n_frames]
+    colour = np.median(np.stack([read_image(p) for p in pick]), axis=0).astype(np.uint8)
+    cam = model.camera()
+    cfg = load_alignment_config(files.alignment)
+    res = make_aligner(read_image(files.data_root / model.reference_image), cfg, cam.circle, cam).align(to_gray(colour))
+    return colour, res.alignment
+
+
+def _pair_rows(images: dict[str, tuple[CalibrationModel, np.ndarray, object | None]]) -> list[dict[str, Any]]:
+    rows = []
+    for a, b in combinations(sorted(images), 2):
+        (ma, ia, ta), (mb, ib, tb) = images[a], images[b]
+        shifts = tile_shifts(ma.camera(), ia, mb.camera(), ib, ta, tb)
         s = np.array([x["shift_m"] for x in shifts])
-        tiles.append({
+        rows.append({
             "cameras": [a, b],
             "tiles": len(shifts),
             "median_m": _median(s),
@@ -208,20 +236,45 @@ def evaluate_site(site: SiteConfig, data_root: Path, motions: tuple[str, ...] = 
             "max_m": None if s.size == 0 else round(float(s.max()), 3),
             "detail": shifts,
         })
+    return rows
+
+
+def evaluate_site(site: SiteConfig, data_root: Path, motions: tuple[str, ...] = ("homography", "affine", "rotation", "rotation+centre")) -> dict[str, Any]:
+    """All three parts for every camera that has a landmark file."""
+    sets: dict[str, tuple[CalibrationModel, LandmarkSet]] = {}
+    calib_rows, align_rows = [], []
+    june: dict[str, tuple[CalibrationModel, np.ndarray, object | None]] = {}
+    dec: dict[str, tuple[CalibrationModel, np.ndarray, object | None]] = {}
+    for cam_cfg in site.cameras:
+        files = CameraFiles.of(site, cam_cfg.id, data_root)
+        if not files.landmarks.exists():
+            continue
+        model = current_calibration(site, files)
+        lms, _, ref = load_camera_landmarks(site, files)
+        sets[cam_cfg.id] = (model, lms)
+        calib_rows.append(report_row(model))
+        align_rows += evaluate_alignment(model, lms, files, motions)
+        june[cam_cfg.id] = (model, ref, None)
+        try:
+            colour, alignment = december_view(model, lms, files)
+            if alignment is not None:
+                dec[cam_cfg.id] = (model, colour, alignment)
+        except FileNotFoundError as exc:
+            log.warning("%s", exc)
     common = _common_landmarks(sets)
-    all_tiles = np.array([x["shift_m"] for t in tiles for x in t["detail"]])
     loo_common = np.array([c["loo_distance_m"] for c in common if "loo_distance_m" in c])
-    return {
-        "site": site.id,
-        "calibration": calib_rows,
-        "alignment": align_rows,
-        "cross_camera": {
-            "tile_pairs": tiles,
-            "tiles_median_m": _median(all_tiles) if all_tiles.size else None,
-            "common_landmarks": common,
-            "common_landmarks_loo_median_m": _median(loo_common) if loo_common.size else None,
-        },
+    fit_common = np.array([c["fit_distance_m"] for c in common if "fit_distance_m" in c])
+    cross: dict[str, Any] = {
+        "common_landmarks": common,
+        "common_landmarks_fit_median_m": _median(fit_common) if fit_common.size else None,
+        "common_landmarks_loo_median_m": _median(loo_common) if loo_common.size else None,
     }
+    for name, images in (("june_standard", june), ("dec_2023_aligned", dec)):
+        pairs = _pair_rows(images)
+        allt = np.array([x["shift_m"] for t in pairs for x in t["detail"]])
+        cross[name] = {"pairs": pairs, "tiles": int(allt.size), "median_m": _median(allt) if allt.size else None,
+                       "p90_m": None if allt.size == 0 else round(float(np.percentile(allt, 90)), 3)}
+    return {"site": site.id, "calibration": calib_rows, "alignment": align_rows, "cross_camera": cross}
 
 
 def to_markdown(result: dict[str, Any]) -> str:
@@ -241,14 +294,17 @@ def to_markdown(result: dict[str, Any]) -> str:
             cells.append(str(e.get("rmse_m")) if "rmse_m" in e else f"failed ({e.get('message', '')[:40]})")
         lines.append(f"| {r['camera']} | {r['view']} | {r['landmarks']} | {r['june_rmse_m']} | {r['june_loo_rmse_m']} | {r['without_rmse_m']} | " + " | ".join(cells) + " |")
     cc = result["cross_camera"]
-    lines += ["", "## Cross-camera consistency", "", "| Cameras | Tiles | Median (m) | P90 (m) | Max (m) |", "|---|---|---|---|---|"]
-    for t in cc["tile_pairs"]:
-        if t["tiles"]:
-            lines.append(f"| {'-'.join(t['cameras'])} | {t['tiles']} | {t['median_m']} | {t['p90_m']} | {t['max_m']} |")
-    lines.append(f"\nAll tiles: median {cc['tiles_median_m']} m.")
+    lines += ["", "## Cross-camera consistency", "", "Ground-image tiles (8 m, gradient ECC both ways) seen by two cameras: how far apart the two cameras put the same paint.", ""]
+    lines += ["| Images | Cameras | Tiles | Median (m) | P90 (m) | Max (m) |", "|---|---|---|---|---|---|"]
+    for name in ("june_standard", "dec_2023_aligned"):
+        for t in cc.get(name, {}).get("pairs", []):
+            if t["tiles"]:
+                lines.append(f"| {name} | {'-'.join(t['cameras'])} | {t['tiles']} | {t['median_m']} | {t['p90_m']} | {t['max_m']} |")
+        agg = cc.get(name, {})
+        lines.append(f"| {name} | all | {agg.get('tiles')} | {agg.get('median_m')} | {agg.get('p90_m')} | |")
     if cc["common_landmarks"]:
-        lines += ["", "| Cameras | Landmarks | Basemap gap (m) | Fit distance (m) | LOO distance (m) |", "|---|---|---|---|---|"]
+        lines += ["", "Landmarks picked at the same basemap spot in two cameras:", "", "| Cameras | Landmarks | Basemap gap (m) | Fit distance (m) | LOO distance (m) |", "|---|---|---|---|---|"]
         for c in cc["common_landmarks"]:
             lines.append(f"| {'-'.join(c['cameras'])} | {' / '.join(c['landmarks'])} | {c['basemap_gap_m']} | {c.get('fit_distance_m')} | {c.get('loo_distance_m')} |")
-        lines.append(f"\nCommon landmarks, leave-one-out: median {cc['common_landmarks_loo_median_m']} m.")
+        lines.append(f"\nCommon landmarks: median {cc['common_landmarks_fit_median_m']} m (fit), {cc['common_landmarks_loo_median_m']} m (leave-one-out).")
     return "\n".join(lines) + "\n"
