@@ -113,3 +113,13 @@ def test_runtime_path_works_without_torch():
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.strip() == "ok"
+
+
+@pytest.mark.parametrize(("name", "cls"), [("transformer", OnnxPredictor), ("ctrv", ConstantTurnRate), ("cv", ConstantVelocity)])
+def test_factory(name, cls):
+    from msight_edge_perception.tracking import make_tracker
+
+    tracker = make_tracker(name)
+    assert isinstance(tracker.predictor, cls) and tracker.config.association == "predictor"
+    with pytest.raises(ValueError, match="unknown predictor"):
+        make_tracker("oracle")  # type: ignore[arg-type]

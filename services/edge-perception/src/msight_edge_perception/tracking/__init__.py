@@ -8,6 +8,7 @@ No torch here: the model arrives as an ONNX file.
 
 from msight_edge_perception.tracking.baselines import ConstantTurnRate, ConstantVelocity, MotionPredictor
 from msight_edge_perception.tracking.detections import CLASSES, DEFAULT_SIZE_M, GroundDetections
+from msight_edge_perception.tracking.factory import make_predictor, make_tracker
 from msight_edge_perception.tracking.predictor import DEFAULT_MODEL, OnnxPredictor
 from msight_edge_perception.tracking.tracker import IdCounter, Tracker, TrackerConfig
 from msight_edge_perception.tracking.tracks import TrackSet
@@ -25,4 +26,6 @@ __all__ = [
     "Tracker",
     "TrackerConfig",
     "TrackSet",
+    "make_predictor",
+    "make_tracker",
 ]
