@@ -141,7 +141,7 @@ async def _ws_edge(port: int, site: str, key: str, tpl: bytes, per_s: float, sto
                 await asyncio.sleep(delay)
             next_t += interval_s
             t = time.time_ns()
-            await ws.send((tpl % (seq, t, t, t)).decode())
+            await ws.send(tpl % (seq, t, t, t))  # binary frame: no UTF-8 round trip
             seq += 1
         await asyncio.sleep(0.5)
         reader.cancel()

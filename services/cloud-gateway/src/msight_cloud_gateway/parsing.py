@@ -57,9 +57,6 @@ def split_ndjson(body: bytes, *, max_lists: int) -> list[bytes]:
     return lines
 
 
-def parse_ndjson(body: bytes, *, max_lists: int) -> list[tuple[VehicleList, bytes]]:
-    return [parse_one(line, f"line {i + 1}") for i, line in enumerate(split_ndjson(body, max_lists=max_lists))]
-
 
 def parse_json_batch(body: bytes, *, max_lists: int) -> list[tuple[VehicleList, bytes]]:
     try:

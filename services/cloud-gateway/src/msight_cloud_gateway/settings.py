@@ -10,7 +10,7 @@ from __future__ import annotations
 import functools
 import os
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 from msight_shared.config_errors import ConfigError, load_yaml_model, validation_to_config_error
 from msight_shared.contracts import ID_PATTERN
@@ -102,6 +102,7 @@ class Settings(BaseSettings):
     fanout_cache_samples: Annotated[int, Field(ge=1, le=1_000_000)] = 1000
     fanout_express: bool = True
     stream_queue_max: Annotated[int, Field(ge=1)] = 1000
+    ws_implementation: Literal["websockets", "websockets-sansio", "wsproto"] = "websockets"  # uvicorn ws=
     log_level: str = "INFO"
 
     @classmethod

@@ -7,6 +7,8 @@ refusal stores nothing and is counted in ``msight_gateway_rejected_total{reason}
 
 from __future__ import annotations
 
+import asyncio
+import contextlib
 import json
 import logging
 import time
@@ -21,11 +23,14 @@ from msight_cloud_gateway.auth import Role
 from msight_cloud_gateway.deps import API_KEY_HEADER, EdgeDep, GatewayDep, StateDep, ValidatorDep
 from msight_cloud_gateway.parsing import BadInput
 from msight_cloud_gateway.service import ClockSkewError, IngestResult
+from msight_cloud_gateway.state import AppState
+from msight_cloud_gateway.validation import Item, Validator
 
 log = logging.getLogger(__name__)
 router = APIRouter(tags=["ingest"])
 
 NDJSON = "application/x-ndjson"
+WS_PIPELINE = 32  # messages of one socket being validated at once
 _BATCH_BODY: dict[str, Any] = {
     "requestBody": {
         "required": True,
@@ -120,40 +125,74 @@ async def ws_ingest(websocket: WebSocket, state: StateDep) -> None:
         state.metrics.rejected.labels({401: "unauthorized", 403: "forbidden", 503: "not_ready"}[code]).inc()
         await websocket.send_denial_response(JSONResponse({"detail": "refused"}, status_code=code))
         return
-    limit = state.settings.max_ws_message_bytes
     await websocket.accept()
     state.metrics.ingest_connections.inc()
+    # Validation of up to WS_PIPELINE messages overlaps (it runs in the validator's processes);
+    # lists are accepted and acked strictly in the order they were received.
+    pending: asyncio.Queue[tuple[asyncio.Future[list[Item]], int] | None] = asyncio.Queue(maxsize=WS_PIPELINE)
+    writer = asyncio.create_task(_ws_ack_in_order(websocket, pending, state, principal.site or ""))
     try:
-        while True:
-            message = await websocket.receive()
-            if message["type"] == "websocket.disconnect":
-                break
-            received_ns = time.time_ns()
-            raw = message.get("bytes")
-            if raw is None:
-                raw = (message.get("text") or "").encode()
-            if len(raw) > limit:
-                state.metrics.rejected.labels("too_large").inc()
-                await websocket.close(code=1009, reason=f"message exceeds {limit} B")
-                break
-            try:
-                (item,) = await validator.validate("one", raw, max_lists=1)
-                if item[0].site_id != principal.site:
-                    state.metrics.rejected.labels("wrong_site").inc()
-                    await websocket.send_text(_ack(item[0].seq, "error", 403, f"this key publishes for {principal.site!r} only"))
-                    continue
-                gateway.check_clock([item], now_ns=received_ns)
-            except BadInput as exc:
-                state.metrics.rejected.labels(exc.reason).inc()
-                await websocket.send_text(_ack(None, "error", exc.status_code, exc.message))
-                continue
-            except ClockSkewError as exc:
-                state.metrics.rejected.labels("clock_skew").inc()
-                await websocket.send_text(_ack(item[0].seq, "error", 422, str(exc)))
-                continue
-            result = gateway.accept([item], received_ns=received_ns)
-            await websocket.send_text(_ack(item[0].seq, result.results[0].status.value))
+        await _ws_read(websocket, pending, state, validator)
     except WebSocketDisconnect:
         pass
     finally:
+        with contextlib.suppress(asyncio.QueueFull):
+            pending.put_nowait(None)
+        with contextlib.suppress(WebSocketDisconnect, RuntimeError, asyncio.CancelledError):
+            await asyncio.wait_for(writer, timeout=5.0)
         state.metrics.ingest_connections.dec()
+
+
+async def _ws_read(websocket: WebSocket, pending: asyncio.Queue, state: AppState, validator: Validator) -> None:
+    limit = state.settings.max_ws_message_bytes
+    while True:
+        message = await websocket.receive()
+        if message["type"] == "websocket.disconnect":
+            break
+        received_ns = time.time_ns()
+        raw = message.get("bytes")
+        if raw is None:
+            raw = (message.get("text") or "").encode()
+        if len(raw) > limit:
+            state.metrics.rejected.labels("too_large").inc()
+            await pending.put(None)
+            await websocket.close(code=1009, reason=f"message exceeds {limit} B")
+            return
+        await pending.put((asyncio.ensure_future(validator.validate("one", raw, max_lists=1)), received_ns))
+    await pending.put(None)
+
+
+async def _ws_ack_in_order(websocket: WebSocket, pending: asyncio.Queue, state: AppState, site: str) -> None:
+    """Accept and ack in receipt order. Once the socket is gone it keeps draining ``pending`` (and
+    still accepts what was validated: it was received), so the reader never blocks on a full queue."""
+    open_ = True
+    while (entry := await pending.get()) is not None:
+        future, received_ns = entry
+        ack = await _ws_handle(future, received_ns, state, site)
+        if open_:
+            try:
+                await websocket.send_text(ack)
+            except (WebSocketDisconnect, RuntimeError, OSError):
+                open_ = False
+
+
+async def _ws_handle(future: asyncio.Future[list[Item]], received_ns: int, state: AppState, site: str) -> str:
+    """The ack text for one received message (accepting the list when it is good)."""
+    gateway = state.gateway
+    if gateway is None:
+        return _ack(None, "error", 503, "gateway is stopping")
+    try:
+        ((meta, payload),) = await future
+    except BadInput as exc:
+        state.metrics.rejected.labels(exc.reason).inc()
+        return _ack(None, "error", exc.status_code, exc.message)
+    if meta.site_id != site:
+        state.metrics.rejected.labels("wrong_site").inc()
+        return _ack(meta.seq, "error", 403, f"this key publishes for {site!r} only")
+    try:
+        gateway.check_clock([(meta, payload)], now_ns=received_ns)
+    except ClockSkewError as exc:
+        state.metrics.rejected.labels("clock_skew").inc()
+        return _ack(meta.seq, "error", 422, str(exc))
+    result = gateway.accept([(meta, payload)], received_ns=received_ns)
+    return _ack(meta.seq, result.results[0].status.value)
