@@ -7,7 +7,10 @@
 which includes the Kalman filters, the IoU + Hungarian association, births / deletions and one
 predictor call over all targets. Variants run interleaved frame by frame (so load from other
 processes hits them alike) and medians are reported: the ONNX transformer in the loop, CV and
-CTRV in the loop, and plain Kalman association; plus the ONNX predictor call alone.
+CTRV in the loop, and plain Kalman association; plus the ONNX predictor call alone. Besides wall
+time, ``*_cpu_p50_ms`` is the process CPU time per call (onnxruntime runs in the calling thread
+with 1 intra-op thread): on a box shared with other work it is the cost the call would have on
+a core of its own; the 1-minute load average is printed with it.
 Bounded: a few seconds of CPU.
 """
 
@@ -15,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import sys
 import time
@@ -72,6 +76,7 @@ def measure(n_objects: int, frames: int, threads: int) -> dict:
         "kalman_only": Tracker(TrackerConfig(association="kalman")),
     }
     times: dict[str, list[float]] = {k: [] for k in variants}
+    cpu: dict[str, list[float]] = {k: [] for k in variants}
     predict_only: list[float] = []
     rng = np.random.default_rng(1)
     warmup = 10
@@ -79,11 +84,12 @@ def measure(n_objects: int, frames: int, threads: int) -> dict:
         t_s = f * 0.4
         dets = frame_detections(world, t_s, rng)
         for name, tracker in variants.items():
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             out = tracker.update(dets, int(t_s * NS) + 1)
-            dt = time.perf_counter() - t0
+            dt, dc = time.perf_counter() - t0, time.process_time() - c0
             if f >= warmup:
                 times[name].append(dt * 1e3)
+                cpu[name].append(dc * 1e3)
         if f >= warmup:
             past = np.stack([positions(*world, t_s - 0.4 * k) for k in range(5, -1, -1)], axis=1)
             t0 = time.perf_counter()
@@ -94,7 +100,9 @@ def measure(n_objects: int, frames: int, threads: int) -> dict:
     for name, ts in times.items():
         result[f"{name}_p50_ms"] = statistics.median(ts)
         result[f"{name}_p90_ms"] = float(np.percentile(ts, 90))
+        result[f"{name}_cpu_p50_ms"] = statistics.median(cpu[name])
     result["onnx_predict_only_p50_ms"] = statistics.median(predict_only)
+    result["load_average_1min"] = os.getloadavg()[0]
     return result
 
 

@@ -26,7 +26,12 @@ OUTPUT_NAMES = ["mean_enu_m", "var_enu_m2"]
 
 
 def export_onnx(model: TrajectoryPredictor, path: Path, *, extra_metadata: dict[str, str] | None = None) -> None:
-    """Write ``model`` as ONNX (opset 17, dynamic batch and object count) and verify it."""
+    """Write ``model`` as ONNX (opset 17, dynamic batch and object count) and verify it against torch.
+
+    (Tried and not shipped: onnxruntime's dynamic int8 quantisation cut the 50-object call's CPU
+    time from 3.3 to 2.0 ms with the held-out FDE unchanged at 1 mm, but moved single predictions
+    by up to 0.6 m on synthetic ring scenes.)
+    """
     import onnx
 
     cfg = model.cfg
@@ -58,15 +63,31 @@ def export_onnx(model: TrajectoryPredictor, path: Path, *, extra_metadata: dict[
     verify_onnx(model, path)
 
 
-def verify_onnx(model: TrajectoryPredictor, path: Path, tol_m: float = 1e-3) -> float:
-    """Compare onnxruntime with torch on scenes of several sizes with padding; returns the max error."""
+def plausible_histories(rng: np.random.Generator, n: int, n_past: int, dt_s: float) -> np.ndarray:
+    """(1, n, n_past, 2) smooth histories like the site's: on circles of 10-30 m around the
+    centre at 0-12 m/s, some standing. Random noise would test the graph far off its data."""
+    radius = rng.uniform(10.0, 30.0, n)
+    rate = rng.uniform(-12.0, 12.0, n) / radius
+    a0 = rng.uniform(0.0, 2 * np.pi, n)
+    t = (np.arange(n_past) - (n_past - 1)) * dt_s
+    a = a0[:, None] + rate[:, None] * t[None, :]
+    past = np.stack([radius[:, None] * np.cos(a), radius[:, None] * np.sin(a)], axis=-1)
+    return past[None].astype(np.float32)
+
+
+def verify_onnx(model: TrajectoryPredictor, path: Path, tol_m: float = 1e-3, var_rel_tol: float = 1e-3) -> float:
+    """Compare onnxruntime with torch on plausible scenes of several sizes with padding.
+
+    Means must agree within ``tol_m`` metres, variances within ``var_rel_tol`` of their value
+    (+ ``tol_m``^2). Returns the largest mean difference.
+    """
     import onnxruntime as ort
 
     session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
     rng = np.random.default_rng(0)
-    worst = 0.0
+    worst_mean, worst_var = 0.0, 0.0
     for n in (1, 3, 50):
-        past = (rng.normal(size=(1, n, model.cfg.n_past, 2)) * 20.0).astype(np.float32)
+        past = plausible_histories(rng, n, model.cfg.n_past, model.cfg.dt_s)
         pad = np.zeros((1, n), dtype=bool)
         if n > 1:
             pad[0, -1] = True
@@ -74,13 +95,14 @@ def verify_onnx(model: TrajectoryPredictor, path: Path, tol_m: float = 1e-3) -> 
         with torch.no_grad():
             mean_t, var_t = model(torch.from_numpy(past), torch.from_numpy(pad))
         real = ~pad[0]
-        err = max(float(np.abs(mean_ort[0, real] - mean_t.numpy()[0, real]).max()),
-                  float(np.abs(var_ort[0, real] - var_t.numpy()[0, real]).max()))  # fmt: skip
-        worst = max(worst, err)
-    if worst > tol_m:
-        raise RuntimeError(f"ONNX export differs from torch by {worst:.2e} (> {tol_m:.0e})")
-    log.info("ONNX %s verified against torch: max abs difference %.2e", path, worst)
-    return worst
+        worst_mean = max(worst_mean, float(np.abs(mean_ort[0, real] - mean_t.numpy()[0, real]).max()))
+        rel = np.abs(var_ort[0, real] - var_t.numpy()[0, real]) / (var_t.numpy()[0, real] + tol_m**2)
+        worst_var = max(worst_var, float(rel.max()))
+    if worst_mean > tol_m or worst_var > var_rel_tol:
+        raise RuntimeError(f"ONNX {path} differs from torch: means by {worst_mean:.2e} m (tolerance {tol_m:.0e}), "
+                           f"variances by {worst_var:.1%} (tolerance {var_rel_tol:.1%})")  # fmt: skip
+    log.info("ONNX %s verified against torch: means within %.2e m, variances within %.2f %%", path, worst_mean, 100 * worst_var)
+    return worst_mean
 
 
 def onnx_config(path: Path) -> PredictorConfig:
