@@ -38,6 +38,7 @@ class Stats:
     overflow: int = 0
     objects_written: int = 0
     write_failures: int = 0
+    journal_failures: int = 0
 
 
 class SeenWindow:
@@ -88,15 +89,18 @@ class Archiver:
         self._subscriber: Any = None
 
     def _object_exists(self, key: str) -> bool:
-        from botocore.exceptions import ClientError
+        """True when ``key`` exists, and also when storage cannot say (so a new part is used:
+        an extra object at worst, never one overwritten)."""
+        from botocore.exceptions import BotoCoreError, ClientError
 
         try:
             self._s3.head_object(Bucket=self.settings.s3.bucket, Key=key)
             return True
         except ClientError as exc:
-            if exc.response.get("Error", {}).get("Code") in ("404", "NoSuchKey", "NotFound"):
-                return False
-            raise
+            return exc.response.get("Error", {}).get("Code") not in ("404", "NoSuchKey", "NotFound")
+        except BotoCoreError as exc:
+            log.warning("cannot check %s (%s): starting a new part", key, exc)
+            return True
 
     # --- zenoh side -------------------------------------------------------------------------
     def subscribe(self, session: Any) -> None:
@@ -130,10 +134,17 @@ class Archiver:
                 if self._stop.is_set():
                     break
             if payload is not None:
-                self._handle(payload)
+                try:
+                    self._handle(payload)
+                except OSError as exc:  # the journal's disk: count it, keep the service up
+                    self.stats.journal_failures += 1
+                    log.error("journal write failed, list not archived: %s", exc)
             now = time.monotonic()
             if now - last_flush >= self.settings.flush_interval_s:
-                self.flush()
+                try:
+                    self.flush()
+                except OSError as exc:  # fsync or moving a journal failed: retried next time
+                    log.error("flush failed: %s", exc)
                 last_flush = now
             if now - last_prune >= 600.0:
                 self.store.prune(retention_s=self.settings.journal_retention_h * 3600.0)

@@ -1,0 +1,86 @@
+"""Storage outages for the archiver and the trajectory API: retried later, answered 503, never fatal."""
+
+from __future__ import annotations
+
+import io
+import time
+
+import httpx
+import pyarrow.parquet as pq
+import pytest
+from cloudkit import EDGE_KEY_A, SITE_A, Service, Weed, list_objects, make_list, ndjson
+from msight_cli.ports import free_ports
+from msight_shared.presence import is_alive
+
+HOUR_NS = 3600 * 10**9
+BUCKET = "msight-trajectories"
+
+
+@pytest.fixture
+def own_weed(tmp_path):
+    server = Weed(tmp_path / "weed-own")
+    server.start()
+    try:
+        yield server
+    finally:
+        server.stop()
+
+
+def wait_for(predicate, timeout_s: float = 30.0) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(0.2)
+    return predicate()
+
+
+def rows(weed: Weed, prefix: str) -> int:
+    client = weed.client("admin")
+    total = 0
+    for key in list_objects(client, BUCKET, prefix + "/"):
+        total += pq.read_table(io.BytesIO(client.get_object(Bucket=BUCKET, Key=key)["Body"].read())).num_rows
+    return total
+
+
+def test_archiver_keeps_points_while_storage_is_down(gateway_factory, own_weed, zenoh_router, zenoh_client, tmp_path):
+    gw = gateway_factory(weed_server=own_weed)
+    cfg = {"zenoh": {"mode": "client", "connect": [zenoh_router]}, "s3": {**own_weed.s3_settings("archiver", BUCKET), "prefix": "out"},
+           "spool_dir": str(tmp_path / "arch"), "flush_interval_s": 0.5}  # fmt: skip
+    svc = Service("archiver", cfg, tmp_path)
+    svc.start(ready_file_check=lambda: is_alive(zenoh_client, scope="cloud", service="archiver", timeout_s=0.5))
+    try:
+        t = (time.time_ns() // HOUR_NS - 1) * HOUR_NS
+        own_weed.stop()
+        lists = [make_list(SITE_A, s, n_objects=3, t_ns=t + s * 10**8) for s in range(50)]
+        r = httpx.post(f"{gw.url}/v1/sites/{SITE_A}/vehicle-lists", content=ndjson(lists),
+                       headers={"X-API-Key": EDGE_KEY_A, "Content-Type": "application/x-ndjson"}, timeout=10)  # fmt: skip
+        assert r.status_code == 200
+        time.sleep(3.0)  # several failed flushes
+        assert svc.proc is not None and svc.proc.poll() is None
+        own_weed.start()
+        assert wait_for(lambda: rows(own_weed, "out") == 150)
+    finally:
+        svc.stop()
+    assert "will retry" in svc.log_path.read_text()
+
+
+def test_trajectory_api_answers_503_while_storage_is_down(own_weed, tmp_path):
+    (port,) = free_ports(1)
+    cfg = {"http": {"host": "127.0.0.1", "port": port}, "s3": {**own_weed.s3_settings("trajectory-api", BUCKET)}}
+    svc = Service("trajectory-api", cfg, tmp_path)
+    url = f"http://127.0.0.1:{port}"
+    svc.start(health_url=f"{url}/healthz")
+    try:
+        params = {"site": SITE_A, "start": "2030-01-01T00:00:00Z", "end": "2030-01-01T00:10:00Z"}
+        assert httpx.get(f"{url}/v1/trajectories", params=params, timeout=20).status_code == 200
+        own_weed.stop()
+        params["start"], params["end"] = "2030-01-02T00:00:00Z", "2030-01-02T00:10:00Z"  # not a cached listing
+        r = httpx.get(f"{url}/v1/trajectories", params=params, timeout=30)
+        assert r.status_code == 503 and "unavailable" in r.json()["detail"]
+        assert httpx.get(f"{url}/healthz", timeout=30).status_code == 503
+        own_weed.start()
+        assert wait_for(lambda: httpx.get(f"{url}/healthz", timeout=30).status_code == 200)
+        assert httpx.get(f"{url}/v1/trajectories", params=params, timeout=20).status_code == 200
+    finally:
+        svc.stop()
