@@ -11,7 +11,6 @@ import logging
 from pathlib import Path
 
 log = logging.getLogger(__name__)
-DEFAULT_OUT = Path("services/edge-perception/src/msight_edge_perception/models/predictor.onnx")
 
 
 def register(parser: argparse.ArgumentParser) -> None:
@@ -19,8 +18,9 @@ def register(parser: argparse.ArgumentParser) -> None:
     src.add_argument("--recording", type=Path, action="append",
                      help="twin traffic recording (.npz, msight-twin-recording/1); repeat for several")  # fmt: skip
     src.add_argument("--synthetic-minutes", type=float, help="simulate this much synthetic roundabout traffic instead")
-    parser.add_argument("--out", type=Path, default=DEFAULT_OUT, help="ONNX file to write (default: %(default)s)")
-    parser.add_argument("--report", type=Path, help="JSON report (default: beside --out, .json)")
+    parser.add_argument("--out", type=Path, help="ONNX file to write (default: the edge's models/predictor.onnx)")
+    parser.add_argument("--report", type=Path, default=Path(".msight/train/predictor-report.json"),
+                        help="JSON report: data, training log, held-out comparison (default: %(default)s, git-ignored)")  # fmt: skip
     parser.add_argument("--minutes", type=float, default=12.0, help="training wall-time budget (default: 12)")
     parser.add_argument("--held-out", type=float, default=0.2, help="last fraction of the traffic held out for the test")
     parser.add_argument("--noise-max-m", type=float, default=0.3, help="history noise std upper bound in training")
@@ -44,20 +44,24 @@ def run(args: argparse.Namespace) -> int:
     except ImportError:
         log.error("torch is not installed: `.venv/bin/pip install torch==2.13.0` (CPU wheel), or `make train-deps`")
         return 2
+    from msight_edge_perception.tracking.predictor import DEFAULT_MODEL
+
     from msight_train.predictor.pipeline import PipelineOptions, run_pipeline
+
+    out = args.out or DEFAULT_MODEL
 
     try:
         report = run_pipeline(PipelineOptions(
-            recordings=args.recording or [], synthetic_minutes=args.synthetic_minutes, out=args.out,
+            recordings=args.recording or [], synthetic_minutes=args.synthetic_minutes, out=out,
             minutes=args.minutes, held_out=args.held_out, noise_max_m=args.noise_max_m, d_ff=args.d_ff,
             n_freq=args.n_freq, threads=args.threads, seed=args.seed, batch_scenes=args.batch_scenes, tracked_seeds=args.tracked_seeds,
             tracked_phases=tuple(range(args.tracked_phases)), init_from=args.init_from, lr=args.lr))  # fmt: skip
     except (ValueError, FileNotFoundError) as exc:
         log.error("%s", exc)
         return 2
-    report_path = args.report or args.out.with_suffix(".json")
+    report_path = args.report
     report_path.parent.mkdir(parents=True, exist_ok=True)
     report_path.write_text(json.dumps(report, indent=1) + "\n")
-    log.info("wrote %s and %s", args.out, report_path)
+    log.info("wrote %s and %s", out, report_path)
     log.info("held-out FDE@1.2s: %s", json.dumps(report["test"], indent=1))
     return 0
