@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 torch = pytest.importorskip("torch")
+pytest.importorskip("msight_train")
 
 from msight_edge_perception.tracking import OnnxPredictor  # noqa: E402
 from msight_train.predictor.dataset import Trajectories, build_scenes, load_twin_recording, split_by_time  # noqa: E402
