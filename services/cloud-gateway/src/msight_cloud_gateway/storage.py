@@ -131,7 +131,12 @@ class StorageLink:
             self.up = False
             self._metrics.storage_up.set(0)
             return False
-        self._spool.mark_uploaded(path)
+        try:
+            self._spool.mark_uploaded(path)
+        except OSError as exc:  # stored, but still in the spool: the retry re-PUTs the same key
+            self._metrics.spool_errors.inc()
+            log.error("storage: %s uploaded but not removed from the spool: %s", key, exc)
+            return False
         self._metrics.s3_uploads.labels(result="ok").inc()
         self._metrics.s3_uploaded_bytes.inc(len(body))
         if not self.up:

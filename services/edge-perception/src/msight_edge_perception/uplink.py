@@ -271,12 +271,21 @@ class Uplink:
     def _run(self) -> None:
         backoff = self.settings.retry_initial_s
         while not self._stop.is_set():
-            batch = self.queue.peek(max_lines=self._batch_cap, max_bytes=self.settings.batch_max_bytes)
+            try:
+                batch = self.queue.peek(max_lines=self._batch_cap, max_bytes=self.settings.batch_max_bytes)
+            except OSError as exc:  # the queue's disk: keep trying, never die silently
+                log.error("uplink: cannot read the queue: %s", exc)
+                self._stop.wait(self.settings.retry_max_s)
+                continue
             if not batch:
                 self._wake.wait(timeout=0.5)
                 self._wake.clear()
                 continue
-            delay = self._send(batch)
+            try:
+                delay = self._send(batch)
+            except OSError as exc:  # committing a dropped list failed: it is retried, harmlessly
+                log.error("uplink: cannot advance the queue: %s", exc)
+                delay = self.settings.retry_initial_s
             if delay is None:
                 backoff = self.settings.retry_initial_s
                 continue
@@ -297,7 +306,11 @@ class Uplink:
         self.stats.connected = True
         if status == 200:
             self._count(body)
-            self.queue.commit(batch)
+            try:
+                self.queue.commit(batch)
+            except OSError as exc:  # acked but not consumed: the resend is a duplicate, harmless
+                log.error("uplink: cannot advance the queue: %s", exc)
+                return self.settings.retry_initial_s
             self._batch_cap = min(self.settings.batch_max_lists, self._batch_cap * 2)
             return None
         if status == 413 and len(batch) > 1:
