@@ -1,7 +1,16 @@
-"""The edge-perception service loop: one reader thread per camera, camera status, presence.
+"""The edge-perception service: cameras -> pipeline -> ``msight/<site>/vehicles`` (+ the cloud gateway).
 
-Contract: ``EdgeService.run(stop)`` blocks until ``stop`` is set; a camera whose source fails
-is reported ``down`` in its status and the others go on.
+Threads: one reader per camera (keeps its newest frames, checks its clock, feeds the aligner),
+one alignment worker (all cameras, off the frame path), one status publisher (1 Hz), and the
+cycle loop (this thread). Each cycle (``cycle_hz``, 2.5 Hz): wait for the next frame of every
+live camera (at most ``clock.max_set_wait_s``), pick per camera the frame closest in capture
+time to the newest one, run the pipeline, publish one ``VehicleList`` (with ``stages_ms``) and
+hand it to the uplink.
+
+Contract: ``EdgeService.run(stop)`` blocks until ``stop`` is set. Nothing a camera does stops it:
+a source that fails, stalls, sends corrupt frames or jumps in time is reported in that camera's
+``CameraStatus`` and the lists go on with the cameras that deliver; a cycle that raises is
+logged, counted, and the next one runs.
 """
 
 from __future__ import annotations
@@ -9,29 +18,59 @@ from __future__ import annotations
 import logging
 import threading
 import time
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
 
-from msight_edge_perception import __version__
-from msight_edge_perception.settings import EdgeSettings
-from msight_edge_perception.sources import Frame, SourceCounters, open_source
 from msight_shared import keys
-from msight_shared.contracts import CameraState, CameraStatus
+from msight_shared.camera import CalibrationModel, ImageCircle, load_calibration
+from msight_shared.config_errors import ConfigError
+from msight_shared.contracts import AlignmentStatus, CameraState, CameraStatus, VehicleList
 from msight_shared.presence import declare_presence
-from msight_shared.site import SiteConfig, load_site
+from msight_shared.site import CameraConfig, SiteConfig, load_site
 from msight_shared.zenoh_config import open_session
 
+from msight_edge_perception import __version__
+from msight_edge_perception.geometry.fusion import FusionSettings
+from msight_edge_perception.pipeline import (
+    CameraModel,
+    CycleOutput,
+    Pipeline,
+    build_detector,
+    build_tracker,
+    camera_model,
+)
+from msight_edge_perception.settings import EdgeSettings
+from msight_edge_perception.sources import ClockGuard, Frame, Source, SourceCounters, open_source
+
 log = logging.getLogger(__name__)
+NS_PER_S = 1_000_000_000
+RING_FRAMES = 4  # frames kept per camera to pick the one closest in time to the other cameras'
+
+
+def default_data_root(site: SiteConfig) -> Path:
+    """``<repo>/../shared/real-site`` as seen from the site file (``sites/<id>/``)."""
+    return (site.root / ".." / ".." / ".." / "shared" / "real-site").resolve()
 
 
 class CameraWorker:
-    """Reads one camera's frames in its own thread and keeps the latest one."""
+    """Reads one camera in its own thread: newest frames, clock check, aligner feed, status."""
 
-    def __init__(self, camera_id: str, source) -> None:  # noqa: ANN001
+    def __init__(self, camera_id: str, source: Source | None, clock: ClockGuard, problem: str = "") -> None:
         self.camera_id = camera_id
         self.source = source
         self.counters: SourceCounters = source.counters if source is not None else SourceCounters()
-        self.latest: Frame | None = None
-        self.error = "" if source is not None else "no source configured"
+        self.clock = clock
+        self.problems: dict[str, str] = {"source": problem} if problem else {}
+        self.aligner = None  # BackgroundAligner, set by the service when the camera has one
+        self.detect_error = ""
+        self.detect_error_ns: int | None = None
+        self.last_used_index = -1
+        self._ring: deque[Frame] = deque(maxlen=RING_FRAMES)
+        self._lock = threading.Lock()
         self._thread: threading.Thread | None = None
+        self.on_frame: Callable[[], None] = lambda: None
 
     def start(self, stop: threading.Event) -> None:
         if self.source is None:
@@ -41,62 +80,329 @@ class CameraWorker:
 
     def _loop(self, stop: threading.Event) -> None:
         try:
-            for frame in self.source.frames(stop):
-                self.latest = frame
+            for frame in self.source.frames(stop):  # type: ignore[union-attr]
+                frame.capture_ns = self.clock.correct(frame.capture_ns, frame.arrival_ns)
+                with self._lock:
+                    self._ring.append(frame)
+                if self.aligner is not None:
+                    self.aligner.submit(frame.image_bgr)
+                self.on_frame()
         except Exception as exc:  # a broken source must not take the service down
             log.exception("camera %s: source failed", self.camera_id)
-            self.error = f"source failed: {exc}"
+            self.problems["source"] = f"source failed: {exc}"
 
-    def status(self, site_id: str, timeout_s: float) -> CameraStatus:
-        now = time.time_ns()
+    def frames(self) -> list[Frame]:
+        with self._lock:
+            return list(self._ring)
+
+    def has_frame_after(self, arrival_ns: int) -> bool:
+        with self._lock:
+            return bool(self._ring) and self._ring[-1].arrival_ns >= arrival_ns
+
+    def is_live(self, now_ns: int, timeout_s: float) -> bool:
         with self.counters.lock:
-            frames_in, skipped, last = self.counters.frames_in, self.counters.frames_skipped, self.counters.last_frame_ns
-            last_error = self.counters.last_error
-        if last is None or now - last > timeout_s * 1e9:
+            last = self.counters.last_frame_ns
+        return last is not None and now_ns - last <= timeout_s * NS_PER_S
+
+    def note_detection(self, error: str, now_ns: int) -> None:
+        if error:
+            self.detect_error, self.detect_error_ns = error, now_ns
+
+    def status(self, site_id: str, timeout_s: float, recent_s: float, now_ns: int | None = None) -> CameraStatus:
+        """The camera's state: down (no frame within ``timeout_s``), degraded (a fault in the last
+        ``recent_s``, a missing calibration, a failing alignment), else ok; the message says why."""
+        now = now_ns if now_ns is not None else time.time_ns()
+        with self.counters.lock:
+            c = self.counters
+            frames_in, skipped, last, last_error, err_ns = c.frames_in, c.frames_skipped, c.last_frame_ns, c.last_error, c.last_error_ns
+        recent = lambda t: t is not None and now - t <= recent_s * NS_PER_S  # noqa: E731
+        parts = [p for p in self.problems.values() if p]
+        if recent(err_ns):
+            parts.append(f"skipped: {last_error}")
+        if recent(self.detect_error_ns):
+            parts.append(f"detector: {self.detect_error}")
+        if recent(self.clock.message_ns):
+            parts.append(self.clock.message)
+        alignment = self._alignment_status()
+        if alignment is not None and alignment.failures and not alignment.converged:
+            parts.append(f"alignment: {alignment.message}")
+        if last is None or now - last > timeout_s * NS_PER_S:
             state = CameraState.DOWN
-        elif skipped and last_error:
+            parts.insert(0, "no frame yet" if last is None else f"no frame for {(now - last) / NS_PER_S:.1f} s")
+        elif parts:
             state = CameraState.DEGRADED
         else:
             state = CameraState.OK
-        message = self.error or last_error
-        return CameraStatus(site_id=site_id, camera_id=self.camera_id, time_ns=now, state=state,
-                            frames_in=frames_in, frames_skipped=skipped, last_frame_ns=last, message=message[:500])  # fmt: skip
+        return CameraStatus(site_id=site_id, camera_id=self.camera_id, time_ns=now, state=state, frames_in=frames_in,
+                            frames_skipped=skipped, last_frame_ns=last, alignment=alignment,
+                            message="; ".join(parts)[:500])  # fmt: skip
+
+    def _alignment_status(self) -> AlignmentStatus | None:
+        if self.aligner is None:
+            return None
+        try:
+            return self.aligner.status()
+        except Exception as exc:  # status must never take the status thread down
+            return AlignmentStatus(converged=False, message=f"status failed: {exc}"[:500])
 
 
-def build_workers(site: SiteConfig) -> list[CameraWorker]:
-    workers = []
-    for cam in site.cameras:
-        source = None
-        if cam.source is not None:
-            try:
-                source = open_source(cam.id, cam.source, site.resolve)
-            except (FileNotFoundError, NotImplementedError) as exc:
-                log.error("%s", exc)
-                worker = CameraWorker(cam.id, None)
-                worker.error = str(exc)
-                workers.append(worker)
-                continue
-        workers.append(CameraWorker(cam.id, source))
-    return workers
+@dataclass
+class ServiceCounters:
+    cycles: int = 0
+    published: int = 0
+    cycle_errors: int = 0
+    overruns: int = 0
+    frames_dropped_skew: int = 0
+    last_error: str = ""
+    stage_totals_ms: dict[str, float] = field(default_factory=dict)
+
+
+def resolve_calibration(site: SiteConfig, cam: CameraConfig) -> Path | None:
+    if cam.calibration is not None:
+        return site.resolve(cam.calibration)
+    p = site.root / "calibration" / f"{cam.id}.json"
+    return p if p.is_file() else None
+
+
+def _geometry(site: SiteConfig, cam: CameraConfig, source: Source | None) -> tuple[CalibrationModel | object | None, str]:
+    """The camera's geometry: the twin's own camera model for a twin source, else the calibration file."""
+    geometry_of = getattr(source, "geometry", None)
+    if callable(geometry_of):
+        return geometry_of(), "twin rig"
+    path = resolve_calibration(site, cam)
+    if path is None:
+        return None, "no calibration (run `msight calibrate`): frames are read but not detected"
+    try:
+        return load_calibration(path), f"calibration:{path.name}"
+    except ConfigError as exc:
+        return None, f"calibration unusable: {exc}"
+
+
+def _standard_image(site: SiteConfig, cam: CameraConfig, calib: object, source: Source | None, data_root: Path):  # noqa: ANN202
+    import cv2
+
+    make = getattr(source, "standard_image", None)
+    if callable(make):
+        return make()
+    if cam.standard_image is not None:
+        path = site.resolve(cam.standard_image)
+    elif isinstance(calib, CalibrationModel):
+        path = data_root / calib.reference_image
+    else:
+        return None
+    img = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    if img is None:
+        raise FileNotFoundError(f"standard image {path} not found or unreadable")
+    return img
+
+
+def build_aligner(site: SiteConfig, cam: CameraConfig, calib: object, source: Source | None, data_root: Path,
+                  interval_s: float | None):  # noqa: ANN201 - BackgroundAligner | None
+    """The camera's background aligner (ECC to its standard image), or None without a standard image."""
+    from msight_edge_perception.geometry.align import BackgroundAligner, load_alignment_config, make_aligner
+
+    standard = _standard_image(site, cam, calib, source, data_root)
+    if standard is None:
+        return None
+    cfg = load_alignment_config(site.root / "calibration" / f"{cam.id}.alignment.yaml")
+    if interval_s is not None:
+        cfg = cfg.model_copy(update={"interval_s": interval_s})
+    geom = calib.camera() if isinstance(calib, CalibrationModel) else calib
+    circle = geom.circle if geom is not None else ImageCircle(standard.shape[1] / 2, standard.shape[0] / 2, min(standard.shape[:2]) / 2)
+    return BackgroundAligner(make_aligner(standard, cfg, circle, geom))
 
 
 class EdgeService:
-    def __init__(self, settings: EdgeSettings) -> None:
+    """See the module docstring."""
+
+    def __init__(self, settings: EdgeSettings, clock_ns: Callable[[], int] = time.time_ns) -> None:
         self.settings = settings
         self.site = load_site(settings.site)
-        self.workers = build_workers(self.site)
+        self.data_root = settings.data_root or default_data_root(self.site)
+        self.clock_ns = clock_ns
+        self.counters = ServiceCounters()
+        self.workers: dict[str, CameraWorker] = {}
+        cams: dict[str, CameraModel] = {}
+        for cam in self.site.cameras:
+            worker, model = self._build_camera(cam)
+            self.workers[cam.id] = worker
+            if model is not None:
+                cams[cam.id] = model
+        d = settings.detector
+        self.detector, self.detector_name = build_detector(d.model_path, confidence=d.confidence_threshold,
+                                                           nms_iou=d.nms_iou_threshold, num_threads=d.num_threads)  # fmt: skip
+        p = settings.predictor
+        tracker, self.predictor_name = build_tracker(p.kind, p.model_path, p.num_threads)
+        self.pipeline = Pipeline(self.site.id, self.site.enu, cams, self.detector, tracker,
+                                 FusionSettings(settings.fusion.margin_m, settings.fusion.gate_m),
+                                 all_camera_ids=[c.id for c in self.site.cameras],
+                                 reset_gap_s=settings.clock.tracker_reset_gap_s, clock_ns=clock_ns)  # fmt: skip
+        if self.detector is None:
+            for cid in cams:
+                self.workers[cid].problems["detector"] = self.detector_name
+        self._cond = threading.Condition()
+        self._seq = 0
+        log.info("edge-perception for site %s: cameras %s, localized %s, detector %s, predictor %s",
+                 self.site.id, list(self.workers), list(cams), self.detector_name, self.predictor_name)  # fmt: skip
+
+    # -- construction ----------------------------------------------------------------------------
+
+    def _build_camera(self, cam: CameraConfig) -> tuple[CameraWorker, CameraModel | None]:
+        clock = ClockGuard(tolerance_s=self.settings.clock.jump_tolerance_s, name=f"camera {cam.id}: ")
+        source, problem = None, "no source configured" if cam.source is None else ""
+        if cam.source is not None:
+            try:
+                source = open_source(cam.id, cam.source, self.site.resolve, None, self.site.root / "site.yaml")
+            except (OSError, ValueError) as exc:
+                log.error("%s", exc)
+                problem = str(exc)
+        worker = CameraWorker(cam.id, source, clock, problem)
+        geom, where = _geometry(self.site, cam, source)
+        if geom is None:
+            worker.problems["calibration"] = where
+            return worker, None
+        model = camera_model(cam.id, geom, cam.roi_enu_m, self.site.enu, where)  # type: ignore[arg-type]
+        if source is not None and getattr(source, "expected_hw", ()) is None:
+            source.expected_hw = model.frame_hw  # type: ignore[attr-defined]  # frames of another size break the calibration
+        if self.settings.alignment.enabled:
+            try:
+                worker.aligner = build_aligner(self.site, cam, geom, source, self.data_root, self.settings.alignment.interval_s)
+            except (OSError, ValueError, ConfigError) as exc:
+                worker.problems["alignment"] = f"alignment off: {exc}"
+                log.error("camera %s: alignment off: %s", cam.id, exc)
+        return worker, model
+
+    # -- running ---------------------------------------------------------------------------------
 
     def run(self, stop: threading.Event) -> None:
+        from msight_edge_perception.uplink import Uplink, UplinkSettings
+
         with open_session(self.settings.zenoh) as session:
-            status_pubs = {w.camera_id: session.declare_publisher(keys.camera_status(self.site.id, w.camera_id))
-                           for w in self.workers}  # fmt: skip
-            for w in self.workers:
+            vehicles = session.declare_publisher(keys.vehicles(self.site.id), express=True)
+            status_pubs = {cid: session.declare_publisher(keys.camera_status(self.site.id, cid)) for cid in self.workers}
+            uplink = None
+            if self.settings.gateway is not None:
+                g = self.settings.gateway
+                uplink = Uplink(UplinkSettings(url=g.url, api_key=g.api_key, spool_dir=g.spool_dir,
+                                               max_queue_bytes=max(64 * 1024, int(g.spool_max_mb * 2**20))), site=self.site.id)  # fmt: skip
+                uplink.start()
+            for w in self.workers.values():
+                w.on_frame = self._notify
                 w.start(stop)
+            threads = [threading.Thread(target=self._status_loop, args=(stop, status_pubs), name="status", daemon=True),
+                       threading.Thread(target=self._alignment_loop, args=(stop,), name="alignment", daemon=True)]  # fmt: skip
+            for t in threads:
+                t.start()
             presence = declare_presence(session, scope=self.site.id, service="edge-perception", version=__version__)
-            log.info("edge-perception running for site %s with cameras %s", self.site.id, [w.camera_id for w in self.workers])
+            log.info("edge-perception running: %s at %.2f Hz", keys.vehicles(self.site.id), self.settings.cycle_hz)
             try:
-                while not stop.wait(self.settings.status_period_s):
-                    for w in self.workers:
-                        status_pubs[w.camera_id].put(w.status(self.site.id, self.settings.camera_timeout_s).to_wire())
+                self._cycle_loop(stop, lambda vl: self._publish(vehicles, uplink, vl))
             finally:
                 presence.undeclare()
+                stop.set()
+                with self._cond:
+                    self._cond.notify_all()
+                for t in threads:
+                    t.join(timeout=2.0)
+                if uplink is not None:
+                    uplink.close()
+
+    def _notify(self) -> None:
+        with self._cond:
+            self._cond.notify_all()
+
+    def _publish(self, publisher, uplink, vl: VehicleList) -> None:  # noqa: ANN001
+        publisher.put(vl.to_wire())
+        self.counters.published += 1
+        if uplink is not None:
+            uplink.submit(vl)
+
+    def _cycle_loop(self, stop: threading.Event, publish: Callable[[VehicleList], None]) -> None:
+        period = 1.0 / self.settings.cycle_hz
+        next_due = time.monotonic()
+        while not stop.is_set():
+            stop.wait(max(0.0, next_due - time.monotonic()))
+            if stop.is_set():
+                return
+            try:
+                out = self.cycle(stop)
+                publish(out.vehicle_list)
+            except Exception as exc:  # one bad cycle must not end the service: log, count, go on
+                self.counters.cycle_errors += 1
+                self.counters.last_error = str(exc)[:300]
+                log.exception("cycle failed")
+            next_due += period
+            if next_due < time.monotonic() - period:
+                self.counters.overruns += 1
+                next_due = time.monotonic()
+
+    def cycle(self, stop: threading.Event | None = None) -> CycleOutput:
+        """One cycle: gather a frame set, run the pipeline, note per-camera detector faults."""
+        frames = self.gather(self.clock_ns(), stop)
+        alignments = {c: self.workers[c].aligner.current() for c in frames if self.workers[c].aligner is not None}
+        out = self.pipeline.step(frames, self._seq, alignments)
+        self._seq += 1
+        now = self.clock_ns()
+        for cam, res in out.detections.items():
+            self.workers[cam].note_detection(res.error, now)
+        for cam, f in frames.items():
+            self.workers[cam].last_used_index = f.index
+        self.counters.cycles += 1
+        for k, v in out.stages_ms.items():
+            self.counters.stage_totals_ms[k] = self.counters.stage_totals_ms.get(k, 0.0) + v
+        return out
+
+    def gather(self, tick_ns: int, stop: threading.Event | None = None) -> dict[str, Frame]:
+        """Each live camera's frame for this cycle: wait (bounded) for frames arriving after the tick,
+        then per camera the frame closest in capture time to the newest; stale or skewed ones drop out."""
+        c = self.settings.clock
+        live = [w for w in self.workers.values() if w.is_live(tick_ns, self.settings.camera_timeout_s)]
+        deadline = time.monotonic() + c.max_set_wait_s
+        with self._cond:
+            while not all(w.has_frame_after(tick_ns) for w in live) and not (stop is not None and stop.is_set()):
+                remaining = deadline - time.monotonic()
+                if remaining <= 0:
+                    break
+                self._cond.wait(remaining)
+        rings = {w.camera_id: [f for f in w.frames() if f.index > w.last_used_index] for w in live}
+        rings = {cid: r for cid, r in rings.items() if r}
+        if not rings:
+            return {}
+        ref = max(r[-1].capture_ns for r in rings.values())
+        chosen = {}
+        for cid, ring in rings.items():
+            best = min(ring, key=lambda f: abs(f.capture_ns - ref))
+            if abs(best.capture_ns - ref) <= c.max_skew_s * NS_PER_S:
+                chosen[cid] = best
+            else:
+                self.counters.frames_dropped_skew += 1
+        return chosen
+
+    def _status_loop(self, stop: threading.Event, pubs: dict) -> None:
+        recent_s = max(10.0, 5 * self.settings.status_period_s)
+        while not stop.wait(self.settings.status_period_s):
+            for cid, w in self.workers.items():
+                try:
+                    pubs[cid].put(w.status(self.site.id, self.settings.camera_timeout_s, recent_s).to_wire())
+                except Exception:  # a status that fails to build or send is logged, the loop goes on
+                    log.exception("camera %s: status failed", cid)
+
+    def _alignment_loop(self, stop: threading.Event) -> None:
+        """Updates every camera's alignment in turn: first soon after start, then every interval_s."""
+        started = time.monotonic()
+        last: dict[str, float] = {}
+        first_after = self.settings.alignment.first_update_after_s
+        while not stop.wait(1.0):
+            for cid, w in self.workers.items():
+                if w.aligner is None or stop.is_set():
+                    continue
+                now = time.monotonic()
+                due = (cid not in last and now - started >= first_after and w.counters.frames_in > 0) or (
+                    cid in last and now - last[cid] >= w.aligner.cfg.interval_s)
+                if not due:
+                    continue
+                last[cid] = now
+                try:
+                    w.aligner.update_now()
+                except Exception:  # the aligner keeps its previous transform; the thread goes on
+                    log.exception("camera %s: alignment update failed", cid)

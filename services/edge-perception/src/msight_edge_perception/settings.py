@@ -1,24 +1,79 @@
-"""Settings of the edge-perception service (one YAML file, see docs/helpers/service-configs.md)."""
+"""Settings of the edge-perception service (one YAML file, see docs/helpers/service-configs.md).
+
+``msight up`` writes ``site``, ``zenoh`` and ``gateway``; every other block has defaults, so that
+file alone runs the whole pipeline (shipped detector and predictor, the site's calibrations).
+"""
 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
-
-from pydantic import BaseModel, ConfigDict, Field
+from typing import Annotated, Literal
 
 from msight_shared.config_errors import load_yaml_model
 from msight_shared.zenoh_config import ZenohSettings
+from pydantic import BaseModel, ConfigDict, Field
 
 
 class GatewayUplink(BaseModel):
     """Where the lists are pushed to the cloud (store-and-forward); absent = roadside only."""
 
     model_config = ConfigDict(extra="forbid")
-    url: str
+    url: str = Field(pattern=r"^https?://[^/]+")
     api_key: str = Field(min_length=16)
     spool_dir: Path
+    # Bound of the on-disk queue while the gateway is unreachable; past it the oldest lists go.
     spool_max_mb: Annotated[float, Field(gt=0)] = 256.0
+
+
+class DetectorBlock(BaseModel):
+    """The detector (``detection.detector.DetectorSettings`` without the required model path)."""
+
+    model_config = ConfigDict(extra="forbid")
+    model_path: Path | None = None  # default: the model shipped in msight_edge_perception/models
+    # Below this score a box is dropped: higher = fewer false alarms, more misses.
+    confidence_threshold: Annotated[float, Field(ge=0.0, le=1.0)] = 0.3
+    nms_iou_threshold: Annotated[float, Field(gt=0.0, le=1.0)] = 0.45
+    # onnxruntime threads: 2 uses both cores of the edge box for the one big call per cycle.
+    num_threads: Annotated[int, Field(ge=1, le=64)] = 2
+
+
+class PredictorBlock(BaseModel):
+    """Trajectory predictor in the tracker's association loop and in the published lists."""
+
+    model_config = ConfigDict(extra="forbid")
+    # transformer: the ONNX model (falls back to ctrv when the file is missing); cv / ctrv: kinematic.
+    kind: Literal["transformer", "ctrv", "cv"] = "transformer"
+    model_path: Path | None = None  # default: the model shipped in msight_edge_perception/models
+    num_threads: Annotated[int, Field(ge=1, le=8)] = 1
+
+
+class FusionBlock(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    # How far past its region a camera still contributes (more overlap to merge, but far detections).
+    margin_m: Annotated[float, Field(ge=0.0, le=30.0)] = 4.0
+    # Largest distance between two cameras' estimates of one vehicle (fewer doubles vs merged neighbours).
+    gate_m: Annotated[float, Field(gt=0.0, le=10.0)] = 2.5
+
+
+class AlignmentBlock(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    enabled: bool = True
+    # Seconds between updates per camera (None: the camera's alignment file, default 30 s).
+    interval_s: Annotated[float, Field(gt=0.0, le=3600.0)] | None = None
+    # First update as soon as this many frames were buffered (sooner = less time on the identity).
+    first_update_after_s: Annotated[float, Field(ge=0.0, le=600.0)] = 10.0
+
+
+class ClockBlock(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    # A capture clock that moves by more than this against arrival is a jump (see sources.ClockGuard).
+    jump_tolerance_s: Annotated[float, Field(gt=0.0, le=3600.0)] = 1.0
+    # Frames of one cycle further apart than this (capture time) are not fused together.
+    max_skew_s: Annotated[float, Field(gt=0.0, le=5.0)] = 0.25
+    # How long a cycle waits for each live camera's next frame (then goes on without the late ones).
+    max_set_wait_s: Annotated[float, Field(ge=0.0, le=5.0)] = 0.3
+    # A longer gap between cycles (all cameras out) resets the tracker instead of coasting on.
+    tracker_reset_gap_s: Annotated[float, Field(gt=0.0, le=60.0)] = 3.0
 
 
 class EdgeSettings(BaseModel):
@@ -32,6 +87,13 @@ class EdgeSettings(BaseModel):
     camera_timeout_s: Annotated[float, Field(gt=0.0, le=300.0)] = 3.0
     # Vehicle list rate (the paper runs at 2.5 Hz).
     cycle_hz: Annotated[float, Field(gt=0.0, le=30.0)] = 2.5
+    # Real-footage folder the calibration files' reference images are relative to (default ../shared/real-site).
+    data_root: Path | None = None
+    detector: DetectorBlock = Field(default_factory=DetectorBlock)
+    predictor: PredictorBlock = Field(default_factory=PredictorBlock)
+    fusion: FusionBlock = Field(default_factory=FusionBlock)
+    alignment: AlignmentBlock = Field(default_factory=AlignmentBlock)
+    clock: ClockBlock = Field(default_factory=ClockBlock)
 
 
 def load_settings(path: Path) -> EdgeSettings:

@@ -1,7 +1,21 @@
-"""Camera sources: recorded folders of frames, video files and network streams (through OpenCV).
+"""Camera sources: recorded folders of frames, video files, network streams (OpenCV), the twin.
 
-A source yields decoded frames with their capture time; a frame that cannot be decoded or has
-the wrong size is skipped and counted, never raised to the caller.
+A source yields decoded frames with their capture time; a frame that cannot be decoded, is cut
+short or has the wrong size is skipped and counted, never raised to the caller. A stream that
+breaks is reopened with a capped back-off. ``ClockGuard`` checks each camera's capture clock
+against the arrival clock, so a clock jump is reported and corrected instead of reaching the
+tracker.
+
+Source kinds (``msight_shared.site.StreamSource.kind``):
+
+* ``folder``: ``uri`` a folder of images, replayed in name order at ``fps`` (looping if asked);
+  capture times come from the names (``2023-12-19_11-00-00-034395.jpg``) and are continued
+  across loops, so a looping replay looks like one continuous stream.
+* ``video``: ``uri`` a video file, paced at ``fps``; capture time = arrival time.
+* ``url``: ``uri`` an RTSP/HTTP(S) stream through OpenCV's FFmpeg backend, read as fast as it
+  comes (the worker keeps the newest frames); reconnects after failures.
+* ``twin``: the digital twin rendered live (``msight-sim`` must be installed); ``uri`` is
+  ``seed=N[,start=S][,calibration=auto|plausible][,drift_days=D]``.
 """
 
 from __future__ import annotations
@@ -10,12 +24,13 @@ import logging
 import re
 import threading
 import time
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
-from datetime import datetime, timezone
+from datetime import UTC, datetime, timedelta
 from pathlib import Path
+from typing import Protocol
 
 import numpy as np
-
 from msight_shared.site import StreamSource
 
 log = logging.getLogger(__name__)
@@ -23,6 +38,15 @@ log = logging.getLogger(__name__)
 IMAGE_SUFFIXES = {".jpg", ".jpeg", ".png", ".bmp"}
 # Recorded footage names frames by capture time, e.g. 2023-12-19_11-00-00-034395.jpg.
 _STAMP = re.compile(r"(\d{4})-(\d{2})-(\d{2})_(\d{2})-(\d{2})-(\d{2})-(\d{6})")
+NS_PER_S = 1_000_000_000
+
+
+_EPOCH = datetime(1970, 1, 1, tzinfo=UTC)
+
+
+def utc_ns(when: datetime) -> int:
+    """Nanoseconds since the epoch of an aware datetime, exactly (no float rounding of microseconds)."""
+    return (when - _EPOCH) // timedelta(microseconds=1) * 1000
 
 
 def capture_time_from_name(name: str) -> int | None:
@@ -32,7 +56,7 @@ def capture_time_from_name(name: str) -> int | None:
         return None
     y, mo, d, h, mi, s, us = map(int, m.groups())
     try:
-        return int(datetime(y, mo, d, h, mi, s, us, tzinfo=timezone.utc).timestamp() * 1e9)
+        return utc_ns(datetime(y, mo, d, h, mi, s, us, tzinfo=UTC))
     except ValueError:
         return None
 
@@ -50,27 +74,77 @@ class Frame:
 class SourceCounters:
     frames_in: int = 0
     frames_skipped: int = 0
+    reconnects: int = 0
     last_frame_ns: int | None = None
     last_error: str = ""
+    last_error_ns: int | None = None
     lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
+
+    def skipped(self, reason: str) -> None:
+        with self.lock:
+            self.frames_skipped += 1
+            self.last_error = reason[:300]
+            self.last_error_ns = time.time_ns()
+
+    def delivered(self, now_ns: int) -> None:
+        with self.lock:
+            self.frames_in += 1
+            self.last_frame_ns = now_ns
+
+
+class Source(Protocol):
+    camera_id: str
+    counters: SourceCounters
+
+    def frames(self, stop: threading.Event) -> Iterator[Frame]: ...
 
 
 def decode_frame(data: bytes, expected_hw: tuple[int, int] | None) -> np.ndarray:
-    """Decode an encoded image; ValueError when empty, corrupt or of the wrong size."""
+    """Decode an encoded image; ValueError when empty, corrupt, cut short or of the wrong size."""
     import cv2
 
     if not data:
         raise ValueError("empty frame")
+    if data[:2] == b"\xff\xd8" and b"\xff\xd9" not in data[-64:]:
+        # libjpeg decodes a truncated file with a grey bottom and only a warning: refuse it here.
+        raise ValueError("truncated JPEG (no end-of-image marker)")
     img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
     if img is None:
         raise ValueError("frame could not be decoded")
-    if expected_hw is not None and img.shape[:2] != expected_hw:
-        raise ValueError(f"frame is {img.shape[1]}x{img.shape[0]}, expected {expected_hw[1]}x{expected_hw[0]}")
+    check_frame(img, expected_hw)
     return img
 
 
+def check_frame(img: np.ndarray, expected_hw: tuple[int, int] | None) -> None:
+    """ValueError unless ``img`` is a (H, W, 3) uint8 image of the expected size."""
+    if img.ndim != 3 or img.shape[2] != 3 or img.dtype != np.uint8:
+        raise ValueError(f"frame must be (H, W, 3) uint8, got {img.shape} {img.dtype}")
+    if expected_hw is not None and img.shape[:2] != tuple(expected_hw):
+        raise ValueError(f"frame is {img.shape[1]}x{img.shape[0]}, expected {expected_hw[1]}x{expected_hw[0]}")
+
+
+class _Pacer:
+    """Sleeps so that successive frames are ``1 / fps`` apart (without drifting, without bursts)."""
+
+    def __init__(self, fps: float) -> None:
+        self.period = 1.0 / fps
+        self.next_t = time.monotonic()
+
+    def wait(self, stop: threading.Event) -> None:
+        self.next_t += self.period
+        now = time.monotonic()
+        if self.next_t < now - self.period:  # fell behind (slow disk, CPU): do not burst to catch up
+            self.next_t = now
+        stop.wait(max(0.0, self.next_t - now))
+
+
 class FolderSource:
-    """Replays a folder of frames in name order at ``fps`` (looping if asked), like a live camera."""
+    """Replays a folder of frames in name order at ``fps`` (looping if asked), like a live camera.
+
+    The file list is read once; a file (or the whole folder) that disappears later is counted as a
+    skipped frame each time it is due, so the camera turns ``down`` in its status and comes back
+    by itself when the files do.
+    """
 
     def __init__(self, camera_id: str, folder: Path, fps: float, loop: bool = True,
                  expected_hw: tuple[int, int] | None = None) -> None:  # fmt: skip
@@ -79,35 +153,324 @@ class FolderSource:
         if not self.files:
             raise FileNotFoundError(f"camera {camera_id}: no frames in {folder}")
         self.counters = SourceCounters()
+        stamps = [capture_time_from_name(p.name) for p in self.files]
+        self._stamps = stamps if all(s is not None for s in stamps) else None
+        # One loop of the replay lasts from the first stamp to one recorded period past the last.
+        self._loop_ns = 0
+        if self._stamps is not None:
+            steps = np.diff(np.asarray(self._stamps, dtype=np.int64))
+            period = int(np.median(steps)) if len(steps) and np.median(steps) > 0 else int(NS_PER_S / fps)
+            self._loop_ns = int(self._stamps[-1] - self._stamps[0]) + period
 
-    def frames(self, stop: threading.Event):  # -> Iterator[Frame]
+    def capture_ns(self, index: int, now_ns: int) -> int:
+        """The name's stamp, continued across loops; the arrival time when names carry none."""
+        if self._stamps is None:
+            return now_ns
+        n = len(self.files)
+        return int(self._stamps[index % n]) + (index // n) * self._loop_ns
+
+    def frames(self, stop: threading.Event) -> Iterator[Frame]:
         """Yield frames paced at ``fps`` until ``stop`` is set (or the folder ends without loop)."""
-        period = 1.0 / self.fps
-        index, next_t = 0, time.monotonic()
+        pacer = _Pacer(self.fps)
+        index = 0
         while not stop.is_set():
             path = self.files[index % len(self.files)]
             try:
-                img = decode_frame(path.read_bytes(), self.expected_hw)
+                data = path.read_bytes()
+                now = time.time_ns()  # the frame is "in" when its bytes are: decoding is our work
+                img = decode_frame(data, self.expected_hw)
             except (OSError, ValueError) as exc:
-                with self.counters.lock:
-                    self.counters.frames_skipped += 1
-                    self.counters.last_error = f"{path.name}: {exc}"
+                self.counters.skipped(f"{path.name}: {exc}")
                 log.warning("camera %s: skipped %s: %s", self.camera_id, path.name, exc)
             else:
-                now = time.time_ns()
-                with self.counters.lock:
-                    self.counters.frames_in += 1
-                    self.counters.last_frame_ns = now
-                yield Frame(self.camera_id, img, capture_time_from_name(path.name) or now, now, index)
+                self.counters.delivered(now)
+                yield Frame(self.camera_id, img, self.capture_ns(index, now), now, index)
             index += 1
             if index >= len(self.files) and not self.loop:
                 return
-            next_t += period
-            stop.wait(max(0.0, next_t - time.monotonic()))
+            pacer.wait(stop)
 
 
-def open_source(camera_id: str, spec: StreamSource, resolve, expected_hw: tuple[int, int] | None = None):  # noqa: ANN001
-    """Build the source a site file describes (``resolve`` makes its paths absolute)."""
+class _CaptureSource:
+    """Shared loop of the OpenCV sources: open, read, validate, reopen with back-off."""
+
+    reopen_initial_s = 0.5
+    reopen_max_s = 10.0
+
+    def __init__(self, camera_id: str, uri: str, fps: float, expected_hw: tuple[int, int] | None) -> None:
+        self.camera_id, self.uri, self.fps, self.expected_hw = camera_id, uri, fps, expected_hw
+        self.counters = SourceCounters()
+
+    def _open(self):  # noqa: ANN202 - cv2.VideoCapture
+        import cv2
+
+        cap = cv2.VideoCapture(self.uri, cv2.CAP_FFMPEG)
+        if not cap.isOpened():
+            cap.release()
+            raise OSError(f"cannot open {self._safe_uri()}")
+        return cap
+
+    def _safe_uri(self) -> str:
+        """The URI without credentials (rtsp://user:pass@host -> rtsp://***@host) for logs and status."""
+        return re.sub(r"//[^/@]*@", "//***@", self.uri)
+
+    def _end_of_stream(self, cap) -> bool:  # noqa: ANN001
+        """Called when a read fails; True = reopen. Subclasses decide (a file may loop)."""
+        return True
+
+    def _pace(self, pacer: _Pacer, stop: threading.Event) -> None:
+        pacer.wait(stop)
+
+    def frames(self, stop: threading.Event) -> Iterator[Frame]:
+        backoff = self.reopen_initial_s
+        index = 0
+        pacer = _Pacer(self.fps)
+        while not stop.is_set():
+            try:
+                cap = self._open()
+            except OSError as exc:
+                self.counters.skipped(str(exc))
+                log.warning("camera %s: %s; retrying in %.1f s", self.camera_id, exc, backoff)
+                stop.wait(backoff)
+                backoff = min(backoff * 2.0, self.reopen_max_s)
+                continue
+            try:
+                while not stop.is_set():
+                    ok, img = cap.read()
+                    if not ok or img is None:
+                        if self._end_of_stream(cap):
+                            self.counters.skipped(f"{self._safe_uri()}: read failed, reopening")
+                            with self.counters.lock:
+                                self.counters.reconnects += 1
+                            break
+                        continue
+                    try:
+                        check_frame(img, self.expected_hw)
+                    except ValueError as exc:
+                        self.counters.skipped(str(exc))
+                        continue
+                    backoff = self.reopen_initial_s
+                    now = time.time_ns()
+                    self.counters.delivered(now)
+                    yield Frame(self.camera_id, img, now, now, index)
+                    index += 1
+                    self._pace(pacer, stop)
+            finally:
+                cap.release()
+            stop.wait(backoff)
+            backoff = min(backoff * 2.0, self.reopen_max_s)
+
+
+class VideoSource(_CaptureSource):
+    """A video file, paced at ``fps``, looping from the start when ``loop``."""
+
+    def __init__(self, camera_id: str, path: Path, fps: float, loop: bool = True,
+                 expected_hw: tuple[int, int] | None = None) -> None:  # fmt: skip
+        if not path.is_file():
+            raise FileNotFoundError(f"camera {camera_id}: no video file {path}")
+        super().__init__(camera_id, str(path), fps, expected_hw)
+        self.loop = loop
+        self._ended = False
+
+    def _end_of_stream(self, cap) -> bool:  # noqa: ANN001
+        import cv2
+
+        if self.loop and cap.set(cv2.CAP_PROP_POS_FRAMES, 0):
+            return False
+        return True
+
+    def frames(self, stop: threading.Event) -> Iterator[Frame]:
+        if not self.loop:
+            yield from self._once(stop)
+            return
+        yield from super().frames(stop)
+
+    def _once(self, stop: threading.Event) -> Iterator[Frame]:
+        cap = self._open()
+        pacer = _Pacer(self.fps)
+        index = 0
+        try:
+            while not stop.is_set():
+                ok, img = cap.read()
+                if not ok or img is None:
+                    return
+                try:
+                    check_frame(img, self.expected_hw)
+                except ValueError as exc:
+                    self.counters.skipped(str(exc))
+                    continue
+                now = time.time_ns()
+                self.counters.delivered(now)
+                yield Frame(self.camera_id, img, now, now, index)
+                index += 1
+                pacer.wait(stop)
+        finally:
+            cap.release()
+
+
+class UrlSource(_CaptureSource):
+    """An RTSP/HTTP stream; frames are taken as they come (the camera sets the pace)."""
+
+    def _pace(self, pacer: _Pacer, stop: threading.Event) -> None:
+        return None
+
+
+@dataclass(frozen=True)
+class TwinSpec:
+    seed: int
+    start_s: float = 0.0
+    calibration: str = "auto"
+    drift_days: float = 0.0
+
+    @classmethod
+    def parse(cls, uri: str) -> TwinSpec:
+        """``seed=N[,start=S][,calibration=auto|plausible][,drift_days=D]``; ValueError names the problem."""
+        fields: dict[str, str] = {}
+        for part in uri.split(","):
+            key, sep, value = part.strip().partition("=")
+            if not sep or key not in ("seed", "start", "calibration", "drift_days"):
+                raise ValueError(f"twin source {uri!r}: expected seed=N[,start=S][,calibration=auto|plausible][,drift_days=D]")
+            fields[key] = value.strip()
+        if "seed" not in fields:
+            raise ValueError(f"twin source {uri!r}: seed=N is required")
+        spec = cls(int(fields["seed"]), float(fields.get("start", 0.0)), fields.get("calibration", "auto"),
+                   float(fields.get("drift_days", 0.0)))  # fmt: skip
+        if spec.calibration not in ("auto", "plausible"):
+            raise ValueError(f"twin source {uri!r}: calibration must be auto or plausible")
+        return spec
+
+
+class TwinSource:
+    """The digital twin's view of one camera, rendered live at ``fps`` (frames as ``msight sim render``).
+
+    ``geometry()`` is the camera model the twin renders with (the localizer should use it) and
+    ``standard_image()`` the view at the calibration instant (the alignment reference).
+    """
+
+    def __init__(self, camera_id: str, site_yaml: Path, spec: StreamSource) -> None:
+        try:
+            from msight_sim.scene import Scene
+        except ImportError as exc:
+            raise FileNotFoundError(f"camera {camera_id}: the twin source needs msight-sim installed ({exc})") from exc
+        self.camera_id, self.fps, self.loop = camera_id, spec.fps, spec.loop
+        self.spec = TwinSpec.parse(spec.uri)
+        self.scene = Scene.open(site_yaml, self.spec.seed, camera_ids=[camera_id], calibration=self.spec.calibration)
+        self.counters = SourceCounters()
+
+    def geometry(self):  # noqa: ANN201 - msight_shared.camera.FisheyeCamera
+        return self.scene.rig[self.camera_id].geometry
+
+    def standard_image(self) -> np.ndarray:
+        from msight_sim.cameras import CALIBRATION_UTC
+
+        r = self.scene.renderer(self.camera_id, CALIBRATION_UTC, drift_days_override=0.0)
+        img, _ = r.render(self.scene.recording.state_at(0.0), np.random.default_rng([self.spec.seed, 99]), truth=False)
+        return img
+
+    def frames(self, stop: threading.Event) -> Iterator[Frame]:
+        from msight_sim.streams import CAMERA_CLOCK_OFFSET_MS
+
+        rec = self.scene.recording
+        span = rec.duration_s - self.spec.start_s
+        t0_utc = self.scene.clock(self.spec.start_s)
+        renderer = self.scene.renderer(self.camera_id, t0_utc, drift_days_override=self.spec.drift_days)
+        offset = timedelta(milliseconds=CAMERA_CLOCK_OFFSET_MS.get(self.camera_id, 0.0))
+        pacer = _Pacer(self.fps)
+        index = 0
+        while not stop.is_set():
+            loop, k = divmod(index, max(1, int(span * self.fps)))
+            if loop and not self.loop:
+                return
+            t = self.spec.start_s + k / self.fps
+            img, _ = renderer.render(rec.state_at(t), np.random.default_rng([self.spec.seed, index]), truth=False)
+            now = time.time_ns()
+            when = self.scene.clock(t) + offset + timedelta(seconds=loop * span)
+            self.counters.delivered(now)
+            yield Frame(self.camera_id, img, utc_ns(when), now, index)
+            index += 1
+            pacer.wait(stop)
+
+
+# -- clock guard -----------------------------------------------------------------------------------
+
+
+@dataclass
+class ClockGuard:
+    """Checks a camera's capture clock against this process's arrival clock.
+
+    The offset ``capture - arrival`` of a healthy camera is constant up to jitter (recorded
+    footage: years, a live camera: milliseconds). A frame whose offset moves by more than
+    ``tolerance_s`` from the tracked offset (or whose capture time does not increase) is a clock
+    jump: it is counted, said in the status, and its capture time is replaced by ``arrival +
+    offset``. When ``rebase_after`` frames in a row agree on a new offset (the camera's clock was
+    set), it is adopted. ``follow`` is the share of each frame's deviation the tracked offset
+    follows: it absorbs slow drift (a replay a little faster than recorded), not jumps.
+    Raising ``tolerance_s`` hides small jumps; lowering it flags jitter of a loaded machine.
+    """
+
+    tolerance_s: float = 1.0
+    rebase_after: int = 10
+    follow: float = 1.0 / 16.0
+    jumps: int = 0
+    message: str = ""
+    message_ns: int | None = None
+    name: str = ""  # prefix of the messages, e.g. "camera NE: "
+    _offset_ns: float | None = None
+    _last_raw_ns: int | None = None
+    _last_out_ns: int | None = None
+    _pending: list[int] = field(default_factory=list)
+
+    def correct(self, capture_ns: int, arrival_ns: int, now_ns: Callable[[], int] = time.time_ns) -> int:
+        """The capture time to use for this frame (``capture_ns`` itself unless the clock jumped)."""
+        offset = capture_ns - arrival_ns
+        if self._offset_ns is None:
+            self._offset_ns = float(offset)
+        dev = offset - self._offset_ns
+        increasing = self._last_raw_ns is None or capture_ns > self._last_raw_ns
+        if abs(dev) <= self.tolerance_s * NS_PER_S and increasing:
+            self._offset_ns += self.follow * dev
+            self._pending.clear()
+            self._last_raw_ns = capture_ns
+            return self._emit(capture_ns)
+        self.jumps += 1
+        if self._pending and abs(offset - self._pending[-1]) > self.tolerance_s * NS_PER_S:
+            self._pending.clear()  # only a run of frames that agree with each other can re-base
+        self._pending.append(offset)
+        if len(self._pending) >= self.rebase_after:
+            self._offset_ns = float(np.median(self._pending))
+            self.message = f"{self.name}capture clock re-based by {dev / NS_PER_S:+.3f} s after {len(self._pending)} consistent frames"
+            self._pending.clear()
+            self._last_raw_ns = capture_ns
+        else:
+            self.message = f"{self.name}capture clock jumped by {dev / NS_PER_S:+.3f} s; using arrival time instead"
+        self.message_ns = now_ns()
+        log.warning("%s", self.message)
+        return self._emit(int(arrival_ns + self._offset_ns))
+
+    def _emit(self, t_ns: int) -> int:
+        """Corrected times strictly increase, whatever the camera sent."""
+        if self._last_out_ns is not None and t_ns <= self._last_out_ns:
+            t_ns = self._last_out_ns + 1
+        self._last_out_ns = t_ns
+        return t_ns
+
+
+def open_source(camera_id: str, spec: StreamSource, resolve: Callable[[str], Path],
+                expected_hw: tuple[int, int] | None = None, site_yaml: Path | None = None) -> Source:  # fmt: skip
+    """Build the source a site file describes (``resolve`` makes its paths absolute).
+
+    Raises FileNotFoundError / ValueError with a message naming the camera when it cannot be built.
+    """
     if spec.kind == "folder":
         return FolderSource(camera_id, resolve(spec.uri), spec.fps, spec.loop, expected_hw)
-    raise NotImplementedError(f"camera {camera_id}: source kind {spec.kind!r} is not supported yet")
+    if spec.kind == "video":
+        return VideoSource(camera_id, resolve(spec.uri), spec.fps, spec.loop, expected_hw)
+    if spec.kind == "url":
+        if not re.match(r"^(rtsp|rtsps|http|https)://", spec.uri):
+            raise ValueError(f"camera {camera_id}: url source must start with rtsp:// or http(s)://, got {spec.uri!r}")
+        return UrlSource(camera_id, spec.uri, spec.fps, expected_hw)
+    if spec.kind == "twin":
+        if site_yaml is None:
+            raise ValueError(f"camera {camera_id}: a twin source needs the site file")
+        return TwinSource(camera_id, site_yaml, spec)
+    raise ValueError(f"camera {camera_id}: source kind {spec.kind!r} is not supported")

@@ -1,0 +1,339 @@
+"""One perception cycle: the cameras' frames -> detections -> ground positions -> fusion -> tracks
++ predictions -> one ``VehicleList`` with its per-stage times (paper: Perception Algorithm).
+
+Contract of ``Pipeline.step(frames, seq)``: call it once per cycle from one thread, with the frame
+each camera contributes to this cycle (cameras without a fresh frame are simply absent). It never
+raises on bad frames or missing cameras: a frame the detector refuses is skipped and counted by the
+detector, a camera without a calibration is not detected at all, and the tracker advances with
+whatever was seen (also nothing). Capture times that do not increase are bumped (and counted), a
+gap longer than ``reset_gap_s`` resets the tracker, so a clock jump can never crash the cycle.
+
+Regions of interest: with every configured camera present, each camera keeps its region from the
+site file (the paper's quarters). When some are missing (a camera down, or an evaluation subset
+such as NE + SW), the remaining cameras split the plane by nearest camera (a Voronoi partition of
+their ground positions, clipped to the site's extent), so a dead camera's quarter is covered by
+its neighbours as far as they can see, instead of being dropped.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Protocol
+
+import numpy as np
+from msight_shared.camera import CalibrationModel, FisheyeCamera
+from msight_shared.contracts import MAX_OBJECTS, VehicleList
+from msight_shared.geodesy import EnuFrame
+from numpy.typing import NDArray
+
+from msight_edge_perception.detection.detections import Detections
+from msight_edge_perception.detection.detector import FrameResult
+from msight_edge_perception.geometry.fusion import CameraDetections, FusedDetections, FusionSettings, fuse
+from msight_edge_perception.geometry.localize import CameraLocalizer
+from msight_edge_perception.sources import Frame
+from msight_edge_perception.tracking.detections import GroundDetections
+from msight_edge_perception.tracking.tracker import IdCounter, Tracker, TrackerConfig
+from msight_edge_perception.tracking.tracks import TrackSet
+
+log = logging.getLogger(__name__)
+FloatArray = NDArray[np.float64]
+NS_PER_MS = 1_000_000
+STAGES = ("detect", "localize", "fuse", "track", "predict", "encode")
+
+
+class FrameDetector(Protocol):
+    """What the pipeline needs of a detector (``OnnxDetector`` has it): one batched call per cycle."""
+
+    def detect_frames(self, frames: Mapping[str, object]) -> dict[str, FrameResult]: ...
+
+
+@dataclass(frozen=True)
+class CameraModel:
+    """One camera as the pipeline sees it: its localizer, ground position, region, and frame size."""
+
+    camera_id: str
+    localizer: CameraLocalizer
+    roi_enu_m: FloatArray  # (K, 2) site ENU polygon from the site file
+    source: str = ""  # where the geometry came from (calibration file, twin rig)
+
+    @property
+    def position_enu_m(self) -> FloatArray:
+        return np.asarray(self.localizer.camera.centre_enu_m[:2], dtype=np.float64)
+
+    @property
+    def frame_hw(self) -> tuple[int, int]:
+        w, h = self.localizer.camera.image_size_px
+        return int(h), int(w)
+
+
+# -- regions ---------------------------------------------------------------------------------------
+
+
+def _clip_half_plane(poly: FloatArray, normal: FloatArray, offset: float) -> FloatArray:
+    """Sutherland-Hodgman: the part of convex ``poly`` where ``p . normal <= offset``."""
+    out: list[FloatArray] = []
+    n = len(poly)
+    for i in range(n):
+        a, b = poly[i], poly[(i + 1) % n]
+        da, db = a @ normal - offset, b @ normal - offset
+        if da <= 0:
+            out.append(a)
+        if (da < 0 < db) or (db < 0 < da):
+            out.append(a + (b - a) * (da / (da - db)))
+    return np.array(out).reshape(-1, 2)
+
+
+def nearest_camera_regions(positions_enu_m: Mapping[str, FloatArray], extent_m: float) -> dict[str, FloatArray]:
+    """Voronoi cells of the cameras' ground positions inside the square of half-side ``extent_m``.
+
+    Each cell is where that camera is the nearest one: the natural hand-over for a camera subset.
+    """
+    square = np.array([[-extent_m, -extent_m], [extent_m, -extent_m], [extent_m, extent_m], [-extent_m, extent_m]], dtype=np.float64)
+    cells = {}
+    for cam, p in positions_enu_m.items():
+        cell = square
+        for other, q in positions_enu_m.items():
+            if other == cam or np.allclose(p, q):
+                continue
+            normal = np.asarray(q, float) - np.asarray(p, float)
+            cell = _clip_half_plane(cell, normal, float(normal @ (np.asarray(p, float) + np.asarray(q, float)) / 2.0))
+        cells[cam] = cell
+    return cells
+
+
+class RegionPlanner:
+    """Regions of interest for whichever subset of cameras delivered this cycle (cached per subset)."""
+
+    def __init__(self, cameras: Mapping[str, CameraModel], all_camera_ids: Sequence[str]) -> None:
+        self.cameras = dict(cameras)
+        self.all_ids = frozenset(all_camera_ids)
+        rois = [c.roi_enu_m for c in cameras.values()]
+        self.extent_m = float(max(np.abs(r).max() for r in rois)) if rois else 90.0
+        self._cache: dict[frozenset[str], dict[str, FloatArray]] = {}
+
+    def regions(self, present: Sequence[str]) -> dict[str, FloatArray]:
+        key = frozenset(present)
+        hit = self._cache.get(key)
+        if hit is None:
+            if key >= self.all_ids:
+                hit = {c: self.cameras[c].roi_enu_m for c in key}
+            else:
+                hit = nearest_camera_regions({c: self.cameras[c].position_enu_m for c in key}, self.extent_m)
+            self._cache[key] = hit
+        return hit
+
+
+# -- the cycle -------------------------------------------------------------------------------------
+
+
+class TimedPredictor:
+    """Wraps a ``MotionPredictor`` and adds up the time of its calls, so the predictor's share of
+    the tracker's time is reported as its own stage."""
+
+    def __init__(self, inner: object) -> None:
+        self.inner = inner
+        self.name = inner.name  # type: ignore[attr-defined]
+        self.n_past = inner.n_past  # type: ignore[attr-defined]
+        self.n_future = inner.n_future  # type: ignore[attr-defined]
+        self.dt_s = inner.dt_s  # type: ignore[attr-defined]
+        self.elapsed_ms = 0.0
+
+    def predict(self, past_enu_m: FloatArray) -> tuple[FloatArray, FloatArray]:
+        t0 = time.perf_counter()
+        try:
+            return self.inner.predict(past_enu_m)  # type: ignore[attr-defined]
+        finally:
+            self.elapsed_ms += (time.perf_counter() - t0) * 1e3
+
+
+@dataclass(frozen=True)
+class CycleOutput:
+    """Everything one cycle produced; ``vehicle_list`` is what goes on the wire."""
+
+    vehicle_list: VehicleList
+    tracks: TrackSet
+    fused: FusedDetections
+    per_camera: dict[str, CameraDetections]
+    detections: dict[str, FrameResult]
+    stages_ms: dict[str, float]
+    tracker_t_ns: int
+
+
+@dataclass
+class PipelineCounters:
+    cycles: int = 0
+    clock_bumps: int = 0  # cycles whose capture time did not increase (bumped by 1 ms)
+    tracker_resets: int = 0
+    objects_truncated: int = 0
+
+
+def _ms(t0: float, t1: float) -> float:
+    return max(0.0, (t1 - t0) * 1e3)
+
+
+@dataclass
+class Pipeline:
+    """See the module docstring. ``detector`` may be None (no model): frames are then not detected,
+    the lists stay empty and the service says why in the camera status."""
+
+    site_id: str
+    enu: EnuFrame
+    cameras: dict[str, CameraModel]
+    detector: FrameDetector | None
+    tracker: Tracker
+    fusion: FusionSettings = field(default_factory=FusionSettings)
+    all_camera_ids: Sequence[str] | None = None  # the site's full set (regions); default: ``cameras``
+    reset_gap_s: float = 3.0
+    clock_ns: Callable[[], int] = time.time_ns
+
+    def __post_init__(self) -> None:
+        self.regions = RegionPlanner(self.cameras, self.all_camera_ids or list(self.cameras))
+        self.counters = PipelineCounters()
+        self._last_t_ns: int | None = None
+        self._timed = self.tracker.predictor if isinstance(self.tracker.predictor, TimedPredictor) else None
+
+    def step(self, frames: Mapping[str, Frame], seq: int, alignments: Mapping[str, object | None] | None = None) -> CycleOutput:
+        """Detect on the frames of calibrated cameras, then ``step_detections``."""
+        usable = {c: f for c, f in frames.items() if c in self.cameras}
+        t0 = time.perf_counter()
+        results: dict[str, FrameResult] = {}
+        if self.detector is not None and usable:
+            results = self.detector.detect_frames({c: f.image_bgr for c, f in usable.items()})
+        detect_ms = _ms(t0, time.perf_counter())
+        return self.step_detections(usable, results, seq, detect_ms=detect_ms, alignments=alignments)
+
+    def step_detections(self, frames: Mapping[str, Frame], results: Mapping[str, FrameResult], seq: int,
+                        detect_ms: float = 0.0, alignments: Mapping[str, object | None] | None = None) -> CycleOutput:  # fmt: skip
+        """The rest of the cycle from per-camera detections (the evaluation replays cached ones).
+
+        ``frames`` give each camera's capture and arrival times; ``alignments`` each camera's
+        frame -> standard-image alignment (None or absent: none).
+        """
+        stages = {"detect": detect_ms}
+        t = time.perf_counter()
+        per_camera = self._localize(results, alignments or {})
+        t_loc = time.perf_counter()
+        present = sorted(per_camera)
+        fused = fuse(per_camera, self.regions.regions(present), self.fusion) if per_camera else _no_fused()
+        t_fuse = time.perf_counter()
+        capture_ns = min((f.capture_ns for f in frames.values()), default=None)
+        tracker_t = self._tracker_time(capture_ns)
+        if self._timed is not None:
+            self._timed.elapsed_ms = 0.0
+        tracks = self.tracker.update(GroundDetections.from_fused(fused) if len(fused) else GroundDetections.empty(), tracker_t)
+        t_track = time.perf_counter()
+        predict_ms = self._timed.elapsed_ms if self._timed is not None else 0.0
+        stages.update(localize=_ms(t, t_loc), fuse=_ms(t_loc, t_fuse), track=max(0.0, _ms(t_fuse, t_track) - predict_ms),
+                      predict=predict_ms)  # fmt: skip
+        vl = self._vehicle_list(tracks, frames, present, seq, capture_ns, stages, t_track)
+        self.counters.cycles += 1
+        return CycleOutput(vl, tracks, fused, per_camera, dict(results), vl.stages_ms or {}, tracker_t)
+
+    # -- stages ----------------------------------------------------------------------------------
+
+    def _localize(self, results: Mapping[str, FrameResult], alignments: Mapping[str, object | None]) -> dict[str, CameraDetections]:
+        out = {}
+        for cam, res in results.items():
+            if res.detections is None or cam not in self.cameras:
+                continue
+            out[cam] = localize_detections(self.cameras[cam].localizer, res.detections, alignments.get(cam))
+        return out
+
+    def _tracker_time(self, capture_ns: int | None) -> int:
+        """The tracker's clock: the cycle's capture time, forced to increase; a long gap resets."""
+        t = capture_ns if capture_ns is not None else self.clock_ns()
+        last = self._last_t_ns
+        if last is not None and t <= last:
+            self.counters.clock_bumps += 1
+            t = last + NS_PER_MS
+        elif last is not None and t - last > self.reset_gap_s * 1e9:
+            self.counters.tracker_resets += 1
+            log.info("tracker reset after a %.1f s gap", (t - last) / 1e9)
+            self.tracker.reset()
+        self._last_t_ns = t
+        return t
+
+    def _vehicle_list(self, tracks: TrackSet, frames: Mapping[str, Frame], present: list[str], seq: int,
+                      capture_ns: int | None, stages: dict[str, float], t_track: float) -> VehicleList:  # fmt: skip
+        objects = tracks.to_detected_objects(self.enu)
+        if len(objects) > MAX_OBJECTS:
+            self.counters.objects_truncated += len(objects) - MAX_OBJECTS
+            objects = objects[:MAX_OBJECTS]
+        done_ns = self.clock_ns()
+        publish_ns = self.clock_ns()
+        stages["encode"] = _ms(t_track, time.perf_counter())
+        newest_arrival = max((f.arrival_ns for f in frames.values()), default=None)
+        oldest_arrival = min((f.arrival_ns for f in frames.values()), default=None)
+        if newest_arrival is not None and oldest_arrival is not None:
+            stages["latency"] = max(0.0, (publish_ns - newest_arrival) / NS_PER_MS)
+            stages["frame_age"] = max(0.0, (publish_ns - oldest_arrival) / NS_PER_MS)
+        cap = capture_ns if capture_ns is not None else done_ns
+        cap = min(cap, done_ns)  # a camera clock ahead of ours must not break capture <= done
+        return VehicleList(site_id=self.site_id, seq=seq, capture_time_ns=max(cap, 0), perception_done_ns=done_ns,
+                           publish_time_ns=publish_ns, cameras=present, objects=objects,
+                           stages_ms={k: round(v, 3) for k, v in stages.items()})  # fmt: skip
+
+
+def localize_detections(localizer: CameraLocalizer, dets: Detections, alignment: object | None) -> CameraDetections:
+    """A camera's boxes -> ground points (box centre = bottom-face centre, the paper's convention)."""
+    if len(dets) == 0:
+        return CameraDetections.empty()
+    pts = localizer.pixels_to_enu(dets.bottom_center_xy().astype(np.float64), alignment)
+    return CameraDetections(pts.enu_m, pts.cov_enu_m2, dets.class_id.astype(np.int64), dets.confidence.astype(np.float64), pts.valid)
+
+
+def _no_fused() -> FusedDetections:
+    return FusedDetections(np.zeros((0, 2)), np.zeros((0, 3)), np.zeros(0, dtype=int), np.zeros(0), [])
+
+
+# -- building the parts ------------------------------------------------------------------------------
+
+
+def build_predictor(kind: str, model_path: Path | None = None, num_threads: int = 1) -> tuple[object, str]:
+    """The trajectory predictor by name, timed; falls back to CTRV (said in the second value) when
+    the transformer's file is missing or unreadable."""
+    from msight_edge_perception.tracking import DEFAULT_MODEL, ConstantTurnRate, ConstantVelocity, OnnxPredictor
+
+    if kind == "cv":
+        return TimedPredictor(ConstantVelocity()), "cv"
+    if kind == "ctrv":
+        return TimedPredictor(ConstantTurnRate()), "ctrv"
+    path = model_path or DEFAULT_MODEL
+    try:
+        return TimedPredictor(OnnxPredictor(path, intra_op_threads=num_threads)), f"transformer:{path.name}"
+    except (FileNotFoundError, ValueError, RuntimeError) as exc:  # onnxruntime raises RuntimeError subclasses
+        log.error("predictor %s unusable (%s): falling back to constant turn rate", path, exc)
+        return TimedPredictor(ConstantTurnRate()), f"ctrv (transformer unusable: {exc})"
+
+
+def build_tracker(kind: str = "transformer", model_path: Path | None = None, num_threads: int = 1,
+                  config: TrackerConfig | None = None) -> tuple[Tracker, str]:  # fmt: skip
+    """SORT with the predictor in the association loop (the paper's tracker)."""
+    predictor, name = build_predictor(kind, model_path, num_threads)
+    return Tracker(config or TrackerConfig(association="predictor"), predictor=predictor, id_counter=IdCounter()), name  # type: ignore[arg-type]
+
+
+def build_detector(model_path: Path | None, *, confidence: float = 0.3, nms_iou: float = 0.45,
+                   num_threads: int = 2) -> tuple[FrameDetector | None, str]:  # fmt: skip
+    """The ONNX detector, or (None, why) when the model is missing or does not fit the contract."""
+    from msight_edge_perception.detection.detector import DetectorSettings, ModelError, OnnxDetector
+    from msight_edge_perception.detection.evaluate import default_model_path
+
+    path = model_path or default_model_path()
+    try:
+        det = OnnxDetector(DetectorSettings(model_path=path, confidence_threshold=confidence, nms_iou_threshold=nms_iou,
+                                            num_threads=num_threads))  # fmt: skip
+    except ModelError as exc:
+        log.error("no detector: %s", exc)
+        return None, f"no detector: {exc}"
+    return det, f"onnx:{path.name}"
+
+
+def camera_model(camera_id: str, geometry: CalibrationModel | FisheyeCamera, roi_enu_m: Sequence[Sequence[float]],
+                 enu: EnuFrame, source: str = "") -> CameraModel:  # fmt: skip
+    """A camera for the pipeline from its calibration file (or the twin's camera model)."""
+    return CameraModel(camera_id, CameraLocalizer(geometry, enu=enu), np.asarray(roi_enu_m, dtype=np.float64), source)

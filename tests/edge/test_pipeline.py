@@ -1,0 +1,164 @@
+"""The perception cycle: regions for camera subsets, detections -> localized, fused, tracked lists."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
+import pytest
+from msight_edge_perception.detection.detections import Detections
+from msight_edge_perception.detection.detector import FrameResult
+from msight_edge_perception.geometry.fusion import points_in_polygon
+from msight_edge_perception.pipeline import (
+    STAGES,
+    Pipeline,
+    RegionPlanner,
+    build_tracker,
+    camera_model,
+    nearest_camera_regions,
+)
+from msight_edge_perception.sources import Frame
+from msight_shared.contracts import VehicleList
+from msight_shared.geodesy import EnuFrame
+
+cameras_mod = pytest.importorskip("msight_sim.cameras", reason="msight-sim provides the test camera models")
+ENU = EnuFrame(42.22941, -83.73897, 0.0)
+S = 1_000_000_000
+QUARTERS = {"NE": [[0, 0], [90, 0], [90, 90], [0, 90]], "NW": [[0, 0], [0, 90], [-90, 90], [-90, 0]],
+            "SE": [[0, 0], [0, -90], [90, -90], [90, 0]], "SW": [[0, 0], [-90, 0], [-90, -90], [0, -90]]}  # fmt: skip
+
+
+def _models(ids=("NE", "NW", "SE", "SW")) -> dict:  # noqa: ANN001
+    return {c: camera_model(c, cameras_mod.plausible_camera(c, np.zeros(2)).geometry, QUARTERS[c], ENU) for c in ids}
+
+
+class ProjectingDetector:
+    """Test double of the detection stage: boxes around the true ground points as this camera sees them."""
+
+    def __init__(self, models: dict, world_xy: Mapping[str, np.ndarray]) -> None:
+        self.models, self.world = models, world_xy
+        self.calls = 0
+
+    def detect_frames(self, frames: Mapping[str, object]) -> dict[str, FrameResult]:
+        self.calls += 1
+        out = {}
+        for cam in frames:
+            uv, ok = self.models[cam].localizer.camera.project_enu(self.world["now"])
+            uv = uv[ok]
+            xyxy = np.column_stack([uv - 3.0, uv + 3.0]).astype(np.float32)
+            out[cam] = FrameResult(cam, Detections(xyxy, np.zeros(len(uv), np.int64), np.full(len(uv), 0.9, np.float32)))
+        return out
+
+
+def _frames(cams, t_ns: int) -> dict[str, Frame]:  # noqa: ANN001
+    return {c: Frame(c, np.zeros((960, 1280, 3), np.uint8), t_ns, t_ns, 0) for c in cams}
+
+
+def test_nearest_camera_regions_partition_the_plane() -> None:
+    models = _models()
+    cells = nearest_camera_regions({c: m.position_enu_m for c, m in models.items()}, 90.0)
+    pts = np.random.default_rng(0).uniform(-89, 89, (2000, 2))
+    inside = np.stack([points_in_polygon(pts, cells[c]) for c in cells])
+    assert (inside.sum(axis=0) == 1).all(), "every point belongs to exactly one camera"
+    owner = np.array(list(cells))[inside.argmax(axis=0)]
+    d = {k: np.linalg.norm(pts - models[k].position_enu_m, axis=1) for k in cells}
+    nearest = np.array(list(d))[np.argmin(np.stack(list(d.values())), axis=0)]
+    assert (owner == nearest).all(), "each point's cell is its nearest camera's"
+
+
+@pytest.mark.parametrize(
+    ("present", "probe", "owner"),
+    [
+        (("NE", "NW", "SE", "SW"), (30.0, 30.0), "NE"),  # the site's quarters
+        (("NE", "SW"), (30.0, -30.0), None),  # on the diagonal between the two: either side is fine
+        (("NE", "SW"), (35.0, 5.0), "NE"),
+        (("NE",), (-40.0, -40.0), "NE"),  # one camera covers everything
+        (("NW", "SE", "SW"), (30.0, 30.0), None),  # NE down: a neighbour takes its quarter
+    ],
+)
+def test_region_planner_covers_the_site_for_any_subset(present, probe, owner) -> None:  # noqa: ANN001
+    planner = RegionPlanner(_models(), ["NE", "NW", "SE", "SW"])
+    regions = planner.regions(list(present))
+    assert set(regions) == set(present)
+    hits = [c for c, poly in regions.items() if points_in_polygon(np.array([probe]), np.asarray(poly))[0]]
+    assert len(hits) == 1
+    if owner is not None:
+        assert hits == [owner]
+
+
+def _pipeline(models: dict, detector, predictor: str = "cv") -> Pipeline:  # noqa: ANN001
+    tracker, _ = build_tracker(predictor)
+    return Pipeline("state-ellsworth", ENU, models, detector, tracker, all_camera_ids=list(QUARTERS))
+
+
+def _ring(t_s: float, n: int = 6) -> np.ndarray:
+    a = np.arange(n) * 2 * np.pi / n + 6.0 * t_s / 18.0
+    return np.column_stack([18.0 * np.cos(a), 18.0 * np.sin(a)])
+
+
+def test_pipeline_tracks_vehicles_seen_by_four_cameras_and_times_each_stage() -> None:
+    models = _models()
+    world = {"now": _ring(0.0)}
+    pipe = _pipeline(models, ProjectingDetector(models, world))
+    lists: list[VehicleList] = []
+    for k in range(12):
+        t = k * 0.4
+        world["now"] = _ring(t)
+        out = pipe.step(_frames(models, int((1_700_000_000 + t) * S)), seq=k)
+        vl = VehicleList.from_wire(out.vehicle_list.to_wire())
+        lists.append(vl)
+        assert vl.capture_time_ns <= vl.perception_done_ns <= vl.publish_time_ns
+        assert set(STAGES) <= set(vl.stages_ms or {})
+        assert vl.cameras == ["NE", "NW", "SE", "SW"]
+    last = lists[-1]
+    assert len(last.objects) == 6, "one object per vehicle: duplicates near borders merged"
+    truth = _ring(11 * 0.4)
+    est = np.array([(o.x_m, o.y_m) for o in last.objects])
+    err = np.min(np.linalg.norm(est[:, None] - truth[None], axis=-1), axis=1)
+    assert err.max() < 0.8
+    ids_6 = {o.track_id for o in lists[6].objects}
+    assert ids_6 == {o.track_id for o in last.objects}, "ids stay the same while the vehicles are seen"
+    assert all(o.prediction is not None for o in last.objects)
+
+
+def test_pipeline_goes_on_when_cameras_drop_out_and_clocks_misbehave() -> None:
+    models = _models()
+    world = {"now": _ring(0.0)}
+    det = ProjectingDetector(models, world)
+    pipe = _pipeline(models, det)
+    base = 1_700_000_000 * S
+    for k in range(5):
+        world["now"] = _ring(k * 0.4)
+        pipe.step(_frames(models, base + int(k * 0.4 * S)), seq=k)
+    # NE and NW go down: the others still publish, and cover their quarters where they see.
+    out = pipe.step(_frames(["SE", "SW"], base + int(5 * 0.4 * S)), seq=5)
+    assert out.vehicle_list.cameras == ["SE", "SW"]
+    # A repeated capture time (clock stuck) is bumped, not refused.
+    out = pipe.step(_frames(["SE", "SW"], base + int(5 * 0.4 * S)), seq=6)
+    assert pipe.counters.clock_bumps == 1 and out.tracker_t_ns > base + int(5 * 0.4 * S)
+    # A long gap (everything out for a minute) resets the tracker instead of coasting.
+    out = pipe.step(_frames(models, base + 70 * S), seq=7)
+    assert pipe.counters.tracker_resets == 1 and len(out.vehicle_list.objects) == 0
+    # No camera at all: a valid, empty list.
+    out = pipe.step({}, seq=8)
+    assert out.vehicle_list.objects == [] and out.vehicle_list.cameras == []
+
+
+def test_pipeline_without_detector_or_calibration_publishes_empty_lists() -> None:
+    models = _models(("NE",))
+    pipe = _pipeline(models, None)
+    out = pipe.step(_frames(["NE", "NW"], 1_700_000_000 * S), seq=0)
+    assert out.vehicle_list.objects == [] and out.detections == {}
+    assert out.vehicle_list.cameras == []
+
+
+def test_pipeline_skips_a_camera_whose_frame_the_detector_refused() -> None:
+    models = _models(("NE", "SW"))
+
+    class Refusing:
+        def detect_frames(self, frames):  # noqa: ANN001, ANN202
+            return {c: FrameResult(c, None, "frame is 64x48, expected 1280x960") for c in frames}
+
+    pipe = _pipeline(models, Refusing())
+    out = pipe.step(_frames(["NE", "SW"], 1_700_000_000 * S), seq=0)
+    assert out.vehicle_list.cameras == [] and out.detections["NE"].error.startswith("frame is")

@@ -1,0 +1,190 @@
+"""Camera sources: frame decoding and validation, folder replay across loops, the clock guard."""
+
+from __future__ import annotations
+
+import threading
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+from msight_edge_perception.sources import (
+    ClockGuard,
+    FolderSource,
+    TwinSpec,
+    VideoSource,
+    capture_time_from_name,
+    decode_frame,
+    open_source,
+)
+from msight_shared.site import StreamSource
+
+S = 1_000_000_000
+
+
+def _jpeg(h: int = 48, w: int = 64, value: int = 120) -> bytes:
+    img = np.full((h, w, 3), value, np.uint8)
+    cv2.circle(img, (w // 2, h // 2), 10, (0, 0, 255), -1)
+    return cv2.imencode(".jpg", img)[1].tobytes()
+
+
+@pytest.mark.parametrize(
+    ("name", "expected_ns"),
+    [
+        ("2023-12-19_11-00-00-034395.jpg", 1702983600_034395_000),
+        ("ne_2022-06-23_10-00-25-310367.jpg", 1655978425_310367_000),
+        ("frame_0001.jpg", None),
+        ("2023-13-19_11-00-00-000000.jpg", None),  # month 13: not a time
+    ],
+)
+def test_capture_time_from_name_is_exact_to_the_microsecond(name: str, expected_ns: int | None) -> None:
+    assert capture_time_from_name(name) == expected_ns
+
+
+@pytest.mark.parametrize(
+    ("data", "expected_hw", "message"),
+    [
+        (b"", None, "empty"),
+        (b"not an image at all", None, "could not be decoded"),
+        (_jpeg()[:-200], None, "truncated JPEG"),
+        (_jpeg(), (96, 128), "expected 128x96"),
+    ],
+)
+def test_bad_frames_are_refused_with_the_reason(data: bytes, expected_hw, message: str) -> None:  # noqa: ANN001
+    with pytest.raises(ValueError, match=message):
+        decode_frame(data, expected_hw)
+
+
+def test_a_good_frame_decodes() -> None:
+    assert decode_frame(_jpeg(), (48, 64)).shape == (48, 64, 3)
+
+
+def _folder(tmp_path: Path, n: int = 4, period_us: int = 200_000) -> Path:
+    d = tmp_path / "cam"
+    d.mkdir()
+    for i in range(n):
+        us = 100_000 + i * period_us
+        (d / f"2023-12-19_11-00-0{us // 1_000_000}-{us % 1_000_000:06d}.jpg").write_bytes(_jpeg())
+    return d
+
+
+def _take(source, n: int) -> list:  # noqa: ANN001
+    stop = threading.Event()
+    out = []
+    for f in source.frames(stop):
+        out.append(f)
+        if len(out) >= n:
+            stop.set()
+    return out
+
+
+def test_folder_replay_continues_capture_times_across_loops(tmp_path: Path) -> None:
+    src = FolderSource("NE", _folder(tmp_path), fps=50.0, loop=True)
+    frames = _take(src, 10)
+    caps = np.array([f.capture_ns for f in frames])
+    assert np.all(np.diff(caps) > 0), "a looping replay must not go back in time"
+    assert np.allclose(np.diff(caps), 0.2 * S, atol=1000), "the loop continues at the recorded period"
+    assert src.counters.frames_in == 10 and src.counters.frames_skipped == 0
+
+
+def test_folder_replay_skips_and_counts_corrupt_and_vanished_files(tmp_path: Path) -> None:
+    d = _folder(tmp_path, n=4)
+    files = sorted(d.iterdir())
+    files[1].write_bytes(b"\xff\xd8garbage")
+    src = FolderSource("NE", d, fps=100.0, loop=False)
+    files[2].unlink()  # gone after the source listed the folder
+    frames = _take(src, 10)
+    assert [f.index for f in frames] == [0, 3]
+    assert src.counters.frames_skipped == 2
+    assert files[2].name in src.counters.last_error
+
+
+def test_folder_without_frames_is_a_clear_error(tmp_path: Path) -> None:
+    with pytest.raises(FileNotFoundError, match="no frames"):
+        FolderSource("NE", tmp_path / "missing", fps=5.0)
+
+
+def test_video_file_source_loops(tmp_path: Path) -> None:
+    path = tmp_path / "clip.mp4"
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), 5.0, (64, 48))
+    if not writer.isOpened():
+        pytest.skip("this OpenCV build cannot write mp4v")
+    for i in range(3):
+        writer.write(np.full((48, 64, 3), 40 * i, np.uint8))
+    writer.release()
+    src = VideoSource("NE", path, fps=100.0, loop=True, expected_hw=(48, 64))
+    frames = _take(src, 7)
+    assert len(frames) == 7 and frames[0].image_bgr.shape == (48, 64, 3)
+    assert src.counters.frames_in == 7
+
+
+@pytest.mark.parametrize(
+    ("kind", "uri", "error"),
+    [
+        ("url", "ftp://camera/stream", "rtsp://"),
+        ("video", "missing.mp4", "no video file"),
+        ("folder", "missing-folder", "no frames"),
+    ],
+)
+def test_open_source_refuses_bad_specs(tmp_path: Path, kind: str, uri: str, error: str) -> None:
+    spec = StreamSource(kind=kind, uri=uri)
+    with pytest.raises((ValueError, FileNotFoundError), match=error):
+        open_source("NE", spec, lambda p: tmp_path / p)
+
+
+@pytest.mark.parametrize(
+    ("uri", "expected"),
+    [
+        ("seed=7", TwinSpec(7)),
+        ("seed=3, start=120, calibration=plausible, drift_days=30", TwinSpec(3, 120.0, "plausible", 30.0)),
+        ("start=5", None),
+        ("seed=1,colour=red", None),
+        ("seed=1,calibration=best", None),
+    ],
+)
+def test_twin_spec_parsing(uri: str, expected: TwinSpec | None) -> None:
+    if expected is None:
+        with pytest.raises(ValueError, match="twin source"):
+            TwinSpec.parse(uri)
+    else:
+        assert TwinSpec.parse(uri) == expected
+
+
+def _feed(guard: ClockGuard, offsets_s: list[float], period_s: float = 0.2) -> list[int]:
+    out = []
+    for i, off in enumerate(offsets_s):
+        arrival = 10_000 * S + int(i * period_s * S)
+        out.append(guard.correct(arrival + int(off * S), arrival, lambda: 0))
+    return out
+
+
+def test_clock_guard_passes_a_steady_clock_untouched() -> None:
+    guard = ClockGuard()
+    offsets = [-3600.0 + 0.01 * (i % 3) for i in range(20)]  # a replay from an hour ago, with jitter
+    fixed = _feed(guard, offsets)
+    arrival = [10_000 * S + int(i * 0.2 * S) for i in range(20)]
+    assert fixed == [a + int(o * S) for a, o in zip(arrival, offsets, strict=True)]
+    assert guard.jumps == 0
+
+
+def test_clock_guard_replaces_a_jump_and_says_so() -> None:
+    guard = ClockGuard()
+    fixed = _feed(guard, [0.0] * 5 + [3600.0] + [0.0] * 3)
+    assert guard.jumps == 1
+    assert "jumped by +3600" in guard.message
+    assert abs(fixed[5] - (10_000 * S + int(5 * 0.2 * S))) < 0.05 * S
+    assert np.all(np.diff(fixed) > 0)
+
+
+def test_clock_guard_refuses_time_going_backwards() -> None:
+    guard = ClockGuard()
+    fixed = _feed(guard, [0.0, 0.0, 0.0, -0.5, 0.0])  # 4th frame stamped before the 3rd
+    assert guard.jumps == 1 and np.all(np.diff(fixed) > 0)
+
+
+def test_clock_guard_rebases_after_a_lasting_clock_change() -> None:
+    guard = ClockGuard(rebase_after=5)
+    fixed = _feed(guard, [0.0] * 3 + [60.0] * 8)
+    assert guard.jumps == 5, "only the frames before the re-base are jumps"
+    assert "re-based" in guard.message
+    assert fixed[-1] - (10_000 * S + int(10 * 0.2 * S)) == pytest.approx(60 * S, abs=0.05 * S)
