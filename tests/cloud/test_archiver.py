@@ -137,3 +137,21 @@ def test_invalid_samples_on_the_fanout_are_dropped(gateway, archiver_factory, we
     assert wait_for(lambda: sum(t.num_rows for t in read_points(weed, archiver_factory.prefix).values()) == 2)
     assert svc.proc is not None and svc.proc.poll() is None
     assert "dropped an invalid list" in svc.log_path.read_text()
+
+
+def test_sixty_seconds_down_at_the_real_rate(gateway, archiver_factory, weed):
+    """The issue's case literally: the archiver is down 60 s while a site publishes at 2.5 Hz."""
+    svc = archiver_factory()
+    t0 = hour_start(1)
+    post(gateway, SITE_A, EDGE_KEY_A, [make_list(SITE_A, 0, n_objects=2, t_ns=t0)])
+    svc.stop()
+    seq, started = 1, time.monotonic()
+    while time.monotonic() - started < 60.0:
+        post(gateway, SITE_A, EDGE_KEY_A, [make_list(SITE_A, seq, n_objects=2, t_ns=t0 + seq * 4 * 10**8)])
+        seq += 1
+        time.sleep(0.4)
+    archiver_factory()
+    prefix = archiver_factory.prefix
+    assert wait_for(lambda: sum(t.num_rows for t in read_points(weed, prefix).values()) >= seq * 2, timeout_s=40)
+    (table,) = read_points(weed, prefix).values()
+    assert sorted(set(table.column("seq").to_pylist())) == list(range(seq)) and table.num_rows == seq * 2
