@@ -91,6 +91,10 @@ def test_cross_camera_tiles_measure_a_known_offset(syn_site, offset_m):
     moved = FisheyeCamera(nw.intrinsics, nw.rotation, nw.centre_enu_m + [offset_m, 0.0, 0.0], nw.image_size_px, nw.circle)
     img_ne = cv2.imread(str(data / "standard" / "ne_std.png"))
     img_nw = cv2.imread(str(data / "standard" / "nw_std.png"))
-    shifts = np.array([t["shift_m"] for t in tile_shifts(ne, img_ne, moved, img_nw)])
+    tiles = tile_shifts(ne, img_ne, moved, img_nw)
+    shifts = np.array([t["shift_m"] for t in tiles])
     assert len(shifts) >= 10
     assert abs(np.median(shifts) - offset_m) < 0.1
+    # direction: camera NW, moved east, puts the same paint further east
+    assert abs(np.median([t["de_m"] for t in tiles]) - offset_m) < 0.1
+    assert abs(np.median([t["dn_m"] for t in tiles])) < 0.1

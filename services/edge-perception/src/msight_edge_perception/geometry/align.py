@@ -3,7 +3,7 @@
 What localization needs is the map from a pixel of the current frame to the pixel of the standard
 image that shows the same ground point; the standard image's calibration applies after it.
 
-* Inputs: grayscale, optionally contrast-normalised (CLAHE) to cope with season and light; the
+* Inputs: grayscale, contrast-normalised (local contrast normalisation) to cope with season and light; the
   current image is the temporal median of the last few frames, which removes moving vehicles.
 * Mask (template = standard image): inside the image circle minus a rim band; minus hand-drawn
   static-clutter polygons (pole, lamp head, mast arm: they move with the camera, not with the
@@ -74,7 +74,7 @@ class AlignmentConfig(BaseModel):
     rim_margin_px: float = 40.0
     max_ground_range_m: float | None = 80.0
     exclude_vegetation: bool = True
-    clahe: bool = True
+    contrast: Literal["lcn", "clahe", "none"] = "lcn"
     blur_px: int = 5
     clutter_polygons_px: list[list[tuple[float, float]]] = Field(default_factory=list)
     clutter_dilate_px: int = 15
@@ -250,11 +250,25 @@ def clutter_input_mask(shape: tuple[int, int], cfg: AlignmentConfig, circle: Ima
     return ok * 255
 
 
+LCN_SIGMA_PX = 8.0  # at the work scale (half resolution): ~16 px of the full image
+
+
 def _prepare(gray: Image, cfg: AlignmentConfig) -> Image:
+    """Contrast normalisation against season and light.
+
+    ``lcn`` (default): local contrast normalisation, (I - local mean) / local std over
+    ``LCN_SIGMA_PX``; it evens out shadows and winter/summer brightness, and measured best on the
+    real later views (docs/geometry.md). ``clahe``: OpenCV CLAHE. ``none``: raw grey.
+    """
     import cv2
 
-    if cfg.clahe:
-        gray = cv2.createCLAHE(clipLimit=2.0, tileGridSize=(8, 8)).apply(gray)
+    if cfg.contrast == "clahe":
+        return cv2.createCLAHE(clipLimit=2.0, tileGridSize=(8, 8)).apply(gray)
+    if cfg.contrast == "lcn":
+        f = gray.astype(np.float32)
+        mu = cv2.GaussianBlur(f, (0, 0), LCN_SIGMA_PX)
+        sd = np.sqrt(cv2.GaussianBlur((f - mu) ** 2, (0, 0), LCN_SIGMA_PX)) + 4.0
+        return np.clip(128.0 + 40.0 * (f - mu) / sd, 0, 255).astype(np.uint8)
     return gray
 
 

@@ -11,9 +11,10 @@ Method (docs/geometry.md explains the choice against the paper's undistorted-ima
    calibration is judged by), with a robust soft-L1 loss applied to each landmark's 2-D residual
    (rotation invariant, so one bad landmark is down-weighted as a whole), optionally weighted by
    each landmark's expected error (basemap picking noise + pixel noise times metres per pixel).
-3. Model choice: several sets of free lens parameters (f only ... fx, fy, cx, cy, k1..k4) and both
-   weightings are fitted; leave-one-out RMSE on the ground chooses, preferring the simpler model
-   unless a richer one is better by more than ``SIMPLER_WITHIN``.
+3. Model choice: several sets of free lens parameters (f only ... fx, fy, cx, cy, k1..k4) and
+   landmark weightings (equal; by expected error; by expected error times the picker's confidence,
+   when the file gives one) are fitted; leave-one-out RMSE on the ground chooses, preferring the
+   simpler model unless a richer one is better by more than ``SIMPLER_WITHIN``.
 """
 
 from __future__ import annotations
@@ -40,7 +41,8 @@ SIGMA_MAP_M = 0.3  # basemap picking noise (0.18 m/px basemap, sub-pixel picks, 
 SIGMA_PX = 1.0  # fisheye picking noise
 ROBUST_SCALE_M = 1.0  # soft-L1 knee: residuals well below count fully, far above ~ linearly
 SIMPLER_WITHIN = 0.03  # a richer lens model must beat a simpler one's LOO RMSE by 3 %
-OUTLIER_MIN_M = 1.0  # never call a landmark an outlier below this leave-one-out error
+OUTLIER_MIN_M = 1.0
+LOO_MISS_M = 10.0  # never call a landmark an outlier below this leave-one-out error
 OUTLIER_SIGMAS = 5.0
 PRIOR_REF_M = 0.5  # a one-sigma prior deviation costs as much as one landmark 0.5 m off
 PRIOR_CENTRE_PX = 20.0  # principal point vs. image-circle centre
@@ -290,7 +292,7 @@ def convert(x: FloatArray, src: Variant, dst: Variant, base: LensBase) -> FloatA
 @dataclass
 class VariantFit:
     variant: Variant
-    weighted: bool
+    weighting: str  # "equal" | "expected" | "confidence"
     x: FloatArray
     residual_m: FloatArray  # (N,) norm of ground residual (NaN where invalid)
     loo_enu_m: FloatArray  # (N, 2) leave-one-out predictions
@@ -299,7 +301,7 @@ class VariantFit:
 
     @property
     def key(self) -> str:
-        return f"{self.variant.name}/{'weighted' if self.weighted else 'equal'}"
+        return f"{self.variant.name}/{self.weighting}"
 
     @property
     def loo_m(self) -> FloatArray:
@@ -311,7 +313,10 @@ class VariantFit:
 
     @property
     def loo_rmse_m(self) -> float:
-        return float(np.sqrt(np.nanmean(self.loo_m**2))) if np.isfinite(self.loo_m).any() else float("inf")
+        """RMS of the leave-one-out errors; a landmark whose ray misses the ground then counts
+        ``LOO_MISS_M`` (a model that cannot even place a held-out landmark must not look good)."""
+        e = np.where(np.isfinite(self.loo_m), self.loo_m, LOO_MISS_M)
+        return float(np.sqrt(np.mean(e**2)))
 
 
 def metres_per_pixel(p: Unpacked, uv: FloatArray, worst: bool = False) -> FloatArray:
@@ -357,19 +362,31 @@ def leave_one_out(x: FloatArray, variant: Variant, prob: Problem) -> FloatArray:
     return out
 
 
-def fit_variant(x_init: FloatArray, variant: Variant, prob: Problem, weighted: bool, with_loo: bool = True) -> VariantFit:
+CONFIDENCE_SCALE = {"good": 1.0, "fair": 1.5, "poor": 2.5}  # multiplies a landmark's expected error
+
+
+def fit_variant(x_init: FloatArray, variant: Variant, prob: Problem, weighting: str, with_loo: bool = True, scale: FloatArray | None = None) -> VariantFit:
+    """Fit one lens variant with one landmark weighting, and its leave-one-out predictions.
+
+    ``equal``: every landmark counts the same. ``expected``: by its expected error (basemap noise
+    and one pixel at its range). ``confidence``: that, times the picker's confidence ``scale``.
+    """
     p0 = unpack(VARIANT_BY_NAME["f"], prob.base, x_init)
     x0 = convert(x_init, VARIANT_BY_NAME["f"], variant, prob.base)
-    if weighted:
+    if weighting == "equal":
+        sigma = np.ones(len(prob.pixel))
+    else:
         mpp = metres_per_pixel(p0, prob.pixel)
         sigma = np.sqrt(SIGMA_MAP_M**2 + (SIGMA_PX * mpp) ** 2)
-    else:
-        sigma = np.ones(len(prob.pixel))
+        if weighting == "confidence":
+            if scale is None:
+                raise ValueError("confidence weighting needs the landmarks' confidence scale")
+            sigma = sigma * scale
     prob_w = Problem(prob.pixel, prob.enu_m, sigma, prob.base)
     x = solve(ground_residuals, x0, variant, prob_w)
     res, w = evaluate_fit(x, variant, prob_w)
     loo = leave_one_out(x, variant, prob_w) if with_loo else np.full((len(res), 2), np.nan)
-    return VariantFit(variant, weighted, x, res, loo, w, prob_w)
+    return VariantFit(variant, weighting, x, res, loo, w, prob_w)
 
 
 def choose(fits: list[VariantFit]) -> VariantFit:
@@ -432,13 +449,22 @@ def calibrate(
     circle: ImageCircle,
     image_size_px: tuple[int, int],
     variants: tuple[Variant, ...] = VARIANTS,
-    weightings: tuple[bool, ...] = (False, True),
+    weightings: tuple[str, ...] = ("equal", "expected", "confidence"),
+    confidence: tuple[str | None, ...] | None = None,
 ) -> CalibrationResult:
-    """Fit a fisheye camera to landmarks (pixels in the reference image, ground ENU metres)."""
+    """Fit a fisheye camera to landmarks (pixels in the reference image, ground ENU metres).
+
+    ``confidence``: the pickers' per-landmark good/fair/poor (None: not given); the "confidence"
+    weighting is only tried when at least one landmark has one.
+    """
     base = LensBase(f=circle.radius_px / (math.pi / 2.0), cx=circle.cx_px, cy=circle.cy_px)
     prob = Problem(np.asarray(pixel, float), np.asarray(enu_m, float), np.ones(len(pixel)), base)
+    scale = None
+    if confidence is not None and any(c is not None for c in confidence):
+        scale = np.array([CONFIDENCE_SCALE.get(c or "fair", 1.5) for c in confidence])
+    weightings = tuple(w for w in weightings if w != "confidence" or scale is not None)
     x_init, cost = initial_solution(prob)
-    fits = [fit_variant(x_init, v, prob, w) for v in variants for w in weightings]
+    fits = [fit_variant(x_init, v, prob, w, scale=scale) for v in variants for w in weightings]
     chosen = choose(fits)
     p = unpack(chosen.variant, base, chosen.x)
     theta_max = min(rim_theta(p.intr, circle), p.intr.theta_limit_rad)

@@ -7,10 +7,11 @@
    model); the reference is the same landmarks' error in June.
 3. Cross-camera consistency: (a) landmarks picked by two cameras' pickers at the same ground spot
    (within ``SAME_SPOT_M``): distance between the two cameras' positions for them (leave-one-out,
-   so neither calibration has seen the point); (b) bird's-eye tiles: both cameras' standard images
+   so neither calibration has seen the point); (b) bird's-eye tiles: both cameras' images
    resampled onto the ground (0.1 m grid) in their overlap; the shift between the two images of
-   each textured tile (phase correlation: lane markings, crosswalks) is the distance at which the
-   two cameras place the same paint.
+   each tile with lane paint (top-hat, ECC translation both ways) is the distance at which the two
+   cameras place the same paint; once on the June standard images, once on the December 2023
+   traffic-free medians through each camera's alignment.
 """
 
 from __future__ import annotations
@@ -143,11 +144,17 @@ def _common_landmarks(sets: dict[str, tuple[CalibrationModel, LandmarkSet]]) -> 
     return out
 
 
-def _gradient(img_bgr: np.ndarray) -> np.ndarray:
+def _paint(img_bgr: np.ndarray) -> np.ndarray:
+    """Thin bright structures (lane paint) of a ground image: a white top-hat, lightly blurred.
+
+    Why not edges: curbs, kerbed islands and vehicles stand above the ground, so two cameras see
+    them displaced by parallax (a 15 cm curb 35 m from a 10 m pole: ~0.5 m); paint lies on it.
+    """
     import cv2
 
-    g = cv2.GaussianBlur(cv2.cvtColor(img_bgr, cv2.COLOR_BGR2GRAY).astype(np.float32), (0, 0), 1.5)
-    return cv2.magnitude(cv2.Sobel(g, cv2.CV_32F, 1, 0), cv2.Sobel(g, cv2.CV_32F, 0, 1))
+    g = cv2.cvtColor(img_bgr, cv2.COLOR_BGR2GRAY)
+    th = cv2.morphologyEx(g, cv2.MORPH_TOPHAT, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (9, 9)))
+    return cv2.GaussianBlur(th.astype(np.float32), (0, 0), 1.0) * 4.0
 
 
 def tile_shifts(
@@ -157,10 +164,11 @@ def tile_shifts(
     """Shift (metres) between two cameras' ground images, per textured tile seen well by both.
 
     Both images are resampled onto one ENU grid (``GRID_RES_M``) through their calibrations (and
-    alignments, for frames that are not the standard image). Per ``TILE_M`` tile: gradient magnitude
-    (paint edges, not brightness: the cameras see different exposure and shadows), ECC translation
-    both ways; a tile counts when its structure is two-dimensional (no aperture problem along a
-    single line), both directions agree within 0.2 m and the correlation is at least 0.5.
+    alignments, for frames that are not the standard image). Per ``TILE_M`` tile: the lane paint
+    (white top-hat: not brightness, the cameras see different exposure; not edges, curbs stand
+    above the ground), ECC translation both ways; a tile counts when its paint is two-dimensional
+    (no aperture problem along a single line), both directions agree within 0.2 m and the
+    correlation is at least 0.5.
     """
     import cv2
 
@@ -174,7 +182,7 @@ def tile_shifts(
         np.hypot(ee - cam_b.centre_enu_m[0], nn - cam_b.centre_enu_m[1]) < TILE_MAX_RANGE_M
     )
     ok = va & vb & close
-    ga, gb = _gradient(ba), _gradient(bb)
+    ga, gb = _paint(ba), _paint(bb)
     t = int(round(TILE_M / GRID_RES_M))
     crit = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 100, 1e-5)
     out = []
@@ -202,6 +210,9 @@ def tile_shifts(
                 "east_m": round(float(ee[r + t // 2, c + t // 2]), 1),
                 "north_m": round(float(nn[r + t // 2, c + t // 2]), 1),
                 "shift_m": round(shift, 3),
+                # where camera b puts the paint camera a puts at (east_m, north_m): + (de, dn)
+                "de_m": round(float(d[0]) * GRID_RES_M, 3),
+                "dn_m": round(-float(d[1]) * GRID_RES_M, 3),
                 "correlation": round(float(cc), 3),
             })
     return out
@@ -294,7 +305,7 @@ def to_markdown(result: dict[str, Any]) -> str:
             cells.append(str(e.get("rmse_m")) if "rmse_m" in e else f"failed ({e.get('message', '')[:40]})")
         lines.append(f"| {r['camera']} | {r['view']} | {r['landmarks']} | {r['june_rmse_m']} | {r['june_loo_rmse_m']} | {r['without_rmse_m']} | " + " | ".join(cells) + " |")
     cc = result["cross_camera"]
-    lines += ["", "## Cross-camera consistency", "", "Ground-image tiles (8 m, gradient ECC both ways) seen by two cameras: how far apart the two cameras put the same paint.", ""]
+    lines += ["", "## Cross-camera consistency", "", "Ground-image tiles (8 m, lane paint by white top-hat, ECC translation both ways) seen by two cameras: how far apart the two cameras put the same paint.", ""]
     lines += ["| Images | Cameras | Tiles | Median (m) | P90 (m) | Max (m) |", "|---|---|---|---|---|---|"]
     for name in ("june_standard", "dec_2023_aligned"):
         for t in cc.get(name, {}).get("pairs", []):

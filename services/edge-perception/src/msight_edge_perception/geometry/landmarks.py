@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 from msight_shared.camera import FloatArray, ImageCircle
@@ -40,6 +41,7 @@ class LandmarkEntry(BaseModel):
     lon: float = Field(ge=-180.0, le=180.0)
     later_pixels: dict[str, Vec2] = Field(default_factory=dict)
     how: str = ""
+    confidence: Literal["good", "fair", "poor"] | None = None  # optional: the picker's own judgement
 
 
 class LandmarkFile(BaseModel):
@@ -74,10 +76,9 @@ class LandmarkSet:
     def __len__(self) -> int:
         return len(self.ids)
 
-    def subset(self, keep: np.ndarray) -> LandmarkSet:
-        keep = np.asarray(keep)
-        ids = tuple(np.asarray(self.ids, dtype=object)[keep])
-        return LandmarkSet(self.camera, ids, self.pixel[keep], self.enu_m[keep], self.file, self.path)
+    @property
+    def confidence(self) -> tuple[str | None, ...]:
+        return tuple(e.confidence for e in self.file.landmarks)
 
     def later(self, view: str) -> tuple[tuple[str, ...], FloatArray, FloatArray]:
         """Landmarks re-located in a later view: ids, pixels in that view, ENU (the same ground)."""

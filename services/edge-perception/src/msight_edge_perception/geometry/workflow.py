@@ -117,7 +117,7 @@ def to_model(site: SiteConfig, files: CameraFiles, lms: LandmarkSet, res: Calibr
 def calibrate_camera(site: SiteConfig, files: CameraFiles) -> CalibrationModel:
     """Fit one camera from its landmark file (does not write)."""
     lms, circle, ref = load_camera_landmarks(site, files)
-    res = calibrate(lms.pixel, lms.enu_m, circle, (ref.shape[1], ref.shape[0]))
+    res = calibrate(lms.pixel, lms.enu_m, circle, (ref.shape[1], ref.shape[0]), confidence=lms.confidence)
     return to_model(site, files, lms, res)
 
 
@@ -143,15 +143,19 @@ def report_row(model: CalibrationModel) -> dict[str, object]:
     fit = model.fit
     if fit is None:
         return {"camera": model.camera_id, "landmarks": 0}
+    res = [r for r in model.residuals if r.residual_m is not None]
+    loo_clean = [r.loo_residual_m for r in model.residuals if r.loo_residual_m is not None and not r.outlier]
     return {
         "camera": model.camera_id,
         "landmarks": fit.landmarks,
+        "mean_m": round(float(np.mean([r.residual_m for r in res])), 3) if res else None,  # the paper's "average error"
         "rmse_m": round(fit.rmse_m, 3),
         "loo_rmse_m": None if fit.loo_rmse_m is None else round(fit.loo_rmse_m, 3),
         "max_m": round(fit.max_m, 3),
         "median_m": round(fit.median_m, 3),
         "variant": fit.variant,
         "outliers": fit.outliers,
+        "loo_rmse_without_outliers_m": round(float(np.sqrt(np.mean(np.square(loo_clean)))), 3) if loo_clean else None,
         "camera_height_m": round(model.camera_centre_enu_m[2], 2),
         "camera_centre_en_m": [round(model.camera_centre_enu_m[0], 2), round(model.camera_centre_enu_m[1], 2)],
     }
