@@ -11,6 +11,15 @@
 # the south-leg crosswalk is missing), so arrows were not used; ids marked UNSURE in their description
 # gave the largest residuals in a test fit (equidistant+k1 fisheye, pose, plus central-island circle).
 # Picked by hand (helper session); scratch crops in /tmp only.
+# Refinement session (helper, scratch in /tmp/lm_SE only): before 24 landmarks, rmse 0.51 m, leave-one-out 0.68 m, max 1.52 m
+# (outlier SE05). Re-picked SE04 (ground centroid of the legend), SE05 (corner of the straight pink edges), SE07 (pixel at the
+# corner on the fisheye resampled onto the basemap), SE08 (both images, corner instead of a point down the north edge); added
+# SE25-SE26 (circulatory lane-line dashes, 15-27 m west-north-west: the central island side had only SE12) and SE27-SE28
+# (3rd and 4th yield-line dashes). Nothing removed. Checked and NOT used: the outer-lane YIELD (a dark vehicle covers it in the
+# basemap), circulatory arrows (moved), the south-leg crosswalk (not in the basemap), the east-leg lane line end at the crosswalk
+# (2.7 px longer in the fisheye, radial blur at 35 m), the far side of the east splitter (grazing view), sidewalk corners east of
+# the pole (rounded, only constructed corners possible), anything south-east of the pole (the pole itself covers that sector),
+# the east-leg westbound lanes and the south-west exit (the basemap has 'W Ellsworth Rd' / 'State St' map labels burned in).
 schema_version: 1
 camera: SE
 standard_image: standard/se_2022-06-23_10-00-20-291065.jpg
@@ -50,19 +59,19 @@ landmarks:
   - id: SE04
     kind: other
     description: "Centroid of the whole YIELD legend in the inner (splitter-side) lane of the State St northbound entry; basemap legend is blurred"
-    pixel: [444.5, 316.5]
-    basemap_px: [592.5, 640.7]
-    lat: 42.2291488
-    lon: -83.7388769
-    how: "weighted centroid of the bright legend pixels in a window enclosing the whole word in both images (fisheye >20-35 above local background, basemap >6-15, window chosen to exclude the adjacent lane line), checked in 10x crops"
+    pixel: [442.3, 311.2]
+    basemap_px: [591.4, 640.5]
+    lat: 42.2291491
+    lon: -83.7388793
+    how: "re-picked (refinement session): ground centroid of the legend. Basemap: pixels brighter than the window median by >40% of the window's peak contrast, window x 584-603, y 629-653 (whole word, lane line to the east excluded). Fisheye: the same window on the fisheye resampled onto the basemap grid (0.25 px steps, through a provisional fit), same threshold, and the resulting ground centroid projected back into the fisheye. Why: the old pixel [444.5, 316.5] was a centroid in fisheye pixels over a window that cut off part of the word, and a fisheye-pixel centroid of a 2.5 m legend 12 m away is itself ~1.5 px off the image of the ground centroid; old basemap_px [592.5, 640.7]. Checked in 6x-8x crops"
   - id: SE05
     kind: curb_corner
-    description: "UNSURE (fit residual ~1 m). West-end, south-side corner of the red/pink surface of the east-leg (W Ellsworth) splitter island, taken at the inside of the white curb"
-    pixel: [988.5, 417.5]
-    basemap_px: [670.5, 520.0]
-    lat: 42.2293469
-    lon: -83.7387044
-    how: "8x-12x nearest-neighbour crops with 1-px ticks of both images, viewed side by side; fisheye corner checked with a pixel dump (pink starts where R>G inside the white curb); basemap corner = inner corner of the pink area"
+    description: "UNSURE (still ~1 m after re-pick). West-end, south-side corner of the red/pink surface of the east-leg (W Ellsworth) splitter island, at the corner of the pink inside the white curb. The fisheye (resampled onto the basemap) shows the island's south curb as three bands (curb top, shadowed face, gutter) and its pink edge parallel to the road, the basemap one blurred white band with the pink edge slanting ~8 deg; the island's west and north edges agree within ~1-2 basemap px, the south edge not"
+    pixel: [983.5, 419.2]
+    basemap_px: [669.1, 521.3]
+    lat: 42.2293448
+    lon: -83.7387075
+    how: "re-picked (refinement session) in 10x nearest-neighbour crops with 1-px ticks plus grey/pinkness pixel dumps: fisheye = intersection of the straight inner (pink-side) boundaries of the curb's white band, south edge x=983.5 and west edge through the band's ridge +1.5 px (slope -0.55); basemap = intersection of the half-maximum pink edges (x 669.1 along the west curb, y 521.3 along the south curb). Old pixel [988.5, 417.5] sat ~6 px up the rounded west nose; old basemap_px [670.5, 520.0]"
   - id: SE06
     kind: other
     description: "UNSURE (colour edge, JPEG chroma blocks). South edge of the east-leg splitter where the red/pink surface ends and the grey concrete median begins"
@@ -74,19 +83,19 @@ landmarks:
   - id: SE07
     kind: island_nose
     description: "UNSURE (washed-out nose). North-east corner (entry-lane side, nearest the circulatory roadway) of the pink surface of the south-leg (State St) splitter island"
-    pixel: [473.5, 254.5]
+    pixel: [475.5, 244.6]
     basemap_px: [577.0, 629.5]
     lat: 42.2291671
     lon: -83.7389112
-    how: "8x-12x nearest-neighbour crops with 1-px ticks of both images, viewed side by side; inner corner of the pink surface inside the curb in both images"
+    how: "re-picked pixel (refinement session): the fisheye is overexposed at this nose, so the corner was read where the straight north and east edges of the pink meet on the fisheye resampled onto the basemap grid (4 samples/px, provisional fit), one basemap px inside like the basemap pick, and that point was projected back into the fisheye; checked in a 10x crop of the fisheye (it lies on the pink/white boundary). Old pixel [473.5, 254.5] projected ~2.5 basemap px east of the corner, onto the curb. Basemap pick unchanged (inner corner of the pink surface inside the curb)"
   - id: SE08
     kind: curb_corner
-    description: "UNSURE (fit residual ~1 m). North-west corner of the pink surface of the south-leg (State St) splitter island, inside the white curb"
-    pixel: [456.0, 170.0]
-    basemap_px: [519.5, 636.0]
-    lat: 42.2291563
-    lon: -83.7390385
-    how: "8x-12x nearest-neighbour crops with 1-px ticks of both images, viewed side by side; inner corner of the pink surface inside the curb L in both images"
+    description: "North-west corner of the pink surface of the south-leg (State St) splitter island, inside the white curb"
+    pixel: [453.0, 167.0]
+    basemap_px: [517.0, 635.0]
+    lat: 42.2291579
+    lon: -83.7390440
+    how: "re-picked (refinement session) in 8x-16x crops with 1-px ticks and a grey-value dump: fisheye = pink corner one pixel inside where the curb's white band turns (north edge band at x~455.2, west band at y~165.5); basemap = rounded inner corner of the pink. The north curb's outer edge lies at y 630.2 in the basemap and at 630.1 in the fisheye resampled onto it (profiles), so that edge agrees; the old pixel [456, 170] was ~7 px down that edge (about 1.5 m east of the corner) and the old basemap_px [519.5, 636.0] ~2 px inside the rounding"
   - id: SE09
     kind: other
     description: "Centroid of the red detectable-warning pad of the curb ramp at the west end of the east-west footpath that crosses the SE corner grass, where it meets the State St northbound curb"
@@ -243,3 +252,39 @@ landmarks:
     later_pixels:
       "2023-12": [925.4, 797.4]
     how: "stripe end found as the half-maximum crossing of a 0.25-px intensity profile along the stripe axis (fisheye) and along the stripe row (basemap); stripes counted 1..8 from the median; checked by eye in 12x crops"
+  - id: SE25
+    kind: other
+    description: "Centroid of a dash of the dashed lane line of the two-lane circulatory roadway, south-south-west of the central island, ~27 m west-north-west of the pole (the westernmost dash of that line seen before the basemap's 'State St' label)"
+    pixel: [534.1, 115.2]
+    basemap_px: [505.8, 600.0]
+    lat: 42.2292153
+    lon: -83.7390688
+    how: "intensity-weighted centroid of the white dash (pixels brighter than the window median by >40% of the window's peak contrast) inside a window drawn around the whole dash, fisheye window x 525-540, y 108-122, basemap window x 497-514, y 596-605; checked by eye in 8x crops and on the fisheye resampled onto the basemap grid (the projected centroid lands within 1.4 basemap px of the basemap centroid); not relocated in 2023-12: the dash is worn and faint there"
+  - id: SE26
+    kind: other
+    description: "Centroid of a dash of the same circulatory-roadway lane line, two dashes east of SE25, ~15 m west-north-west of the pole (the dash between SE25 and SE26 was not used: faint in the basemap, and its fisheye centroid lands 1.1 m from the basemap one)"
+    pixel: [566.8, 180.1]
+    basemap_px: [568.2, 599.4]
+    lat: 42.2292164
+    lon: -83.7389307
+    how: "intensity-weighted centroid of the white dash (pixels brighter than the window median by >40% of the window's peak contrast) inside a window drawn around the whole dash, fisheye window x 556-576, y 171-188, basemap window x 558-578, y 595-605; checked by eye in 8x crops and on the fisheye resampled onto the basemap grid (the projected centroid lands within 1.9 basemap px of the basemap centroid); not relocated in 2023-12: the dash is worn and faint there"
+  - id: SE27
+    kind: other
+    description: "Centroid of the 3rd dash (counted from the splitter nose) of the dashed yield line across the State St northbound entry (between SE03 and SE28)"
+    pixel: [542.1, 300.6]
+    basemap_px: [608.1, 614.9]
+    lat: 42.2291912
+    lon: -83.7388424
+    later_pixels:
+      "2023-12": [542.3, 301.2]
+    how: "intensity-weighted centroid of the white dash (pixels brighter than the window median by >50% of the window's peak contrast) inside a window drawn around the whole dash, fisheye window x 527-553, y 289-313, basemap window x 601-612, y 611-619; checked by eye in 8x crops and on the fisheye resampled onto the basemap grid (the projected centroid lands within 1.7 basemap px of the basemap centroid); 2023-12: same centroid and window in frame 11-00-00-129365 (repainted dash, clearly visible; the shift agrees with a local phase correlation within 0.2 px)"
+  - id: SE28
+    kind: other
+    description: "Centroid of the 4th dash (counted from the splitter nose) of the dashed yield line across the State St northbound entry (between SE27 and SE01)"
+    pixel: [567.4, 328.0]
+    basemap_px: [616.8, 611.3]
+    lat: 42.2291971
+    lon: -83.7388231
+    later_pixels:
+      "2023-12": [567.8, 329.0]
+    how: "intensity-weighted centroid of the white dash (pixels brighter than the window median by >50% of the window's peak contrast) inside a window drawn around the whole dash, fisheye window x 555-582, y 317-342, basemap window x 611-622, y 607-615; checked by eye in 8x crops and on the fisheye resampled onto the basemap grid (the projected centroid lands within 1.4 basemap px of the basemap centroid); 2023-12: same centroid and window in frame 11-00-00-129365 (repainted dash, crisp; the 2022 dash is saturated with a bright halo, so its centroid shift (+0.45, +1.07) differs from the local view shift by phase correlation (-0.3, +0.5) by ~0.9 px)"
