@@ -12,11 +12,39 @@
 #  => camera NW.  README quirk confirmed: its December 2023 frames are in frames/NE (SIFT: June 2022 -> frames/NE frame 0
 #     shift ~(0.6, -1.4) px, no rotation; image-circle centre unchanged within ~1 px).
 # Pixel convention: OpenCV, pixel (col i, row j) centre = (i, j).  lat/lon = BasemapGeoref.pixel_to_wgs84(basemap_px).
-# confidence (extra key, ignored by the loader): good ~<=1 px image / <=1 px basemap; fair ~2-3 px; poor: far or soft
+# confidence (read by the fit for its "confidence" weighting variant): good ~<=1 px image / <=1 px basemap; fair ~2-3 px; poor: far or soft
 # feature, may be off by >0.5 m on the ground.  pick_name: the picker's working name (also ignored).
 # later_pixels "2023-12" = frames/NE frame 0 (no cars on these points): each point found by normalised
 #   cross-correlation of a 25x25 patch of the June image around the point (sub-pixel peak), checked in 6x-10x crops;
 #   the view moved only ~1-2 px.  Not re-located: the two red pads of the west leg / far points (faded or too blurred).
+# Revision 2 (landmark refinement; fit measured with `msight calibrate --camera NW --no-write --report`):
+#  - bypass-lane crosswalk (NW01/02/25/26/31/32): the image resolves 6 stripes and so does the basemap once its
+#    profile is read column by column: stripes at basemap x ~425, 430, 435, 440, 445 (5 px = 0.9 m pitch) and a 6th at
+#    x ~450-451 that merges with the light curb line of the refuge (its ends cannot be located there).  Mapped through a
+#    fit without any crosswalk point, the image's 6 stripes span 25.7 basemap px (= 425..451, not 425..445).  Image stripe
+#    k from the west (k = 1..5) = basemap stripe k; old NW03/NW04 had matched the image's eastmost stripe (the merged 6th)
+#    to basemap stripe 5.  Stripe ends in both images = half-level crossing of the stripe's ridge intensity along its axis
+#    (ridge traced with sub-pixel perpendicular profiles); the basemap ends line up on two straight crosswalk edges.
+#  - west-leg crosswalk on the NW-corner ramp (NW28-30): 9 stripes in the image (June 2022 and Dec 2023 alike, ~11.8 px
+#    pitch, none missing), 8 in the basemap at y 421.5 ... 461.5 (5 px pitch) with the 6th from the north (y ~446.5)
+#    absent (worn or repainted); identity by counting from both ends (north: next to the red pad NW23, south: next to the
+#    splitter-island concrete), checked against the fit (offsets 0-6 px for stripe k = k, vs ~6-7 px for k = k+1).
+#    The 6th stripe is not used.  Points are stripe centroids (connected component above a 15 px median background in
+#    the image, thresholded component in the basemap).
+#  - later_pixels of new / re-picked points: the same measurement (trace, centroid) repeated in frames/NE frame 0,
+#    cross-checked with the 25x25 NCC relocation (agree within ~1 px).
+#  Candidates looked at and NOT used (no removal, never in the file):
+#   * west-leg entry lane line, west end: the image line stops ~0.5 m short of the crosswalk, the basemap line 1.6 m
+#     short (image end maps to basemap (262, 441.7), basemap end (268, 441)): paint differs.  Its east end (basemap
+#     (360, 432)) is under a parked car's shadow in June 2022 (Dec 2023 shows the line continuing).
+#   * grass/sidewalk corners at the west ramp path (basemap (240.6, 397.4), (257.7, 396.0)): sidewalk level, ~0.15 m above
+#     the road; tried, the fit put them 0.35-0.5 m farther out than the pad and the crosswalk beside them; not paint.
+#   * yield-line dashes west of NW19 (image (362, 267), (343, 273), (330, 280)): in the basemap under / against the
+#     'State St' label.  West-leg exit crosswalk: under the 'W Ellsworth Rd' label and blurred in the image.
+#   * north-leg main crosswalk (basemap x 482-517, y 262-280, ~29 m): blurred near the rim and half hidden by cars; the
+#     nearest stripe comes out 43 px long in the image where the fit expects 36: not trusted.
+#   * circulating-roadway dashes and the arrows of the west-leg exit (25-35 m): faint in both images, ambiguous.
+#   * north of the camera (bank grounds: grass, trees, the bank building) there is no ground paint at all.
 schema_version: 1
 camera: NW
 standard_image: standard/nw_2022-06-23_10-00-25-172987.jpg
@@ -28,51 +56,27 @@ landmarks:
   - id: NW01
     kind: crosswalk_stripe_corner
     description: "crosswalk across the north-leg right-turn bypass lane (lane that runs from State St north leg into W Ellsworth west leg, west of the western red island): westmost stripe (next to the sidewalk), its north end (centre of the stripe end)"
-    pixel: [333.5, 610.0]
-    basemap_px: [425.5, 275.0]
-    lat: 42.2297480
-    lon: -83.7392465
+    pixel: [332.0, 609.8]
+    basemap_px: [425.1, 274.1]
+    lat: 42.2297495
+    lon: -83.7392474
     later_pixels:
-      "2023-12": [334.3, 608.5]
-    how: "8x fisheye crop, 10x/16x basemap; image shows 6 stripes, basemap 5 resolved: outermost ones used"
+      "2023-12": [332.1, 607.9]
+    how: "re-picked (revision 2): stripe ridge traced in both images, end = half-level crossing of the ridge intensity (image: 10x crop check; basemap: column profiles); 2023-12 by the same trace (NCC agrees within 0.7 px)"
     confidence: fair
     pick_name: xb_Wn
   - id: NW02
     kind: crosswalk_stripe_corner
     description: "same bypass-lane crosswalk: westmost stripe, its south end"
-    pixel: [341.0, 570.5]
-    basemap_px: [425.5, 289.0]
-    lat: 42.2297251
-    lon: -83.7392465
+    pixel: [340.9, 569.1]
+    basemap_px: [422.9, 292.3]
+    lat: 42.2297196
+    lon: -83.7392523
     later_pixels:
-      "2023-12": [341.4, 569.9]
-    how: "8x fisheye crop, 10x/16x basemap crops; end of the outermost stripe (image resolves 6 stripes, basemap 5): stripe-end centre"
+      "2023-12": [340.9, 567.7]
+    how: "re-picked (revision 2): stripe ridge traced in both images, end = half-level crossing; the old basemap pick (425.5, 289) was 2.6 px east / 3.3 px north of the basemap stripe's south end (the stripe slants 3 px west over its 18 px length); 2023-12 by the same trace"
     confidence: fair
     pick_name: xb_Ws
-  - id: NW03
-    kind: crosswalk_stripe_corner
-    description: "same bypass-lane crosswalk: eastmost stripe (next to the red island / refuge), its north end"
-    pixel: [289.5, 573.0]
-    basemap_px: [445.5, 275.0]
-    lat: 42.2297481
-    lon: -83.7392023
-    later_pixels:
-      "2023-12": [289.8, 573.2]
-    how: "8x fisheye crop, 10x/16x basemap crops; end of the outermost stripe (image resolves 6 stripes, basemap 5): stripe-end centre"
-    confidence: fair
-    pick_name: xb_En
-  - id: NW04
-    kind: crosswalk_stripe_corner
-    description: "same bypass-lane crosswalk: eastmost stripe, its south end"
-    pixel: [295.5, 537.5]
-    basemap_px: [445.5, 289.0]
-    lat: 42.2297251
-    lon: -83.7392023
-    later_pixels:
-      "2023-12": [295.5, 537.3]
-    how: "8x fisheye crop, 10x/16x basemap crops; end of the outermost stripe (image resolves 6 stripes, basemap 5): stripe-end centre"
-    confidence: good
-    pick_name: xb_Es
   - id: NW05
     kind: lane_marking_end
     description: "dotted lane line of the west-leg entry / circulating roadway south of the NW corner (row of short dashes parallel to the curb): dash straight south of the pole, centre"
@@ -187,12 +191,12 @@ landmarks:
     pick_name: A_tip
   - id: NW15
     kind: curb_corner
-    description: "same western red island: north end of its west curb, where the red island meets the crosswalk refuge (east end of the bypass-lane crosswalk)"
+    description: "same western red island: north end of the dark line along its west curb (curb shadow on the gutter), where the curb stops at the crosswalk refuge (just south of the eastmost crosswalk stripe)"
     pixel: [292.0, 533.5]
-    basemap_px: [450.0, 285.5]
-    lat: 42.2297309
-    lon: -83.7391923
-    how: "9x fisheye crop (end of the dark curb line), 12x basemap"
+    basemap_px: [453.7, 286.8]
+    lat: 42.2297287
+    lon: -83.7391841
+    how: "basemap re-picked (revision 2): the image pick is the end of the dark curb line; the old basemap pick (450, 285.5) was on the light stripe / gutter 3.5 px west of the basemap's dark curb line (x ~453.8, ends at y ~286.8 by its intensity profile); image pixel kept (9x crop)"
     confidence: fair
     pick_name: A_s_curb
   - id: NW16
@@ -219,27 +223,17 @@ landmarks:
     how: "6x R-G enhanced crop, 12x basemap; centre of the pink patch"
     confidence: fair
     pick_name: pad_c
-  - id: NW18
-    kind: stop_bar_end
-    description: "yield line (row of 4 wide dashes) across the north-leg south-bound entry lanes: eastmost dash, centre"
-    pixel: [343.2, 273.2]
-    basemap_px: [471.6, 371.3]
-    lat: 42.2295902
-    lon: -83.7391445
-    later_pixels:
-      "2023-12": [342.3, 271.5]
-    how: "centroid in both images"
-    confidence: good
-    pick_name: Y1
   - id: NW19
     kind: stop_bar_end
     description: "same yield line: 2nd dash from the east, centre"
-    pixel: [374.3, 259.9]
+    pixel: [377.7, 258.8]
     basemap_px: [461.4, 376.2]
     lat: 42.2295821
     lon: -83.7391671
-    how: "intensity-weighted centroid of the dash after local background subtraction, computed in both the fisheye image and the basemap; dash identity fixed by counting along the whole dash row, checked in 6x-12x crops"
-    confidence: fair
+    later_pixels:
+      "2023-12": [377.1, 256.0]
+    how: "image re-picked (revision 2): background-subtracted centroid of the bright dash (373-384 px); the old pick (374.3, 259.9) included the lamp-head shadow patch left of the dash (Dec 2023 shows the dash ends at ~373 too); basemap centroid unchanged (recomputed 461.4, 376.2); 2023-12 by the same centroid"
+    confidence: good
     pick_name: Y2
   - id: NW20
     kind: stop_bar_end
@@ -293,3 +287,95 @@ landmarks:
     how: "7x raw and R-G enhanced fisheye crops (end of the white curb line), 12x basemap; far (25 m), +-4 px"
     confidence: poor
     pick_name: WI_SE
+  - id: NW25
+    kind: crosswalk_stripe_corner
+    description: "bypass-lane crosswalk: 2nd stripe from the east (basemap stripe 5 of 6 from the west, x ~445), its north end (centre of the stripe end)"
+    pixel: [297.9, 579.2]
+    basemap_px: [446.8, 270.2]
+    lat: 42.2297559
+    lon: -83.7391994
+    later_pixels:
+      "2023-12": [297.9, 578.8]
+    how: "stripe ridge traced in both images (sub-pixel perpendicular profiles), end = half-level crossing of the ridge intensity; checked in 10x (image) and 12x (basemap) crops; 2023-12 by the same trace"
+    confidence: good
+  - id: NW26
+    kind: crosswalk_stripe_corner
+    description: "bypass-lane crosswalk: 2nd stripe from the east (basemap x ~445), its south end"
+    pixel: [303.0, 544.2]
+    basemap_px: [444.0, 287.6]
+    lat: 42.2297274
+    lon: -83.7392056
+    later_pixels:
+      "2023-12": [303.0, 542.6]
+    how: "stripe ridge traced in both images, end = half-level crossing; 10x / 12x crops; 2023-12 by the same trace"
+    confidence: good
+  - id: NW27
+    kind: lane_marking_end
+    description: "dotted line of NW05-NW09, east of the lamp pole: 3rd dash east of NW08 (the 1st is hidden by the pole, the 2nd half under the lamp head), just west of the western island tip; dash centre"
+    pixel: [502.9, 235.4]
+    basemap_px: [415.5, 392.2]
+    lat: 42.2295558
+    lon: -83.7392686
+    later_pixels:
+      "2023-12": [502.2, 233.0]
+    how: "background-subtracted intensity centroid in both images (image dash 494-514 px, fully clear of the lamp head; basemap dash only ~4 px long); dash order from the basemap row 388.3 / 398 / 408 / 415.5 / 423.5 and the image row 620 / hidden / 537 / 503; 2023-12 by the same centroid (NCC agrees)"
+    confidence: fair
+  - id: NW28
+    kind: other
+    description: "west-leg crosswalk (across the W Ellsworth entry lanes at the NW-corner ramp): 2nd stripe from the north (from the red pad NW23), stripe centroid"
+    pixel: [1008.5, 448.6]
+    basemap_px: [250.4, 426.6]
+    lat: 42.2294989
+    lon: -83.7396338
+    later_pixels:
+      "2023-12": [1008.1, 446.7]
+    how: "stripe centroid: image = connected component above a 15 px median background (+12), intensity-weighted; basemap = component above the local median (+30..45); identity by counting (see header); 8x crops; 2023-12 by the same component centroid"
+    confidence: fair
+  - id: NW29
+    kind: other
+    description: "west-leg crosswalk: 5th stripe from the north (last one before the stripe that is missing in the basemap), stripe centroid"
+    pixel: [1012.0, 412.7]
+    basemap_px: [250.2, 441.9]
+    lat: 42.2294738
+    lon: -83.7396343
+    later_pixels:
+      "2023-12": [1011.0, 409.9]
+    how: "stripe centroid as NW28; 8x crops; 2023-12 by the same component centroid"
+    confidence: fair
+  - id: NW30
+    kind: other
+    description: "west-leg crosswalk: 8th stripe from the north = 2nd from the south (splitter-island) end, stripe centroid"
+    pixel: [1011.7, 378.1]
+    basemap_px: [251.2, 456.8]
+    lat: 42.2294494
+    lon: -83.7396321
+    later_pixels:
+      "2023-12": [1012.0, 377.1]
+    how: "stripe centroid as NW28; 8x crops; 2023-12 by the same component centroid"
+    confidence: fair
+  - id: NW31
+    kind: crosswalk_stripe_corner
+    description: "bypass-lane crosswalk: 3rd stripe from the west (basemap x ~435), its north end"
+    pixel: [314.0, 594.8]
+    basemap_px: [436.6, 272.3]
+    lat: 42.2297525
+    lon: -83.7392220
+    later_pixels:
+      "2023-12": [313.9, 594.2]
+    how: "stripe ridge traced in both images, end = half-level crossing; 10x / 12x crops; 2023-12 by the same trace"
+    confidence: good
+  - id: NW32
+    kind: crosswalk_stripe_corner
+    description: "bypass-lane crosswalk: 3rd stripe from the west (basemap x ~435), its south end"
+    pixel: [321.5, 558.4]
+    basemap_px: [433.9, 290.0]
+    lat: 42.2297234
+    lon: -83.7392279
+    later_pixels:
+      "2023-12": [322.2, 557.5]
+    how: "stripe ridge traced in both images, end = half-level crossing; 10x / 12x crops; 2023-12 by the same trace"
+    confidence: good
+# Removed landmarks (ids not reused):
+#  - removed NW03: bypass-lane crosswalk, eastmost image stripe (north end): it is the 6th stripe, which in the basemap merges with the refuge's curb line at x ~450 (the pick used basemap stripe 5 at x 445.5, 0.9 m off); its ends cannot be located in the basemap. Replaced by NW25 (2nd stripe from the east).
+#  - removed NW04: same stripe as NW03 (south end), same mismatch; replaced by NW26.
+#  - removed NW18: eastmost yield-line dash: its basemap blob (471.6, 371.3) sits against the white outline of the 'State St' map label, and the image shows two dashes 1 m either side of it (image (362, 267) and (343, 273) map to basemap (466, 372) and (476.5, 368) through a fit without NW18); the dashes under the label cannot be checked, so there is no reliable match (LOO 0.89 m in revision 1).
