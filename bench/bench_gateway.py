@@ -92,10 +92,14 @@ def run_subscriber(router: str, out: Path, seconds: float) -> None:
         time.sleep(0.1)
     session.close()
     with lock:
-        out.write_text(json.dumps({"latency_ns": lat_ns, "received_total": counts["all"], "cpu_s": time.process_time()}))
+        out.write_text(
+            json.dumps({"latency_ns": lat_ns, "received_total": counts["all"], "cpu_s": time.process_time()})
+        )
 
 
-async def _http_edge(port: int, site: str, key: str, tpl: bytes, per_s: float, batch: int, stop_ns: int, stats: dict) -> None:
+async def _http_edge(
+    port: int, site: str, key: str, tpl: bytes, per_s: float, batch: int, stop_ns: int, stats: dict
+) -> None:
     reader, writer = await asyncio.open_connection("127.0.0.1", port)
     head = (f"POST /v1/sites/{site}/vehicle-lists HTTP/1.1\r\nHost: 127.0.0.1\r\nX-API-Key: {key}\r\n"
             "Content-Type: application/x-ndjson\r\nContent-Length: %d\r\n\r\n").encode()  # fmt: skip
@@ -127,9 +131,14 @@ async def _ws_edge(port: int, site: str, key: str, tpl: bytes, per_s: float, sto
 
     async with connect(f"ws://127.0.0.1:{port}/v1/ingest", additional_headers={"X-API-Key": key},
                        compression=None, max_queue=None) as ws:  # fmt: skip
+
         async def acks() -> None:
             async for message in ws:
-                stats["sent" if b'"accepted"' in (message if isinstance(message, bytes) else message.encode()) else "errors"] += 1
+                stats[
+                    "sent"
+                    if b'"accepted"' in (message if isinstance(message, bytes) else message.encode())
+                    else "errors"
+                ] += 1
 
         reader = asyncio.create_task(acks())
         seq = 0
@@ -188,7 +197,9 @@ def _cpu_s(pid: int) -> float:
 
 def _histogram_quantiles(metrics: str, name: str, qs: tuple[float, ...]) -> dict[str, float]:
     """Upper bucket bounds (ms) holding the given quantiles of a Prometheus histogram (per request)."""
-    buckets = [(float(m.group(1)), float(m.group(2))) for m in re.finditer(name + r'_bucket\{le="([^"]+)"\} (\S+)', metrics)]
+    buckets = [
+        (float(m.group(1)), float(m.group(2))) for m in re.finditer(name + r'_bucket\{le="([^"]+)"\} (\S+)', metrics)
+    ]
     total = buckets[-1][1] if buckets else 0.0
     out = {}
     for q in qs:
@@ -221,10 +232,19 @@ def orchestrate(args: argparse.Namespace) -> dict:
         router_port, gw_port, *weed_ports = free_ports(3 + len(PORT_NAMES) + 2)
         router = f"tcp/127.0.0.1:{router_port}"
         log = open(work / "procs.log", "ab")
-        procs.append(subprocess.Popen([sys.executable, "-m", "msight_cli.zenoh_router", "--listen", router], stdout=log, stderr=log))
+        procs.append(
+            subprocess.Popen(
+                [sys.executable, "-m", "msight_cli.zenoh_router", "--listen", router], stdout=log, stderr=log
+            )
+        )
         _wait(lambda: is_listening(router_port), "router")
         plan = SeaweedPlan(work / "weed" / "data", weed_ports[0], dict(zip(PORT_NAMES, weed_ports[1:], strict=False)))
-        s3 = {"endpoint": f"http://127.0.0.1:{weed_ports[0]}", "access_key": "gatewaybench", "secret_key": "not-used-no-s3", "bucket": "msight-raw"}
+        s3 = {
+            "endpoint": f"http://127.0.0.1:{weed_ports[0]}",
+            "access_key": "gatewaybench",
+            "secret_key": "not-used-no-s3",
+            "bucket": "msight-raw",
+        }
         if not args.no_s3:
             cfg = plan.write_config()
             argv = plan.argv(cfg) + [f"-admin.port={weed_ports[-2]}", f"-admin.port.grpc={weed_ports[-1]}"]
@@ -232,14 +252,21 @@ def orchestrate(args: argparse.Namespace) -> dict:
             _wait(lambda: s3_ready(plan.endpoint, plan.identities["admin"]), "weed")
             create_buckets(plan.endpoint, plan.identities["admin"])
             c = plan.identities["gateway"]
-            s3 = {"endpoint": plan.endpoint, "access_key": c.access_key, "secret_key": c.secret_key, "bucket": "msight-raw"}
+            s3 = {
+                "endpoint": plan.endpoint,
+                "access_key": c.access_key,
+                "secret_key": c.secret_key,
+                "bucket": "msight-raw",
+            }
         edges = [(f"site-{i:03d}", f"bench-edge-key-{i:03d}-{os.getpid()}") for i in range(args.connections)]
         gw_cfg = {"zenoh": {"mode": "client", "connect": [router]}, "http": {"host": "127.0.0.1", "port": gw_port},
                   "s3": s3, "spool_dir": str(work / "spool"), "log_level": "WARNING",
                   "edge_keys": [{"site": s, "key_sha256": hash_key(k)} for s, k in edges],
                   **json.loads(args.gateway_extra)}  # fmt: skip
         (work / "gw.yaml").write_text(yaml.safe_dump(gw_cfg))
-        gw = subprocess.Popen([str(BIN / "msight-cloud-gateway"), "--config", str(work / "gw.yaml")], stdout=log, stderr=log)
+        gw = subprocess.Popen(
+            [str(BIN / "msight-cloud-gateway"), "--config", str(work / "gw.yaml")], stdout=log, stderr=log
+        )
         procs.append(gw)
 
         def gw_ready() -> bool:
@@ -252,7 +279,11 @@ def orchestrate(args: argparse.Namespace) -> dict:
         me = [sys.executable, str(Path(__file__).resolve())]
         common = ["--mode", args.mode, "--rate", str(args.rate), "--connections", str(args.connections),
                   "--seconds", str(args.seconds), "--batch", str(args.batch), "--objects", str(args.objects)]  # fmt: skip
-        sub = subprocess.Popen([*me, "--role", "subscriber", "--router", router, "--out", str(work / "sub.json"), *common], stdout=log, stderr=log)
+        sub = subprocess.Popen(
+            [*me, "--role", "subscriber", "--router", router, "--out", str(work / "sub.json"), *common],
+            stdout=log,
+            stderr=log,
+        )
         procs.append(sub)
         _wait(lambda: (work / "subscriber.ready").exists(), "subscriber")
         time.sleep(0.5)
@@ -278,7 +309,10 @@ def orchestrate(args: argparse.Namespace) -> dict:
             return round(lat[min(len(lat) - 1, int(p / 100 * len(lat)))] / 1e6, 2) if lat else float("nan")
 
         internal = _histogram_quantiles(metrics, "msight_gateway_ingest_to_fanout_seconds", (0.5, 0.99))
-        accepted = sum(float(m.group(1)) for m in re.finditer(r'msight_gateway_lists_total\{.*outcome="accepted".*\} (\S+)', metrics))
+        accepted = sum(
+            float(m.group(1))
+            for m in re.finditer(r'msight_gateway_lists_total\{.*outcome="accepted".*\} (\S+)', metrics)
+        )
         return {
             "mode": args.mode, "connections": args.connections, "objects": args.objects,
             "batch": args.batch if args.mode == "http" else 1, "target_rate": args.rate, "s3": not args.no_s3,
@@ -309,8 +343,12 @@ def main() -> int:
     p.add_argument("--objects", type=int, default=30)
     p.add_argument("--no-s3", action="store_true", help="no SeaweedFS: the gateway spools only")
     p.add_argument("--json", type=Path, help="also write the result here")
-    p.add_argument("--gateway-extra", default="{}", help='JSON merged into the gateway config, e.g. \'{"fanout_express": false}\'')
-    p.add_argument("--role", choices=["orchestrate", "subscriber", "load"], default="orchestrate", help=argparse.SUPPRESS)
+    p.add_argument(
+        "--gateway-extra", default="{}", help="JSON merged into the gateway config, e.g. '{\"fanout_express\": false}'"
+    )
+    p.add_argument(
+        "--role", choices=["orchestrate", "subscriber", "load"], default="orchestrate", help=argparse.SUPPRESS
+    )
     p.add_argument("--router", help=argparse.SUPPRESS)
     p.add_argument("--port", type=int, help=argparse.SUPPRESS)
     p.add_argument("--keys", type=Path, help=argparse.SUPPRESS)

@@ -114,14 +114,20 @@ def run(args: argparse.Namespace) -> dict:
             table = synth_hour(day0 + h * HOUR_NS)
             rows += table.num_rows
             key = partition_prefix("trajectories", SITE, (day0 + h * HOUR_NS) // HOUR_NS) + "part-archiver-0.parquet"
-            writer.put_object(Bucket="msight-trajectories", Key=key, Body=to_parquet_bytes(table, row_group_rows=16_384))
+            writer.put_object(
+                Bucket="msight-trajectories", Key=key, Body=to_parquet_bytes(table, row_group_rows=16_384)
+            )
         gen_s = time.perf_counter() - t0
         c = plan.identities["trajectory-api"]
         cfg = {"http": {"host": "127.0.0.1", "port": api_port}, "log_level": "WARNING",
                "s3": {"endpoint": plan.endpoint, "access_key": c.access_key, "secret_key": c.secret_key,
                       "bucket": "msight-trajectories"}}  # fmt: skip
         (work / "api.yaml").write_text(yaml.safe_dump(cfg))
-        procs.append(subprocess.Popen([str(BIN / "msight-trajectory-api"), "--config", str(work / "api.yaml")], stdout=log, stderr=log))
+        procs.append(
+            subprocess.Popen(
+                [str(BIN / "msight-trajectory-api"), "--config", str(work / "api.yaml")], stdout=log, stderr=log
+            )
+        )
         url = f"http://127.0.0.1:{api_port}"
 
         def up() -> bool:

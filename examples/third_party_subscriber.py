@@ -39,7 +39,9 @@ def main(argv: list[str] | None = None) -> int:
         parser.error("give --password or set MSIGHT_ZENOH_PASSWORD")
 
     key = keys.cloud_vehicles(args.site) if args.site else keys.cloud_vehicles_all()
-    settings = ZenohSettings(mode="client", connect=[args.connect], auth=ZenohUser(user=args.user, password=args.password))
+    settings = ZenohSettings(
+        mode="client", connect=[args.connect], auth=ZenohUser(user=args.user, password=args.password)
+    )
     inbox: queue.Queue[bytes] = queue.Queue()
     received = 0
     with open_session(settings) as session:

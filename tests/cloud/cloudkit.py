@@ -83,7 +83,10 @@ class Weed:
 
     def start(self, timeout_s: float = 30.0) -> None:
         assert self.proc is None and self.config is not None
-        argv = self.plan.argv(self.config) + [f"-admin.port={self.admin_ports[0]}", f"-admin.port.grpc={self.admin_ports[1]}"]
+        argv = self.plan.argv(self.config) + [
+            f"-admin.port={self.admin_ports[0]}",
+            f"-admin.port.grpc={self.admin_ports[1]}",
+        ]
         with open(self.root / "weed.log", "ab") as log:
             self.proc = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT)
         deadline = time.monotonic() + timeout_s

@@ -38,7 +38,10 @@ def gateway_config(*, router: str, weed: Weed, spool: Path, port: int, **extra: 
         "http": {"host": "127.0.0.1", "port": port},
         "s3": weed.s3_settings("gateway", "msight-raw"),
         "spool_dir": str(spool),
-        "edge_keys": [{"site": SITE_A, "key_sha256": hash_key(EDGE_KEY_A)}, {"site": SITE_B, "key_sha256": hash_key(EDGE_KEY_B)}],
+        "edge_keys": [
+            {"site": SITE_A, "key_sha256": hash_key(EDGE_KEY_A)},
+            {"site": SITE_B, "key_sha256": hash_key(EDGE_KEY_B)},
+        ],
         "reader_keys_sha256": [hash_key(READER_KEY)],
         "segment_grace_s": 0.5,
         "segment_idle_s": 0.3,
@@ -70,9 +73,13 @@ class GatewayHandle:
 def gateway_factory(tmp_path: Path, zenoh_router: str, weed: Weed) -> Iterator[Callable[..., GatewayHandle]]:
     started: list[GatewayHandle] = []
 
-    def make(*, weed_server: Weed | None = None, spool: Path | None = None, port: int | None = None, **extra: Any) -> GatewayHandle:
+    def make(
+        *, weed_server: Weed | None = None, spool: Path | None = None, port: int | None = None, **extra: Any
+    ) -> GatewayHandle:
         port = port or free_ports(1)[0]
-        cfg = gateway_config(router=zenoh_router, weed=weed_server or weed, spool=spool or tmp_path / "spool", port=port, **extra)
+        cfg = gateway_config(
+            router=zenoh_router, weed=weed_server or weed, spool=spool or tmp_path / "spool", port=port, **extra
+        )
         handle = GatewayHandle(Service("cloud-gateway", cfg, tmp_path), port)
         handle.start()
         started.append(handle)

@@ -122,7 +122,12 @@ def test_websocket_ingest_acks_in_order_and_survives_bad_messages(gateway, zenoh
         for seq in (1, 2, 2, 3):
             ws.send(sent[seq].to_wire().decode())
             acks.append(json.loads(ws.recv(timeout=5)))
-        assert [(a["seq"], a["status"]) for a in acks] == [(1, "accepted"), (2, "accepted"), (2, "duplicate"), (3, "accepted")]
+        assert [(a["seq"], a["status"]) for a in acks] == [
+            (1, "accepted"),
+            (2, "accepted"),
+            (2, "duplicate"),
+            (3, "accepted"),
+        ]
         ws.send("{broken")
         bad = json.loads(ws.recv(timeout=5))
         assert bad["status"] == "error" and bad["code"] == 422
@@ -170,7 +175,9 @@ def test_openapi_docs_health_and_metrics(gateway):
     import sys
     from pathlib import Path
 
-    health = subprocess.run([str(Path(sys.executable).parent / "msight-cloud-gateway"), "--config", str(cfg), "--healthcheck"], timeout=30)
+    health = subprocess.run(
+        [str(Path(sys.executable).parent / "msight-cloud-gateway"), "--config", str(cfg), "--healthcheck"], timeout=30
+    )
     assert health.returncode == 0
     assert httpx.get(f"{gateway.url}/healthz").json() == {"ready": True, "storage_up": True}
     post(gateway, SITE_A, ndjson([make_list(SITE_A, 7)]), EDGE_KEY_A)

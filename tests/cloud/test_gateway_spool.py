@@ -55,8 +55,16 @@ def test_segments_split_by_site_minute_and_size(tmp_path):
     s.append(SITE_A, t + MINUTE_NS, 7, line)
     s.append("site-b", t, 0, line)
     s.close_all()
-    names = sorted((SegmentName.parse(p.stem) for p in s.ready_segments()), key=lambda n: (n.site, n.minute_label, n.part))
-    assert [(n.site, n.part) for n in names] == [("site-a", 0), ("site-a", 1), ("site-a", 2), ("site-a", 0), ("site-b", 0)]
+    names = sorted(
+        (SegmentName.parse(p.stem) for p in s.ready_segments()), key=lambda n: (n.site, n.minute_label, n.part)
+    )
+    assert [(n.site, n.part) for n in names] == [
+        ("site-a", 0),
+        ("site-a", 1),
+        ("site-a", 2),
+        ("site-a", 0),
+        ("site-b", 0),
+    ]
     assert len({n.minute_label for n in names if n.site == SITE_A}) == 2
     keys = {n.object_key("raw") for n in names}
     assert len(keys) == 5  # every part its own object

@@ -73,7 +73,10 @@ def test_one_object_per_site_and_minute_with_every_list_once(gateway_factory, ow
     assert len(keys) == 3
     by_key = {k.split("/")[1]: k for k in keys}
     assert all(k.startswith("raw/site=") and "/date=" in k and "/hour=" in k and k.endswith(".jsonl") for k in keys)
-    assert sorted(k.split("/")[-1].split(".")[1] for k in keys).count(time.strftime("%Y%m%dT%H%M", time.gmtime(m2 / 1e9))) == 2
+    assert (
+        sorted(k.split("/")[-1].split(".")[1] for k in keys).count(time.strftime("%Y%m%dT%H%M", time.gmtime(m2 / 1e9)))
+        == 2
+    )
     assert set(by_key) == {f"site={SITE_A}", f"site={SITE_B}"}
     assert sorted((vl.site_id, vl.seq) for vl in lists) == sorted((vl.site_id, vl.seq) for vl in a3 + a2 + b2)
     assert {vl.seq: vl for vl in lists if vl.site_id == SITE_A}[5] == a3[5]

@@ -27,7 +27,10 @@ def run(workers: int, kind: str, body: bytes, max_lists: int = 10):
 def test_ndjson_lines_are_forwarded_as_received(workers):
     lists = [make_list(SITE_A, s, n_objects=2) for s in (5, 6)]
     items = run(workers, "ndjson", b"\n" + ndjson(lists) + b"\n\n")
-    assert [m for m, _ in items] == [ListMeta(SITE_A, 5, lists[0].capture_time_ns), ListMeta(SITE_A, 6, lists[1].capture_time_ns)]
+    assert [m for m, _ in items] == [
+        ListMeta(SITE_A, 5, lists[0].capture_time_ns),
+        ListMeta(SITE_A, 6, lists[1].capture_time_ns),
+    ]
     assert [p for _, p in items] == [vl.to_wire() for vl in lists]
 
 

@@ -50,7 +50,9 @@ def test_bad_config_exits_2_with_one_line_naming_file_and_field(tmp_path, servic
     with pytest.raises(ConfigError) as info:
         LOADERS[service](path)
     assert info.value.field == field
-    proc = subprocess.run([str(BIN / f"msight-{service}"), "--config", str(path)], capture_output=True, text=True, timeout=30)
+    proc = subprocess.run(
+        [str(BIN / f"msight-{service}"), "--config", str(path)], capture_output=True, text=True, timeout=30
+    )
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and str(path) in lines[0] and field in lines[0] and "Fix:" in lines[0]
@@ -73,5 +75,7 @@ def test_healthcheck_fails_when_nothing_listens(tmp_path, service):
     cfg = {**GOOD[service], "http": {"host": "127.0.0.1", "port": free_ports(1)[0]}}
     path = tmp_path / f"{service}.yaml"
     path.write_text(yaml.safe_dump(cfg))
-    proc = subprocess.run([str(BIN / f"msight-{service}"), "--config", str(path), "--healthcheck"], capture_output=True, timeout=30)
+    proc = subprocess.run(
+        [str(BIN / f"msight-{service}"), "--config", str(path), "--healthcheck"], capture_output=True, timeout=30
+    )
     assert proc.returncode == 1

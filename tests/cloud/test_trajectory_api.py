@@ -113,7 +113,9 @@ def test_class_and_bbox_filters(api, dataset):
 def test_geojson_output(api):
     start, end = H0 + 60 * 10**9, H0 + 2 * 60 * 10**9
     params = {"site": SITE_A, "start": iso(start), "end": iso(end)}
-    by_accept = httpx.get(f"{api}/v1/trajectories", params=params, headers={"Accept": "application/geo+json"}, timeout=20)
+    by_accept = httpx.get(
+        f"{api}/v1/trajectories", params=params, headers={"Accept": "application/geo+json"}, timeout=20
+    )
     by_param = httpx.get(f"{api}/v1/trajectories", params={**params, "format": "geojson"}, timeout=20)
     assert by_accept.headers["content-type"] == "application/geo+json"
     fc = by_accept.json()
@@ -177,10 +179,13 @@ def test_partition_pruning_never_opens_other_hours(dataset, weed, api):
     q = Query(site=SITE_A, start_ns=H0 + 10 * 60 * 10**9, end_ns=H0 + 20 * 60 * 10**9)
     files = store.files_for(q)
     assert len(files) == 1 and "/hour=" in files[0][0]
+
     # Only a window over the hour of the unreadable object opens it (skipped and counted, not fatal).
     def skipped() -> float:
         text = httpx.get(f"{api}/metrics").text
-        return float(next(ln.split()[-1] for ln in text.splitlines() if ln.startswith("msight_trajapi_objects_skipped_total")))
+        return float(
+            next(ln.split()[-1] for ln in text.splitlines() if ln.startswith("msight_trajapi_objects_skipped_total"))
+        )
 
     before = skipped()
     ok = httpx.get(f"{api}/v1/trajectories", params={"site": SITE_A, "start": iso(H0), "end": iso(H0 + 2 * HOUR_NS - 1)},
@@ -188,6 +193,9 @@ def test_partition_pruning_never_opens_other_hours(dataset, weed, api):
     assert ok.status_code == 200, ok.text
     assert skipped() == before  # the two hours beside it: never opened
     broken_hour = H0 + 2 * HOUR_NS
-    r = httpx.get(f"{api}/v1/trajectories", params={"site": SITE_A, "start": iso(broken_hour), "end": iso(broken_hour + 60 * 10**9)})
+    r = httpx.get(
+        f"{api}/v1/trajectories",
+        params={"site": SITE_A, "start": iso(broken_hour), "end": iso(broken_hour + 60 * 10**9)},
+    )
     assert r.status_code == 200 and r.json()["trajectories"] == []
     assert skipped() == before + 1

@@ -124,7 +124,9 @@ def test_a_list_the_gateway_refuses_is_dropped_alone(gateway, zenoh_client, tmp_
 
 
 def test_wrong_key_keeps_everything_queued(gateway, tmp_path):
-    settings = UplinkSettings(url=gateway.url, api_key="not-the-key", spool_dir=tmp_path / "q", retry_initial_s=0.1, retry_max_s=0.2)
+    settings = UplinkSettings(
+        url=gateway.url, api_key="not-the-key", spool_dir=tmp_path / "q", retry_initial_s=0.1, retry_max_s=0.2
+    )
     up = Uplink(settings, site=SITE_A)
     up.start()
     try:

@@ -60,7 +60,11 @@ def acl_router(tmp_path):
 def test_control_without_the_acl_the_forged_puts_do_arrive(tmp_path):
     """The refusals below are the ACL's doing: with it disabled, the same puts are delivered."""
     router, endpoint = start_router(tmp_path, acl=False)
-    observer, partner, edge = client(endpoint, "gateway"), client(endpoint, "partner-1"), client(endpoint, f"edge-{SITE}")
+    observer, partner, edge = (
+        client(endpoint, "gateway"),
+        client(endpoint, "partner-1"),
+        client(endpoint, f"edge-{SITE}"),
+    )
     try:
         seen = Collector()
         observer.declare_subscriber("msight/**", seen)

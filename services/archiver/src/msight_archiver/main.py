@@ -44,7 +44,9 @@ def main(argv: list[str] | None = None) -> int:
     try:
         archiver.subscribe(session)
         presence = declare_presence(session, scope="cloud", service="archiver", version=__version__)
-        log.info("archiver ready: %s -> s3://%s/%s", "msight/cloud/sites/*/vehicles", settings.s3.bucket, settings.s3.prefix)
+        log.info(
+            "archiver ready: %s -> s3://%s/%s", "msight/cloud/sites/*/vehicles", settings.s3.bucket, settings.s3.prefix
+        )
         stop.wait()
         presence.undeclare()
     finally:

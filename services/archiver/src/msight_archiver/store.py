@@ -146,7 +146,9 @@ class HourStore:
     def evict_closed(self, *, now_ns: int, grace_s: float) -> int:
         """Hours written out and over for ``grace_s``: free their memory, keep their journal in done/."""
         over = [
-            key for key, h in self._hours.items() if not h.dirty and now_ns >= (h.hour + 1) * HOUR_NS + int(grace_s * 1e9)
+            key
+            for key, h in self._hours.items()
+            if not h.dirty and now_ns >= (h.hour + 1) * HOUR_NS + int(grace_s * 1e9)
         ]
         for key in over:
             h = self._hours.pop(key)

@@ -43,7 +43,9 @@ def _build_gateway(state: AppState, session: Any) -> Gateway:
         dedup.add(site, seq, capture_ns)
     log.info("spool recovered: %d lists in the idempotency window", len(entries))
     fanout = Fanout(session, cache_samples=s.fanout_cache_samples, express=s.fanout_express)
-    return Gateway(spool=spool, dedup=dedup, fanout=fanout, metrics=state.metrics, max_future_skew_s=s.max_future_skew_s)
+    return Gateway(
+        spool=spool, dedup=dedup, fanout=fanout, metrics=state.metrics, max_future_skew_s=s.max_future_skew_s
+    )
 
 
 @asynccontextmanager

@@ -46,9 +46,7 @@ async def get_principal(state: StateDep, key: Annotated[str | None, Security(api
     principal = state.keyring.lookup(key)
     if principal is None:
         state.metrics.rejected.labels("unauthorized").inc()
-        raise HTTPException(
-            status.HTTP_401_UNAUTHORIZED, f"missing or unknown API key ({API_KEY_HEADER} header)"
-        )
+        raise HTTPException(status.HTTP_401_UNAUTHORIZED, f"missing or unknown API key ({API_KEY_HEADER} header)")
     return principal
 
 

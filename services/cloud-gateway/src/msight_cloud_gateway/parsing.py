@@ -57,7 +57,6 @@ def split_ndjson(body: bytes, *, max_lists: int) -> list[bytes]:
     return lines
 
 
-
 def parse_json_batch(body: bytes, *, max_lists: int) -> list[tuple[VehicleList, bytes]]:
     try:
         batch = IngestBatch.model_validate_json(body)

@@ -41,7 +41,10 @@ def validate_body(kind: str, body: bytes, max_lists: int) -> Answer:
     """
     try:
         if kind == "json":
-            return ("ok", [(vl.site_id, vl.seq, vl.capture_time_ns, p) for vl, p in parse_json_batch(body, max_lists=max_lists)])
+            return (
+                "ok",
+                [(vl.site_id, vl.seq, vl.capture_time_ns, p) for vl, p in parse_json_batch(body, max_lists=max_lists)],
+            )
         lines = split_ndjson(body, max_lists=max_lists) if kind == "ndjson" else [body.strip()]
         out = []
         for i, line in enumerate(lines):

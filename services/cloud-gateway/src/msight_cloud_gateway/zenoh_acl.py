@@ -26,7 +26,9 @@ def edge_user(site: str) -> str:
     return f"edge-{site}"
 
 
-def build_acl(*, sites: list[str], third_party_users: list[str], service_users: list[str] | None = None) -> dict[str, Any]:
+def build_acl(
+    *, sites: list[str], third_party_users: list[str], service_users: list[str] | None = None
+) -> dict[str, Any]:
     """The ``access_control`` block (zenoh 1.x syntax)."""
     services = list(service_users or CLOUD_SERVICES)
     for site in sites:
@@ -50,7 +52,10 @@ def build_acl(*, sites: list[str], third_party_users: list[str], service_users: 
     ]
     policies: list[dict[str, Any]] = [
         {"rules": ["cloud-services"], "subjects": ["cloud-services"]},
-        {"rules": ["third-party-subscribe", "third-party-receive", "third-party-presence"], "subjects": ["third-parties"]},
+        {
+            "rules": ["third-party-subscribe", "third-party-receive", "third-party-presence"],
+            "subjects": ["third-parties"],
+        },
     ]
     for site in sites:
         rules.append({"id": f"edge-{site}-publish", "permission": "allow", "flows": ["ingress"],
@@ -60,7 +65,9 @@ def build_acl(*, sites: list[str], third_party_users: list[str], service_users: 
     return {"enabled": True, "default_permission": "deny", "rules": rules, "subjects": subjects, "policies": policies}
 
 
-def router_config(*, sites: list[str], third_party_users: list[str], listen: list[str], dictionary_file: str) -> dict[str, Any]:
+def router_config(
+    *, sites: list[str], third_party_users: list[str], listen: list[str], dictionary_file: str
+) -> dict[str, Any]:
     """A whole router configuration: loopback-safe defaults, user/password auth, the ACL."""
     return {
         "mode": "router",

@@ -21,7 +21,10 @@ StateDep = Annotated[ApiState, Depends(get_state)]
 SiteParam = Annotated[str, Query(pattern=ID_PATTERN, description="site id")]
 TimeParam = Annotated[datetime, Query(description="ISO 8601 (UTC if no offset) or Unix seconds")]
 OptTimeParam = Annotated[datetime | None, Query(description="ISO 8601 (UTC if no offset) or Unix seconds")]
-FormatParam = Annotated[str | None, Query(pattern="^(json|geojson)$", description="json (default) or geojson; or send Accept: application/geo+json")]
+FormatParam = Annotated[
+    str | None,
+    Query(pattern="^(json|geojson)$", description="json (default) or geojson; or send Accept: application/geo+json"),
+]
 
 
 def to_ns(value: datetime) -> int:
@@ -35,11 +38,15 @@ def window_ns(start: datetime, end: datetime, max_window_s: float) -> tuple[int,
     if end_ns <= start_ns:
         raise HTTPException(422, "end must be after start")
     if end_ns - start_ns > max_window_s * 1e9:
-        raise HTTPException(422, f"window of {(end_ns - start_ns) / 1e9:.0f} s exceeds the maximum of {max_window_s:.0f} s")
+        raise HTTPException(
+            422, f"window of {(end_ns - start_ns) / 1e9:.0f} s exceeds the maximum of {max_window_s:.0f} s"
+        )
     return start_ns, end_ns
 
 
-def parse_bbox(bbox: Annotated[str | None, Query(description="min_lon,min_lat,max_lon,max_lat (WGS84 degrees)")] = None) -> BBox | None:
+def parse_bbox(
+    bbox: Annotated[str | None, Query(description="min_lon,min_lat,max_lon,max_lat (WGS84 degrees)")] = None,
+) -> BBox | None:
     if bbox is None:
         return None
     try:

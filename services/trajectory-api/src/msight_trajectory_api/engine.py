@@ -247,7 +247,11 @@ def paginate(table: pa.Table, *, after_track: int | None, limit: int) -> tuple[P
     page = table.slice(0, end_row)
     offsets_np = np.r_[starts, end_row].astype(np.int32)
     offsets = pa.array(offsets_np, pa.int32())
-    text = {c: _joined(_number_text(page.column(c), c), offsets) for c in POINT_COLUMNS} if len(starts) else {c: [] for c in POINT_COLUMNS}
+    text = (
+        {c: _joined(_number_text(page.column(c), c), offsets) for c in POINT_COLUMNS}
+        if len(starts)
+        else {c: [] for c in POINT_COLUMNS}
+    )
     coords: list[str] = []
     if len(starts):
         pair = pc.binary_join_element_wise(pa.scalar("["), _number_text(page.column("lon_deg"), "lon_deg"), pa.scalar(","),

@@ -35,7 +35,7 @@ _BATCH_BODY: dict[str, Any] = {
     "requestBody": {
         "required": True,
         "description": "Vehicle lists of this site, oldest first: NDJSON (one VehicleList per line, "
-        "preferred) or JSON {\"lists\": [...]}.",
+        'preferred) or JSON {"lists": [...]}.',
         "content": {
             NDJSON: {"schema": {"type": "string", "description": "one VehicleList JSON per line"}},
             "application/json": {"schema": {"$ref": "#/components/schemas/IngestBatch"}},
@@ -88,7 +88,9 @@ async def post_vehicle_lists(
         items = await validator.validate(kind, body, max_lists=s.max_batch_lists)
         for i, (vl, _) in enumerate(items):
             if vl.site_id != site:
-                raise BadInput(422, "site_mismatch", f"list {i}: site_id {vl.site_id!r} differs from the path's {site!r}")
+                raise BadInput(
+                    422, "site_mismatch", f"list {i}: site_id {vl.site_id!r} differs from the path's {site!r}"
+                )
         gateway.check_clock(items, now_ns=received_ns)
     except BadInput as exc:
         state.metrics.rejected.labels(exc.reason).inc()
