@@ -155,3 +155,18 @@ def test_sixty_seconds_down_at_the_real_rate(gateway, archiver_factory, weed):
     assert wait_for(lambda: sum(t.num_rows for t in read_points(weed, prefix).values()) >= seq * 2, timeout_s=40)
     (table,) = read_points(weed, prefix).values()
     assert sorted(set(table.column("seq").to_pylist())) == list(range(seq)) and table.num_rows == seq * 2
+
+
+def test_an_edge_restart_that_reuses_seqs_loses_nothing(gateway, archiver_factory, weed):
+    archiver_factory()
+    t0 = hour_start(1)
+    before = [make_list(SITE_A, s, n_objects=2, t_ns=t0 + s * 10**8) for s in range(5)]
+    after = [make_list(SITE_A, s, n_objects=2, t_ns=t0 + 60 * 10**9 + s * 10**8) for s in range(5)]  # counter restarted
+    assert post(gateway, SITE_A, EDGE_KEY_A, before)["accepted"] == 5
+    assert post(gateway, SITE_A, EDGE_KEY_A, after)["accepted"] == 5
+    assert post(gateway, SITE_A, EDGE_KEY_A, after)["duplicate"] == 5  # a real resend is still caught
+    prefix = archiver_factory.prefix
+    assert wait_for(lambda: sum(t.num_rows for t in read_points(weed, prefix).values()) == 20)
+    time.sleep(1.5)
+    (table,) = read_points(weed, prefix).values()
+    assert table.num_rows == 20 and len(set(table.column("t_ns").to_pylist())) == 10

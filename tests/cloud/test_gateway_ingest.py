@@ -104,11 +104,14 @@ def test_batch_is_fanned_out_once_and_resend_is_idempotent(gateway, zenoh_client
     assert [vl.seq for vl in got] == list(range(100, 111))
     assert got[0] == lists[0]  # the fan-out carries the list unchanged
     assert set(seen.keys) == {keys.cloud_vehicles(SITE_A)}
-    # Same seq, other content: a conflict, refused and not published.
-    clash = post(gateway, SITE_A, ndjson([make_list(SITE_A, 100, t_ns=time.time_ns() - 10**9)]), EDGE_KEY_A)
-    assert clash.json()["conflict"] == 1
-    time.sleep(0.3)
-    assert seen.count() == 11
+    # Same seq, another capture time: the edge restarted and reused its numbers. Stored, not refused.
+    reused = make_list(SITE_A, 100, t_ns=time.time_ns() + 10**9)
+    again = post(gateway, SITE_A, ndjson([reused]), EDGE_KEY_A)
+    assert (again.json()["accepted"], again.json()["duplicate"]) == (1, 0)
+    assert wait_for(lambda: seen.count() == 12)
+    assert VehicleList.from_wire(seen.payloads[-1]) == reused
+    assert post(gateway, SITE_A, ndjson([reused]), EDGE_KEY_A).json()["duplicate"] == 1  # and its resend is a duplicate
+    assert metric(gateway, "msight_gateway_lists_total", site=SITE_A, outcome="seq_reused") == 1.0
     sub.undeclare()
 
 

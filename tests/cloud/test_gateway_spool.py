@@ -82,11 +82,12 @@ def test_close_due_waits_for_the_minute_to_end_and_go_idle(tmp_path):
 
 
 @pytest.mark.parametrize(("ops", "expected"), [
-    ([("add", 1, 10), ("check", 1, 10)], Verdict.DUPLICATE),
-    ([("add", 1, 10), ("check", 1, 11)], Verdict.CONFLICT),
-    ([("add", 1, 10), ("check", 2, 10)], Verdict.NEW),
-    ([("add", s, s) for s in range(5)] + [("check", 0, 0)], Verdict.NEW),  # evicted: capacity 4
-    ([("add", s, s) for s in range(5)] + [("check", 1, 1)], Verdict.DUPLICATE),
+    ([("add", 1, 10), ("check", 1, 10)], (Verdict.DUPLICATE, False)),
+    ([("add", 1, 10), ("check", 1, 11)], (Verdict.NEW, True)),  # the seq reused (edge restarted): stored
+    ([("add", 1, 10), ("add", 1, 11), ("check", 1, 10)], (Verdict.DUPLICATE, False)),  # both remembered
+    ([("add", 1, 10), ("check", 2, 10)], (Verdict.NEW, False)),
+    ([("add", s, s) for s in range(5)] + [("check", 0, 0)], (Verdict.NEW, False)),  # evicted: capacity 4
+    ([("add", s, s) for s in range(5)] + [("check", 1, 1)], (Verdict.DUPLICATE, False)),
 ])  # fmt: skip
 def test_seq_window(ops, expected):
     w = SeqWindow(4)
@@ -96,5 +97,5 @@ def test_seq_window(ops, expected):
             w.add(SITE_A, seq, cap)
         else:
             verdict = w.check(SITE_A, seq, cap)
-    assert verdict is expected
-    assert w.check("other-site", 1, 10) is Verdict.NEW
+    assert verdict == expected
+    assert w.check("other-site", 1, 10) == (Verdict.NEW, False)

@@ -4,7 +4,7 @@ Recovery (choice: zenoh advanced pub/sub, plus the journal). The gateway's advan
 cache ``fanout_cache_samples`` lists per site (1000 = 400 s at 2.5 Hz); this subscriber asks for
 that history when it starts (and when a publisher appears later) and subscribes to heartbeats to
 recover gaps while running. What comes back twice (already in a journal) is dropped on
-(site, seq). So a restart loses nothing published meanwhile as long as the gateway's cache
+(site, seq, capture time). So a restart loses nothing published meanwhile as long as the gateway's cache
 covers the downtime: 60 s at 2.5 Hz is 150 lists per site.
 """
 
@@ -42,18 +42,22 @@ class Stats:
 
 
 class SeenWindow:
-    """(site, seq) already archived: the last ``capacity`` per site."""
+    """Lists already archived, by (seq, capture time), the last ``capacity`` per site.
+
+    The capture time is part of the key because an edge that restarts reuses sequence numbers;
+    a real resend (history replay, recovery) repeats both.
+    """
 
     def __init__(self, capacity: int) -> None:
         self.capacity = capacity
-        self._sites: dict[str, OrderedDict[int, None]] = {}
+        self._sites: dict[str, OrderedDict[tuple[int, int], None]] = {}
 
-    def seen(self, site: str, seq: int) -> bool:
-        return seq in self._sites.get(site, ())
+    def seen(self, site: str, seq: int, capture_time_ns: int) -> bool:
+        return (seq, capture_time_ns) in self._sites.get(site, ())
 
-    def add(self, site: str, seq: int) -> None:
+    def add(self, site: str, seq: int, capture_time_ns: int) -> None:
         window = self._sites.setdefault(site, OrderedDict())
-        window[seq] = None
+        window[(seq, capture_time_ns)] = None
         if len(window) > self.capacity:
             window.popitem(last=False)
 
@@ -83,8 +87,8 @@ class Archiver:
         self._seen = SeenWindow(settings.dedup_window_lists)
         self.store = HourStore(settings.spool_dir, prefix=settings.s3.prefix, writer=settings.writer_id,
                                object_exists=self._object_exists)  # fmt: skip
-        for site, seq, _ in self.store.recover():
-            self._seen.add(site, seq)
+        for site, seq, capture_ns in self.store.recover():
+            self._seen.add(site, seq, capture_ns)
         self._worker = threading.Thread(target=self._run, name="archiver-worker", daemon=True)
         self._subscriber: Any = None
 
@@ -162,11 +166,11 @@ class Archiver:
             self.stats.invalid += 1
             log.warning("dropped an invalid list from the fan-out: %s", exc.errors()[0]["msg"])
             return
-        if self._seen.seen(vl.site_id, vl.seq):
+        if self._seen.seen(vl.site_id, vl.seq, vl.capture_time_ns):
             self.stats.duplicate += 1
             return
         self.store.add(vl, payload if b"\n" not in payload else vl.to_wire())
-        self._seen.add(vl.site_id, vl.seq)
+        self._seen.add(vl.site_id, vl.seq, vl.capture_time_ns)
         self.stats.archived += 1
 
     def flush(self) -> None:

@@ -1,10 +1,12 @@
-"""Idempotency on (site, seq): a bounded per-site window of the sequence numbers already stored.
+"""Idempotency: a bounded per-site window of the lists already stored, by (seq, capture time).
 
-The window survives restarts because the spool keeps, for every segment, an index of the
-(seq, capture_time_ns) pairs it holds (see ``spool.py``); ``SeqWindow`` is rebuilt from those
-indexes at start-up. A resend whose seq is still in the window is answered ``duplicate`` and
-stored nothing; the same seq with a different capture time is a ``conflict`` (the edge reused a
-sequence number, e.g. after losing its counter) and is refused rather than silently merged.
+The idempotency key is (site, seq); a resend carries the same capture time, so a list is a
+``duplicate`` when both match. The same seq with another capture time is not a resend: the edge
+reused the number (its counter restarted), and the list is stored like any new one (counted as
+``seq_reused``) rather than refused, so an edge restart never costs data.
+
+The window survives restarts: the spool keeps, for every segment, an index of its
+(seq, capture_time_ns) pairs (see ``spool.py``), and ``SeqWindow`` is rebuilt from them at start.
 """
 
 from __future__ import annotations
@@ -12,15 +14,16 @@ from __future__ import annotations
 from collections import OrderedDict
 from enum import StrEnum
 
+MAX_TIMES_PER_SEQ = 4  # capture times remembered per reused seq
+
 
 class Verdict(StrEnum):
     NEW = "accepted"
     DUPLICATE = "duplicate"
-    CONFLICT = "conflict"
 
 
 class SeqWindow:
-    """The last ``capacity`` distinct seqs per site, each with its capture time.
+    """The last ``capacity`` distinct seqs per site, each with the capture time(s) stored under it.
 
     Call ``check`` before storing and ``add`` after; both are O(1). Raising ``capacity`` widens
     the idempotency window (resends older than it are stored again) at ~100 B per entry.
@@ -30,22 +33,23 @@ class SeqWindow:
         if capacity < 1:
             raise ValueError("capacity must be >= 1")
         self.capacity = capacity
-        self._sites: dict[str, OrderedDict[int, int]] = {}
+        self._sites: dict[str, OrderedDict[int, tuple[int, ...]]] = {}
 
-    def check(self, site: str, seq: int, capture_time_ns: int) -> Verdict:
-        seen = self._sites.get(site)
-        if seen is None:
-            return Verdict.NEW
-        known = seen.get(seq)
-        if known is None:
-            return Verdict.NEW
-        return Verdict.DUPLICATE if known == capture_time_ns else Verdict.CONFLICT
+    def check(self, site: str, seq: int, capture_time_ns: int) -> tuple[Verdict, bool]:
+        """(verdict, reused): ``reused`` when the seq is known with another capture time."""
+        times = self._sites.get(site, {}).get(seq)
+        if times is None:
+            return Verdict.NEW, False
+        if capture_time_ns in times:
+            return Verdict.DUPLICATE, False
+        return Verdict.NEW, True
 
     def add(self, site: str, seq: int, capture_time_ns: int) -> None:
         seen = self._sites.setdefault(site, OrderedDict())
-        if seq in seen:
-            seen.move_to_end(seq)
-        seen[seq] = capture_time_ns
+        times = seen.get(seq, ())
+        if capture_time_ns not in times:
+            seen[seq] = (*times, capture_time_ns)[-MAX_TIMES_PER_SEQ:]
+        seen.move_to_end(seq)
         if len(seen) > self.capacity:
             seen.popitem(last=False)
 

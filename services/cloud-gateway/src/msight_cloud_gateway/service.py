@@ -41,11 +41,10 @@ class ListResult(BaseModel):
 
 
 class IngestResult(BaseModel):
-    """Per-list outcome of a batch, in request order. ``conflict``: seq reused with other content."""
+    """Per-list outcome of a batch, in request order (``duplicate``: stored before, not again)."""
 
     accepted: int = 0
     duplicate: int = 0
-    conflict: int = 0
     results: list[ListResult] = Field(default_factory=list)
 
 
@@ -77,8 +76,9 @@ class Gateway:
         which are what is spooled and published: no second serialisation on the hot path.
         """
         result = IngestResult()
+        reused = 0
         for vl, payload in items:
-            verdict = self.dedup.check(vl.site_id, vl.seq, vl.capture_time_ns)
+            verdict, seq_reused = self.dedup.check(vl.site_id, vl.seq, vl.capture_time_ns)
             if verdict is Verdict.NEW:
                 self.spool.append(vl.site_id, vl.capture_time_ns, vl.seq, payload)
                 self.dedup.add(vl.site_id, vl.seq, vl.capture_time_ns)
@@ -88,11 +88,9 @@ class Gateway:
                     self.metrics.fanout_errors.inc()
                     log.error("fan-out of %s/%d failed: %s", vl.site_id, vl.seq, exc)
                 result.accepted += 1
-            elif verdict is Verdict.DUPLICATE:
-                result.duplicate += 1
+                reused += seq_reused
             else:
-                result.conflict += 1
-                log.warning("site %s reused seq %d with another capture time: refused", vl.site_id, vl.seq)
+                result.duplicate += 1
             result.results.append(ListResult(seq=vl.seq, status=verdict))
         site = items[0][0].site_id if items else ""
         if result.accepted:
@@ -100,6 +98,7 @@ class Gateway:
             self.metrics.ingest_latency.observe((time.time_ns() - received_ns) / 1e9)
         if result.duplicate:
             self.metrics.lists.labels(site, "duplicate").inc(result.duplicate)
-        if result.conflict:
-            self.metrics.lists.labels(site, "conflict").inc(result.conflict)
+        if reused:
+            self.metrics.lists.labels(site, "seq_reused").inc(reused)
+            log.warning("site %s reused %d sequence numbers with new capture times (edge restarted?)", site, reused)
         return result

@@ -4,7 +4,7 @@
 on-disk queue and returns. One sender thread posts the queue head, oldest first, as NDJSON
 batches to ``POST /v1/sites/<site>/vehicle-lists`` and advances the queue only after the gateway
 answered 200, so lists reach the cloud in order, and a list whose ack was lost is resent (the
-gateway is idempotent on (site, seq): a resend is stored once).
+gateway is idempotent on (site, seq) with the capture time: a resend is stored once).
 
 While the gateway is unreachable the queue grows on disk up to ``max_queue_bytes``; past that
 the OLDEST segment is dropped (counted in ``stats.dropped_overflow``): live traffic is worth more
@@ -58,7 +58,6 @@ class UplinkStats:
     submitted: int = 0
     accepted: int = 0
     duplicate: int = 0
-    conflict: int = 0
     dropped_overflow: int = 0
     dropped_invalid: int = 0
     dropped_too_large: int = 0
@@ -339,7 +338,6 @@ class Uplink:
             doc = json.loads(body)
             self.stats.accepted += int(doc.get("accepted", 0))
             self.stats.duplicate += int(doc.get("duplicate", 0))
-            self.stats.conflict += int(doc.get("conflict", 0))
         except (ValueError, TypeError, AttributeError):
             log.warning("uplink: unreadable 200 answer from the gateway")
 

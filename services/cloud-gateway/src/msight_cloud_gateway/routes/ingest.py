@@ -116,7 +116,7 @@ def _ack(seq: int | None, status_text: str, code: int = 200, detail: str | None 
 async def ws_ingest(websocket: WebSocket, state: StateDep) -> None:
     """One VehicleList per message (text or binary); one JSON ack per message, in order.
 
-    Ack: ``{"seq": n, "status": "accepted" | "duplicate" | "conflict"}``, or ``{"seq": n|null,
+    Ack: ``{"seq": n, "status": "accepted" | "duplicate"}``, or ``{"seq": n|null,
     "status": "error", "code": 403 | 422, "detail": ...}`` for a refused message (the connection
     stays open). A message over ``max_ws_message_bytes`` closes the socket with 1009.
     """
