@@ -22,9 +22,12 @@ services:
 
   zenoh-cloud:
     image: eclipse/zenoh:1.10.2
+    # Access control and user/password auth (deploy/zenoh/cloud-router.json5); the users file
+    # config/zenoh-users.txt holds the passwords (from zenoh/zenoh-users.example.txt; never committed).
     command: ["--no-multicast-scouting", "-l", "tcp/0.0.0.0:7447", "--rest-http-port", "8000", "-c", "/zenoh/cloud-router.json5"]
     volumes:
       - ./zenoh:/zenoh:ro
+      - ./config:/config:ro
     healthcheck:
       test: ["CMD-SHELL", "wget -q -O- http://127.0.0.1:8000/@/local/router >/dev/null || exit 1"]
       interval: 5s
@@ -52,6 +55,7 @@ services:
     environment:
       MSIGHT_CLOUD_GATEWAY_S3__ACCESS_KEY: ${GATEWAY_S3_ACCESS_KEY:?set in deploy/.env}
       MSIGHT_CLOUD_GATEWAY_S3__SECRET_KEY: ${GATEWAY_S3_SECRET_KEY:?set in deploy/.env}
+      MSIGHT_CLOUD_GATEWAY_ZENOH__AUTH__PASSWORD: ${GATEWAY_ZENOH_PASSWORD:?set in deploy/.env}
     ports: ["8080:8080"]
     volumes:
       - ./config:/config:ro
@@ -72,6 +76,7 @@ services:
     environment:
       MSIGHT_ARCHIVER_S3__ACCESS_KEY: ${ARCHIVER_S3_ACCESS_KEY:?set in deploy/.env}
       MSIGHT_ARCHIVER_S3__SECRET_KEY: ${ARCHIVER_S3_SECRET_KEY:?set in deploy/.env}
+      MSIGHT_ARCHIVER_ZENOH__AUTH__PASSWORD: ${ARCHIVER_ZENOH_PASSWORD:?set in deploy/.env}
     volumes:
       - ./config:/config:ro
       - archiver-spool:/var/lib/msight/spool

@@ -1,5 +1,5 @@
 # Secrets (S3 keys) come from the environment: see deploy/.env.example.
-zenoh: {mode: client, connect: ["tcp/zenoh-cloud:7447"]}
+zenoh: {mode: client, connect: ["tcp/zenoh-cloud:7447"], auth: {user: gateway}}  # password from the environment
 http: {host: 0.0.0.0, port: 8080}
 s3: {endpoint: "http://seaweedfs:8333", access_key: "", secret_key: "", bucket: msight-raw}
 spool_dir: /var/lib/msight/spool

@@ -76,12 +76,14 @@ class SeaweedPlan:
             f"-volume.port={p['volume']}", f"-volume.port.grpc={p['volume_grpc']}",
             f"-filer.port={p['filer']}", f"-filer.port.grpc={p['filer_grpc']}",
             f"-s3.port.grpc={p['s3_grpc']}",
+            # The admin server binds 23646 by default even with its UI off: two stacks would collide.
+            f"-admin.port={p['admin']}", f"-admin.port.grpc={p['admin_grpc']}",
             "-webdav=false", "-admin.ui=false", "-master.telemetry=false",
             "-s3.port.iceberg=0", "-s3.port.lance=0",
         ]  # fmt: skip
 
 
-PORT_NAMES = ("master", "master_grpc", "volume", "volume_grpc", "filer", "filer_grpc", "s3_grpc")
+PORT_NAMES = ("master", "master_grpc", "volume", "volume_grpc", "filer", "filer_grpc", "s3_grpc", "admin", "admin_grpc")
 
 
 def weed_binary() -> str:
