@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import math
-import shutil
 from datetime import UTC, datetime, timedelta
+from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 from msight_shared.camera import CalibrationModel
 from msight_sim.cameras import CALIBRATION_UTC, DriftModel, UnknownCamera, load_rig, plausible_camera
 
@@ -21,7 +22,12 @@ def test_plausible_cameras_see_the_roundabout(roadmap):
 
 
 def test_calibration_file_is_used_when_present(tmp_path, site_yaml, roadmap):
-    shutil.copy(site_yaml, tmp_path / "site.yaml")
+    # A copy of the site without its per-camera files: only the SE calibration below exists.
+    doc = yaml.safe_load(Path(site_yaml).read_text())
+    for cam in doc["cameras"]:
+        for key in ("calibration", "landmarks", "standard_image"):
+            cam.pop(key, None)
+    (tmp_path / "site.yaml").write_text(yaml.safe_dump(doc))
     (tmp_path / "calibration").mkdir()
     stand_in = plausible_camera("SE", roadmap.centre_m).geometry
     cal = CalibrationModel.from_camera(stand_in, camera_id="SE", site_id="state-ellsworth", origin_lat_deg=42.22941,
