@@ -162,3 +162,20 @@ def test_pipeline_skips_a_camera_whose_frame_the_detector_refused() -> None:
     pipe = _pipeline(models, Refusing())
     out = pipe.step(_frames(["NE", "SW"], 1_700_000_000 * S), seq=0)
     assert out.vehicle_list.cameras == [] and out.detections["NE"].error.startswith("frame is")
+
+
+@pytest.mark.parametrize(
+    ("arrival_ms", "expected_ms"),
+    [
+        ([13, 34, 80, 129], 193),  # the real cameras' phases: open after the 84 ms gap, before 13 (+200)
+        ([5.7, 12.9, 21.1, 34.4], 185.7),  # the twin's clock offsets: nearly in lockstep
+        ([0, 100], 80),  # two cameras half a period apart: equal gaps, the first one wins
+    ],
+)
+def test_cycle_window_opens_after_the_largest_phase_gap(arrival_ms, expected_ms) -> None:  # noqa: ANN001
+    from msight_edge_perception.service import window_phase_ns
+
+    ms = 1_000_000
+    base = 1_700_000_000 * S  # any multiple of the period
+    phase = window_phase_ns([base + int(a * ms) for a in arrival_ms], 200 * ms, 20 * ms)
+    assert phase == pytest.approx(expected_ms * ms, abs=1000)

@@ -8,6 +8,7 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -27,13 +28,16 @@ class Inbox:
 
     def __init__(self) -> None:
         self.lists: list[VehicleList] = []
+        self.cloud: list[VehicleList] = []  # what the gateway fanned out after the uplink posted it
         self.status: dict[str, list[CameraStatus]] = {}
         self.lock = threading.RLock()  # wait() holds it while the predicate calls latest()
 
     def __call__(self, sample) -> None:  # noqa: ANN001
         key, payload = str(sample.key_expr), sample.payload.to_bytes()
         with self.lock:
-            if key.endswith("/vehicles"):
+            if key.startswith("msight/cloud/"):
+                self.cloud.append(VehicleList.from_wire(payload))
+            elif key.endswith("/vehicles"):
                 self.lists.append(VehicleList.from_wire(payload))
             elif key.endswith("/status"):
                 st = CameraStatus.from_wire(payload)
@@ -69,8 +73,37 @@ def _inject_faults(clip: Path) -> None:
         p.rename(p.with_name(f"f{i:03d}_{name}"))
 
 
+EDGE_KEY = "edge-key-state-ellsworth-0123456789"
+
+
 @pytest.fixture
-def service_setup(tmp_path: Path, twin_clip: Path, zenoh_router: str) -> tuple[Path, Path, str]:
+def gateway_url(tmp_path: Path, zenoh_router: str) -> Iterator[str]:
+    """A real cloud gateway (with its SeaweedFS) that accepts this site's edge key."""
+    pytest.importorskip("msight_cloud_gateway")
+    import hashlib
+
+    from msight_cli.ports import free_ports
+
+    from tests.cloud.cloudkit import Service, Weed
+
+    weed = Weed(tmp_path / "weed")
+    weed.start()
+    port = free_ports(1)[0]
+    cfg = {"zenoh": {"mode": "client", "connect": [zenoh_router]}, "http": {"host": "127.0.0.1", "port": port},
+           "s3": weed.s3_settings("gateway", "msight-raw"), "spool_dir": str(tmp_path / "gw-spool"),
+           "edge_keys": [{"site": "state-ellsworth", "key_sha256": hashlib.sha256(EDGE_KEY.encode()).hexdigest()}],
+           "reader_keys_sha256": []}  # fmt: skip
+    gw = Service("cloud-gateway", cfg, tmp_path)
+    try:
+        gw.start(health_url=f"http://127.0.0.1:{port}/healthz")
+        yield f"http://127.0.0.1:{port}"
+    finally:
+        gw.stop()
+        weed.stop()
+
+
+@pytest.fixture
+def service_setup(tmp_path: Path, twin_clip: Path, zenoh_router: str, gateway_url: str) -> tuple[Path, Path, str]:
     from msight_edge_perception.evaluation.twin_site import write_twin_site
 
     clip = tmp_path / "clip"
@@ -79,7 +112,8 @@ def service_setup(tmp_path: Path, twin_clip: Path, zenoh_router: str) -> tuple[P
     site = write_twin_site(SITE_YAML, clip, tmp_path / "site", seed=11)
     model = build_red_detector(tmp_path / "det.onnx")
     cfg = {"site": str(site), "zenoh": {"mode": "client", "connect": [zenoh_router]}, "status_period_s": 0.5,
-           "camera_timeout_s": 1.5, "detector": {"model_path": str(model)}, "alignment": {"enabled": False}}  # fmt: skip
+           "camera_timeout_s": 1.5, "detector": {"model_path": str(model)}, "alignment": {"enabled": False},
+           "gateway": {"url": gateway_url, "api_key": EDGE_KEY, "spool_dir": str(tmp_path / "edge-spool")}}  # fmt: skip
     path = tmp_path / "edge-perception.yaml"
     path.write_text(yaml.safe_dump(cfg), encoding="utf-8")
     return path, clip, zenoh_router
@@ -91,6 +125,7 @@ def test_service_publishes_lists_reports_faults_and_stops_cleanly(service_setup,
     log = tmp_path / "service.log"
     with open_session(ZenohSettings(mode="client", connect=[endpoint])) as session, open(log, "wb") as logf:
         session.declare_subscriber("msight/state-ellsworth/**", inbox)
+        session.declare_subscriber("msight/cloud/sites/state-ellsworth/vehicles", inbox)
         proc = subprocess.Popen([str(EXE), "--config", str(config)], stdout=logf, stderr=subprocess.STDOUT)
         try:
             inbox.wait(lambda b: len(b.lists) >= 12, 60, proc, log)
@@ -103,6 +138,10 @@ def test_service_publishes_lists_reports_faults_and_stops_cleanly(service_setup,
                 assert vl.capture_time_ns <= vl.perception_done_ns <= vl.publish_time_ns
                 assert {"detect", "localize", "fuse", "track", "predict", "encode"} <= set(vl.stages_ms or {})
             assert any(len(vl.cameras) == 4 for vl in lists)
+            # The same lists reach the cloud through the gateway (store-and-forward uplink).
+            inbox.wait(lambda b: len(b.cloud) >= 5, 30, proc, log)
+            by_seq = {vl.seq: vl for vl in lists}
+            assert all(vl == by_seq[vl.seq] for vl in inbox.cloud if vl.seq in by_seq)
             gaps = [(b.publish_time_ns - a.publish_time_ns) / 1e9 for a, b in zip(lists[2:], lists[3:], strict=False)]
             assert 0.25 < sorted(gaps)[len(gaps) // 2] < 0.6, "about 2.5 lists per second"
 

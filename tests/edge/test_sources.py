@@ -188,3 +188,31 @@ def test_clock_guard_rebases_after_a_lasting_clock_change() -> None:
     assert guard.jumps == 5, "only the frames before the re-base are jumps"
     assert "re-based" in guard.message
     assert fixed[-1] - (10_000 * S + int(10 * 0.2 * S)) == pytest.approx(60 * S, abs=0.05 * S)
+
+
+def _stamped_folder(root: Path, name: str, first_us: int, n: int = 6, period_us: int = 100_000) -> Path:
+    d = root / name
+    d.mkdir()
+    for i in range(n):
+        us = first_us + i * period_us
+        (d / f"2023-12-19_11-00-0{us // 1_000_000}-{us % 1_000_000:06d}.jpg").write_bytes(_jpeg())
+    return d
+
+
+def test_recorded_time_replay_keeps_the_cameras_phases(tmp_path: Path) -> None:
+    import time
+
+    a = FolderSource("A", _stamped_folder(tmp_path, "a", 0), fps=10.0, loop=False)
+    b = FolderSource("B", _stamped_folder(tmp_path, "b", 40_000), fps=10.0, loop=False)  # 40 ms after A
+    origin = min(a.first_stamp_ns, b.first_stamp_ns)
+    start = time.monotonic() + 0.05
+    assert a.replay_at_recorded_times(origin, start) and b.replay_at_recorded_times(origin, start)
+    got: dict[str, list] = {}
+    threads = [threading.Thread(target=lambda s=s: got.setdefault(s.camera_id, _take(s, 6))) for s in (a, b)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(10)
+    phase = np.median([(fb.arrival_ns - fa.arrival_ns) / 1e6 for fa, fb in zip(got["A"], got["B"], strict=True)])
+    assert 20 < phase < 60, f"B should arrive ~40 ms after A, got {phase:.1f} ms"
+    assert np.allclose(np.diff([f.arrival_ns for f in got["A"]]) / 1e6, 100, atol=40)

@@ -188,6 +188,12 @@ class Pipeline:
     fusion: FusionSettings = field(default_factory=FusionSettings)
     all_camera_ids: Sequence[str] | None = None  # the site's full set (regions); default: ``cameras``
     reset_gap_s: float = 3.0
+    # Detections of one camera closer than this on the ground are one road user (the detector's
+    # duplicate boxes on a small, distant vehicle that image-space NMS lets through): keep the
+    # best. Vehicles (car, truck) among themselves; VRUs at ``dedup_vru_m``. Larger merges real
+    # neighbours (two cars side by side are >= 3 m apart), smaller lets duplicates spawn tracks.
+    dedup_vehicle_m: float = 2.0
+    dedup_vru_m: float = 0.6
     clock_ns: Callable[[], int] = time.time_ns
 
     def __post_init__(self) -> None:
@@ -240,7 +246,8 @@ class Pipeline:
         for cam, res in results.items():
             if res.detections is None or cam not in self.cameras:
                 continue
-            out[cam] = localize_detections(self.cameras[cam].localizer, res.detections, alignments.get(cam))
+            dets = localize_detections(self.cameras[cam].localizer, res.detections, alignments.get(cam))
+            out[cam] = dedup_ground(dets, self.dedup_vehicle_m, self.dedup_vru_m)
         return out
 
     def _tracker_time(self, capture_ns: int | None) -> int:
@@ -271,6 +278,8 @@ class Pipeline:
         if newest_arrival is not None and oldest_arrival is not None:
             stages["latency"] = max(0.0, (publish_ns - newest_arrival) / NS_PER_MS)
             stages["frame_age"] = max(0.0, (publish_ns - oldest_arrival) / NS_PER_MS)
+            caps = [f.capture_ns for f in frames.values()]
+            stages["skew"] = (max(caps) - min(caps)) / NS_PER_MS  # capture-time spread of the cameras fused
         cap = capture_ns if capture_ns is not None else done_ns
         cap = min(cap, done_ns)  # a camera clock ahead of ours must not break capture <= done
         return VehicleList(site_id=self.site_id, seq=seq, capture_time_ns=max(cap, 0), perception_done_ns=done_ns,
@@ -284,6 +293,33 @@ def localize_detections(localizer: CameraLocalizer, dets: Detections, alignment:
         return CameraDetections.empty()
     pts = localizer.pixels_to_enu(dets.bottom_center_xy().astype(np.float64), alignment)
     return CameraDetections(pts.enu_m, pts.cov_enu_m2, dets.class_id.astype(np.int64), dets.confidence.astype(np.float64), pts.valid)
+
+
+def dedup_ground(dets: CameraDetections, vehicle_m: float, vru_m: float, vru_class: int = 2) -> CameraDetections:
+    """Ground-plane NMS within one camera: greedily, best score first, drop any detection closer
+    than the radius to a kept one (vehicles across car/truck, VRUs among VRUs)."""
+    ok = dets.valid_mask()
+    if ok.sum() < 2 or (vehicle_m <= 0 and vru_m <= 0):
+        return dets
+    idx = np.nonzero(ok)[0]
+    order = idx[np.argsort(-dets.confidence[idx], kind="stable")]
+    vru = np.asarray(dets.class_id) == vru_class
+    keep = np.ones(len(dets), dtype=bool)
+    kept: list[int] = []
+    for i in order:
+        for j in kept:
+            if vru[i] != vru[j]:
+                continue
+            r = vru_m if vru[i] else vehicle_m
+            if np.hypot(*(dets.enu_m[i] - dets.enu_m[j])) < r:
+                keep[i] = False
+                break
+        if keep[i]:
+            kept.append(int(i))
+    if keep.all():
+        return dets
+    return CameraDetections(dets.enu_m[keep], dets.cov_enu_m2[keep], np.asarray(dets.class_id)[keep], dets.confidence[keep],
+                            None if dets.valid is None else np.asarray(dets.valid)[keep])  # fmt: skip
 
 
 def _no_fused() -> FusedDetections:

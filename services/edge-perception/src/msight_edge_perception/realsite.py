@@ -163,7 +163,7 @@ def run_realsite(args: argparse.Namespace) -> dict:
         "cameras_localized": sorted(models), "cameras_missing": missing, "alignment": align_report,
         "detections_per_frame": {c: float(np.mean(v)) if v else None for c, v in per_cam.items()},
         "tracks": len(tracks), "track_lengths_cycles": lengths[:20],
-        "stage_ms_median": {k: float(np.median(v)) for k, v in stage.items()},
+        "stage_ms_median": {k: float(np.median(v)) for k, v in stage.items() if k not in ("latency", "frame_age")},
         "figure": str(figure) if figure else None, "vehicle_lists": str(args.out / "vehicle_lists.jsonl"),
     }  # fmt: skip
 

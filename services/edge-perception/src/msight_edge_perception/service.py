@@ -23,6 +23,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
 from msight_shared import keys
 from msight_shared.camera import CalibrationModel, ImageCircle, load_calibration
 from msight_shared.config_errors import ConfigError
@@ -32,6 +33,7 @@ from msight_shared.site import CameraConfig, SiteConfig, load_site
 from msight_shared.zenoh_config import open_session
 
 from msight_edge_perception import __version__
+from msight_edge_perception.detection.detector import FrameResult
 from msight_edge_perception.geometry.fusion import FusionSettings
 from msight_edge_perception.pipeline import (
     CameraModel,
@@ -42,7 +44,7 @@ from msight_edge_perception.pipeline import (
     camera_model,
 )
 from msight_edge_perception.settings import EdgeSettings
-from msight_edge_perception.sources import ClockGuard, Frame, Source, SourceCounters, open_source
+from msight_edge_perception.sources import ClockGuard, FolderSource, Frame, Source, SourceCounters, open_source
 
 log = logging.getLogger(__name__)
 NS_PER_S = 1_000_000_000
@@ -52,6 +54,20 @@ RING_FRAMES = 4  # frames kept per camera to pick the one closest in time to the
 def default_data_root(site: SiteConfig) -> Path:
     """``<repo>/../shared/real-site`` as seen from the site file (``sites/<id>/``)."""
     return (site.root / ".." / ".." / ".." / "shared" / "real-site").resolve()
+
+
+def window_phase_ns(arrival_ns: list[int], period_ns: int, margin_ns: int) -> int:
+    """Where (mod one frame period) a cycle should open so that the frames it takes are closest in
+    time: just before the frame that ends the largest gap between the cameras' arrival phases.
+
+    Unsynchronised cameras at the same rate arrive at fixed phases; a window opening inside their
+    spread takes some cameras' frames one period later (up to a period of skew between fused
+    frames); opening after the largest gap leaves only ``period - largest gap``, the least possible.
+    """
+    phases = sorted(int(a) % period_ns for a in arrival_ns)
+    gaps = [((phases[(i + 1) % len(phases)] - phases[i]) % period_ns) or period_ns for i in range(len(phases))]
+    end = phases[(gaps.index(max(gaps)) + 1) % len(phases)]
+    return (end - margin_ns) % period_ns
 
 
 class CameraWorker:
@@ -70,7 +86,7 @@ class CameraWorker:
         self._ring: deque[Frame] = deque(maxlen=RING_FRAMES)
         self._lock = threading.Lock()
         self._thread: threading.Thread | None = None
-        self.on_frame: Callable[[], None] = lambda: None
+        self.on_frame: Callable[[Frame], None] = lambda frame: None
 
     def start(self, stop: threading.Event) -> None:
         if self.source is None:
@@ -86,7 +102,7 @@ class CameraWorker:
                     self._ring.append(frame)
                 if self.aligner is not None:
                     self.aligner.submit(frame.image_bgr)
-                self.on_frame()
+                self.on_frame(frame)
         except Exception as exc:  # a broken source must not take the service down
             log.exception("camera %s: source failed", self.camera_id)
             self.problems["source"] = f"source failed: {exc}"
@@ -144,6 +160,64 @@ class CameraWorker:
             return self.aligner.status()
         except Exception as exc:  # status must never take the status thread down
             return AlignmentStatus(converged=False, message=f"status failed: {exc}"[:500])
+
+
+class ArrivalDetector:
+    """``detector.mode: on_arrival``: detects each camera's first frame of the open cycle as soon as
+    it arrives, on one worker thread, so the detections of the early cameras are done while the
+    cycle waits for the late ones."""
+
+    def __init__(self, detector, cameras: set[str], notify: Callable[[], None]) -> None:  # noqa: ANN001
+        import queue
+
+        self.detector, self.cameras, self.notify = detector, cameras, notify
+        self._queue: queue.Queue = queue.Queue()
+        self._lock = threading.Lock()
+        self._cycle = -1
+        self.picked: dict[str, Frame] = {}
+        self.results: dict[str, tuple[FrameResult, float]] = {}
+
+    def open(self, cycle: int) -> None:
+        with self._lock:
+            self._cycle = cycle
+            self.picked, self.results = {}, {}
+
+    def close(self) -> tuple[dict[str, Frame], dict[str, tuple[FrameResult, float]]]:
+        with self._lock:
+            self._cycle = -1
+            return dict(self.picked), dict(self.results)
+
+    def offer(self, frame: Frame) -> None:
+        with self._lock:
+            if self._cycle < 0 or frame.camera_id not in self.cameras or frame.camera_id in self.picked:
+                return
+            self.picked[frame.camera_id] = frame
+            self._queue.put((self._cycle, frame))
+
+    def pending(self) -> set[str]:
+        with self._lock:
+            return set(self.picked) - set(self.results)
+
+    def run(self, stop: threading.Event) -> None:
+        import queue
+
+        while not stop.is_set():
+            try:
+                cycle, frame = self._queue.get(timeout=0.2)
+            except queue.Empty:
+                continue
+            if cycle != self._cycle:
+                continue  # the cycle closed without it (too late)
+            t0 = time.perf_counter()
+            try:
+                res = self.detector.detect_frames({frame.camera_id: frame.image_bgr})[frame.camera_id]
+            except Exception as exc:  # a failing model call is that camera's problem this cycle
+                log.exception("camera %s: detection failed", frame.camera_id)
+                res = FrameResult(frame.camera_id, None, f"detection failed: {exc}")
+            with self._lock:
+                if cycle == self._cycle:
+                    self.results[frame.camera_id] = (res, (time.perf_counter() - t0) * 1e3)
+            self.notify()
 
 
 @dataclass
@@ -242,6 +316,9 @@ class EdgeService:
                 self.workers[cid].problems["detector"] = self.detector_name
         self._cond = threading.Condition()
         self._seq = 0
+        self.arrival: ArrivalDetector | None = None
+        if self.detector is not None and settings.detector.mode == "on_arrival":
+            self.arrival = ArrivalDetector(self.detector, set(cams), self._notify)
         log.info("edge-perception for site %s: cameras %s, localized %s, detector %s, predictor %s",
                  self.site.id, list(self.workers), list(cams), self.detector_name, self.predictor_name)  # fmt: skip
 
@@ -286,11 +363,14 @@ class EdgeService:
                 uplink = Uplink(UplinkSettings(url=g.url, api_key=g.api_key, spool_dir=g.spool_dir,
                                                max_queue_bytes=max(64 * 1024, int(g.spool_max_mb * 2**20))), site=self.site.id)  # fmt: skip
                 uplink.start()
+            self._replay_origin()
             for w in self.workers.values():
-                w.on_frame = self._notify
+                w.on_frame = self._on_frame
                 w.start(stop)
             threads = [threading.Thread(target=self._status_loop, args=(stop, status_pubs), name="status", daemon=True),
                        threading.Thread(target=self._alignment_loop, args=(stop,), name="alignment", daemon=True)]  # fmt: skip
+            if self.arrival is not None:
+                threads.append(threading.Thread(target=self.arrival.run, args=(stop,), name="detect", daemon=True))
             for t in threads:
                 t.start()
             presence = declare_presence(session, scope=self.site.id, service="edge-perception", version=__version__)
@@ -310,6 +390,23 @@ class EdgeService:
     def _notify(self) -> None:
         with self._cond:
             self._cond.notify_all()
+
+    def _on_frame(self, frame: Frame) -> None:
+        if self.arrival is not None:
+            self.arrival.offer(frame)
+        self._notify()
+
+    def _replay_origin(self) -> None:
+        """Recorded folders replay on one shared clock, so the cameras keep their recorded phases."""
+        if self.settings.replay != "recorded":
+            return
+        folders = [w.source for w in self.workers.values() if isinstance(w.source, FolderSource) and w.source.first_stamp_ns is not None]
+        if not folders:
+            return
+        origin = min(f.first_stamp_ns for f in folders)  # type: ignore[type-var]
+        start = time.monotonic() + 0.2
+        for f in folders:
+            f.replay_at_recorded_times(origin, start)
 
     def _publish(self, publisher, uplink, vl: VehicleList) -> None:  # noqa: ANN001
         publisher.put(vl.to_wire())
@@ -335,12 +432,38 @@ class EdgeService:
             if next_due < time.monotonic() - period:
                 self.counters.overruns += 1
                 next_due = time.monotonic()
+            next_due = self._phase_locked(next_due)
+
+    def _phase_locked(self, due_monotonic: float) -> float:
+        """Shift the next tick (by less than half a frame period) to the cameras' best window phase."""
+        arrivals, periods = [], []
+        now_ns = self.clock_ns()
+        for w in self.workers.values():
+            ring = w.frames()
+            if len(ring) >= 3 and w.is_live(now_ns, self.settings.camera_timeout_s):
+                arrivals.append(ring[-1].arrival_ns)
+                periods.append(float(np.median(np.diff([f.arrival_ns for f in ring]))))
+        if len(arrivals) < 2 or min(periods) <= 0 or max(periods) > 1.15 * min(periods):
+            return due_monotonic  # one camera, or cameras at different rates: nothing to lock to
+        period_ns = int(np.median(periods))
+        phase = window_phase_ns(arrivals, period_ns, max(int(0.1 * period_ns), 5_000_000))
+        mono, wall = time.monotonic(), time.time_ns()
+        target = wall + int((due_monotonic - mono) * NS_PER_S)
+        shift = ((target - phase) % period_ns)
+        if shift > period_ns // 2:
+            shift -= period_ns
+        return due_monotonic - shift / NS_PER_S
 
     def cycle(self, stop: threading.Event | None = None) -> CycleOutput:
         """One cycle: gather a frame set, run the pipeline, note per-camera detector faults."""
-        frames = self.gather(self.clock_ns(), stop)
-        alignments = {c: self.workers[c].aligner.current() for c in frames if self.workers[c].aligner is not None}
-        out = self.pipeline.step(frames, self._seq, alignments)
+        if self.arrival is not None:
+            frames, results, detect_ms = self.gather_detected(stop)
+            alignments = {c: self.workers[c].aligner.current() for c in frames if self.workers[c].aligner is not None}
+            out = self.pipeline.step_detections(frames, results, self._seq, detect_ms=detect_ms, alignments=alignments)
+        else:
+            frames = self.gather(self.clock_ns(), stop)
+            alignments = {c: self.workers[c].aligner.current() for c in frames if self.workers[c].aligner is not None}
+            out = self.pipeline.step(frames, self._seq, alignments)
         self._seq += 1
         now = self.clock_ns()
         for cam, res in out.detections.items():
@@ -377,6 +500,32 @@ class EdgeService:
             else:
                 self.counters.frames_dropped_skew += 1
         return chosen
+
+    def gather_detected(self, stop: threading.Event | None = None) -> tuple[dict[str, Frame], dict[str, FrameResult], float]:
+        """On-arrival mode: open the cycle, wait (bounded) until every live calibrated camera's first
+        frame after the tick is in and detected, close it. ``detect_ms``: the model time of the
+        frames (they overlapped the wait, so it is not all latency)."""
+        arrival = self.arrival
+        if arrival is None:
+            raise RuntimeError("gather_detected needs detector.mode on_arrival and a detector")
+        tick = self.clock_ns()
+        live = {c for c, w in self.workers.items() if c in arrival.cameras and w.is_live(tick, self.settings.camera_timeout_s)}
+        arrival.open(self._seq)
+        t0 = time.monotonic()
+        pick_deadline = t0 + self.settings.clock.max_set_wait_s
+        hard_deadline = pick_deadline + 2.0  # a detection already running is waited for, within reason
+        with self._cond:
+            while not (stop is not None and stop.is_set()):
+                now = time.monotonic()
+                picked = set(arrival.picked)
+                if (live <= picked or now >= pick_deadline) and not arrival.pending():
+                    break
+                if now >= hard_deadline:
+                    break
+                self._cond.wait(min(0.05, max(0.001, (pick_deadline if now < pick_deadline else hard_deadline) - now)))
+        frames, done = arrival.close()
+        frames = {c: f for c, f in frames.items() if c in done}
+        return frames, {c: r for c, (r, _) in done.items()}, sum(ms for _, ms in done.values())
 
     def _status_loop(self, stop: threading.Event, pubs: dict) -> None:
         recent_s = max(10.0, 5 * self.settings.status_period_s)

@@ -35,6 +35,11 @@ class DetectorBlock(BaseModel):
     nms_iou_threshold: Annotated[float, Field(gt=0.0, le=1.0)] = 0.45
     # onnxruntime threads: 2 uses both cores of the edge box for the one big call per cycle.
     num_threads: Annotated[int, Field(ge=1, le=64)] = 2
+    # batched: one model call per cycle for all cameras, once every camera's frame is in (the
+    # paper's). on_arrival: each camera's frame is detected as soon as it arrives, so with
+    # unsynchronised cameras only the last one's detection is left when the set is complete
+    # (lower latency); with cameras in lockstep both cost the same.
+    mode: Literal["batched", "on_arrival"] = "batched"
 
 
 class PredictorBlock(BaseModel):
@@ -87,6 +92,9 @@ class EdgeSettings(BaseModel):
     camera_timeout_s: Annotated[float, Field(gt=0.0, le=300.0)] = 3.0
     # Vehicle list rate (the paper runs at 2.5 Hz).
     cycle_hz: Annotated[float, Field(gt=0.0, le=30.0)] = 2.5
+    # Folder sources whose file names carry capture times: replay them at their recorded times
+    # (keeping the cameras' relative phases, as live unsynchronised cameras), or at each source's fps.
+    replay: Literal["recorded", "fps"] = "recorded"
     # Real-footage folder the calibration files' reference images are relative to (default ../shared/real-site).
     data_root: Path | None = None
     detector: DetectorBlock = Field(default_factory=DetectorBlock)

@@ -153,6 +153,7 @@ class FolderSource:
         if not self.files:
             raise FileNotFoundError(f"camera {camera_id}: no frames in {folder}")
         self.counters = SourceCounters()
+        self._origin: tuple[int, float] | None = None
         stamps = [capture_time_from_name(p.name) for p in self.files]
         self._stamps = stamps if all(s is not None for s in stamps) else None
         # One loop of the replay lasts from the first stamp to one recorded period past the last.
@@ -169,11 +170,50 @@ class FolderSource:
         n = len(self.files)
         return int(self._stamps[index % n]) + (index // n) * self._loop_ns
 
+    def replay_at_recorded_times(self, origin_stamp_ns: int, origin_monotonic_s: float) -> bool:
+        """Pace by the names' stamps instead of ``fps``: frame k is due at ``origin_monotonic_s +
+        (stamp_k - origin_stamp_ns)``. Sources sharing an origin keep their cameras' recorded phases
+        (real cameras are not synchronised: their frames arrive spread over a frame period).
+        False (nothing changes) when the names carry no stamps."""
+        if self._stamps is None:
+            return False
+        self._origin = (origin_stamp_ns, origin_monotonic_s)
+        return True
+
+    @property
+    def first_stamp_ns(self) -> int | None:
+        return None if self._stamps is None else int(self._stamps[0])
+
+    def _due(self, index: int) -> tuple[int, float]:
+        """Recorded-time pacing: (index to read, monotonic time it is due). A replay that fell behind
+        drops frames like a live camera (keeping its phase with the other cameras); a gap or a stamp
+        far ahead in the recording costs one period, not the gap."""
+        stamp0, mono0 = self._origin  # type: ignore[misc]
+        period = 1.0 / self.fps
+        now = time.monotonic()
+        due = mono0 + (self.capture_ns(index, 0) - stamp0) / NS_PER_S
+        if due - now > 2.0 * period:
+            return index, now + period
+        for _ in range(len(self.files)):
+            if now - due <= 2.0 * period:
+                break
+            index += 1
+            due = mono0 + (self.capture_ns(index, 0) - stamp0) / NS_PER_S
+        return index, due
+
     def frames(self, stop: threading.Event) -> Iterator[Frame]:
-        """Yield frames paced at ``fps`` until ``stop`` is set (or the folder ends without loop)."""
+        """Yield frames paced at ``fps`` (or at their recorded times) until ``stop`` is set (or the
+        folder ends without loop)."""
         pacer = _Pacer(self.fps)
         index = 0
         while not stop.is_set():
+            if self._origin is not None:
+                index, due = self._due(index)
+                if index >= len(self.files) and not self.loop:
+                    return
+                stop.wait(max(0.0, due - time.monotonic()))
+                if stop.is_set():
+                    return
             path = self.files[index % len(self.files)]
             try:
                 data = path.read_bytes()
@@ -188,7 +228,8 @@ class FolderSource:
             index += 1
             if index >= len(self.files) and not self.loop:
                 return
-            pacer.wait(stop)
+            if self._origin is None:
+                pacer.wait(stop)
 
 
 class _CaptureSource:

@@ -30,6 +30,7 @@ def _common(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--detector", choices=("onnx", "truth"), default="onnx",
                         help="onnx: the YOLOX model (honest path); truth: ABLATION with the twin's truth boxes + noise")  # fmt: skip
     parser.add_argument("--model", type=Path, default=None, help="detector ONNX (default: the shipped model)")
+    parser.add_argument("--confidence", type=float, default=0.3, help="detector operating threshold (applied to cached detections)")
     parser.add_argument("--predictor", choices=("transformer", "ctrv", "cv"), default="transformer")
     parser.add_argument("--predictor-model", type=Path, default=None, help="predictor ONNX (default: the shipped model)")
     parser.add_argument("--calibration", choices=("plausible", "auto"), default="plausible",
@@ -75,7 +76,8 @@ def _spec(args: argparse.Namespace):  # noqa: ANN202 - EvalSpec
     trips = tuple(t.strip() for t in args.trips.split(",") if t.strip()) if args.trips else None
     return EvalSpec(site_yaml=site_yaml, seed=args.seed, detector=args.detector, model=args.model, predictor=args.predictor,
                     predictor_model=args.predictor_model, calibration=args.calibration, drift_days=args.drift_days,
-                    trips=trips, align=not args.no_align, cache_dir=None if args.no_cache else args.cache_dir)  # fmt: skip
+                    trips=trips, align=not args.no_align, cache_dir=None if args.no_cache else args.cache_dir,
+                    confidence=args.confidence)  # fmt: skip
 
 
 def _emit(result: dict, as_json: bool) -> None:

@@ -45,8 +45,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--warmup-lists", type=int, default=5, help="lists dropped at the start of each run")
     parser.add_argument("--clip-seconds", type=float, default=12.0, help="length of the rendered clip (it loops)")
     parser.add_argument("--seed", type=int, default=7)
-    parser.add_argument("--model", type=Path, default=None, help="detector ONNX (default: shipped, else random weights)")
+    parser.add_argument("--model", type=Path, action="append", default=None,
+                        help="detector ONNX (repeat to compare variants, runs interleaved; default: shipped, else random weights)")  # fmt: skip
     parser.add_argument("--threads", type=int, default=2, help="detector onnxruntime threads")
+    parser.add_argument("--mode", action="append", choices=("batched", "on_arrival"), default=None,
+                        help="detector mode (repeat to compare; default batched)")  # fmt: skip
+    parser.add_argument("--frames", choices=("twin", "real"), default="twin",
+                        help="twin: a rendered clip (cameras nearly in lockstep); real: ../shared/real-site (real camera phases)")  # fmt: skip
     parser.add_argument("--work-dir", type=Path, default=None, help="keep the clip and configs here (default: a temp dir)")
     parser.add_argument("--json", action="store_true")
 
@@ -62,6 +67,8 @@ def detector_model(arg: Path | None, work: Path) -> tuple[Path, str]:
     from msight_edge_perception.detection.evaluate import default_model_path
 
     if arg is not None:
+        if not arg.is_file():
+            raise FileNotFoundError(f"no detector model at {arg}")
         return arg, f"given ({arg.name})"
     shipped = default_model_path()
     if shipped.is_file():
@@ -78,22 +85,25 @@ def detector_model(arg: Path | None, work: Path) -> tuple[Path, str]:
 
 
 def prepare(args: argparse.Namespace, work: Path) -> Path:
-    """Render the clip (once) and write its site folder; returns the site file."""
+    """Render the clip (once) and write its site folder; returns the site file (the real site's
+    own file for ``--frames real``)."""
     from msight_shared.site import find_site
 
     from msight_edge_perception.evaluation.twin_site import render_clip, write_twin_site
     from msight_edge_perception.geometry.paths import repo_root
 
     site_yaml = find_site(args.site, repo_root() / "sites").resolve()
+    if args.frames == "real":
+        return site_yaml
     clip = work / "clip"
     if not (clip / "manifest.json").is_file():
         render_clip(site_yaml, clip, args.seed, args.clip_seconds)
     return write_twin_site(site_yaml, clip, work / "site", args.seed)
 
 
-def _config(work: Path, site_path: Path, model: Path, endpoint: str, threads: int) -> Path:
+def _config(work: Path, site_path: Path, model: Path, endpoint: str, threads: int, mode: str = "batched") -> Path:
     doc = {"site": str(site_path), "zenoh": {"mode": "client", "connect": [endpoint]},
-           "detector": {"model_path": str(model), "num_threads": threads}}  # fmt: skip
+           "detector": {"model_path": str(model), "num_threads": threads, "mode": mode}}  # fmt: skip
     path = work / "edge-perception.yaml"
     path.write_text(yaml.safe_dump(doc), encoding="utf-8")
     return path
@@ -181,6 +191,7 @@ def tracker_50_objects(frames: int = 80) -> dict:
 
 
 def run_phase1(args: argparse.Namespace) -> dict:
+    """Every model variant ``--runs`` times (interleaved, so load from other processes hits them alike)."""
     from msight_shared.zenoh_config import ZenohSettings, open_session
 
     tmp = None
@@ -193,25 +204,31 @@ def run_phase1(args: argparse.Namespace) -> dict:
     try:
         load_before = os.getloadavg()
         site_path = prepare(args, work)
-        model, label = detector_model(args.model, work)
+        models = [detector_model(m, work) for m in (args.model or [None])]
+        variants = [(m, f"{label}, {mode}", mode) for m, label in models for mode in (args.mode or ["batched"])]
         endpoint = f"tcp/127.0.0.1:{free_port()}"
-        config = _config(work, site_path, model, endpoint, args.threads)
-        runs = []
+        runs: dict[str, list[dict]] = {label: [] for _, label, _ in variants}
         with open_session(ZenohSettings(mode="router", listen=[endpoint])):
             time.sleep(0.5)
             for i in range(args.runs):
-                runs.append(one_run(config, endpoint, args.seconds, args.warmup_lists, work / f"service-{i}.log"))
+                for j, (model, label, mode) in enumerate(variants):
+                    config = _config(work, site_path, model, endpoint, args.threads, mode)
+                    runs[label].append(one_run(config, endpoint, args.seconds, args.warmup_lists, work / f"service-{i}-{j}.log"))
         track = tracker_50_objects()
-        keys = sorted({k for r in runs for k in r if k.endswith("_p50")})
         result = {
             "what": "phase 1: frames in -> vehicle list published, four cameras, median over runs of per-run p50 (ms)",
-            "model": label, "detector_threads": args.threads, "cpus": os.cpu_count(), "runs": len(runs),
-            "seconds_per_run": args.seconds, "load_avg_before": [round(x, 2) for x in load_before],
-            "load_avg_after": [round(x, 2) for x in os.getloadavg()],
-            "median_of_runs": {k: statistics.median([r[k] for r in runs if k in r]) for k in keys},
-            "per_run": runs, "tracker_predictor_50_objects": track,
+            "frames": args.frames, "detector_threads": args.threads, "cpus": os.cpu_count(), "runs": args.runs,
+            "seconds_per_run": args.seconds,
+            "load_avg_before": [round(x, 2) for x in load_before], "load_avg_after": [round(x, 2) for x in os.getloadavg()],
+            "variants": {label: {"median_of_runs": _median_of_runs(rs), "per_run": rs} for label, rs in runs.items()},
+            "tracker_predictor_50_objects": track,
         }  # fmt: skip
         return result
     finally:
         if tmp is not None:
             tmp.cleanup()
+
+
+def _median_of_runs(runs: list[dict]) -> dict[str, float]:
+    keys = sorted({k for r in runs for k in r if k.endswith("_p50") or k.endswith("_p90")})
+    return {k: statistics.median([r[k] for r in runs if k in r]) for k in keys}

@@ -95,10 +95,12 @@ class ReplayResult:
 
 
 def replay(cap: Capture, cameras: Sequence[str], detector: str, *, predictor: str = "transformer",
-           predictor_model=None, fusion: FusionSettings | None = None, noise: TruthNoise | None = None) -> ReplayResult:  # noqa: ANN001  # fmt: skip
+           predictor_model=None, fusion: FusionSettings | None = None, noise: TruthNoise | None = None,
+           confidence: float = 0.3) -> ReplayResult:  # noqa: ANN001  # fmt: skip
     """Run the pipeline over every clip of ``cap`` with the cameras of the setup.
 
-    ``detector``: ``"truth"`` (ablation) or the model key of ``cap.detections``.
+    ``detector``: ``"truth"`` (ablation) or the model key of ``cap.detections``; ``confidence``: the
+    operating threshold applied to the cached model detections.
     """
     site = load_site(cap.config["site_yaml"])
     rois = {c.id: c.roi_enu_m for c in site.cameras}
@@ -122,7 +124,7 @@ def replay(cap: Capture, cameras: Sequence[str], detector: str, *, predictor: st
                 if truth_det is not None:
                     dets = truth_det.detections(clip.truth[k], cap.geometry[c].circle, (w_i, CAMERAS.index(c), k))
                 else:
-                    dets = cap.detections[detector][w_i][c][k]
+                    dets = cap.detections[detector][w_i][c][k].with_min_confidence(confidence)
                 results[c] = FrameResult(c, dets)
                 aligns[c] = clip.alignment
             res = pipe.step_detections(frames, results, seq, alignments=aligns)

@@ -19,6 +19,9 @@ from msight_edge_perception.evaluation.replay import (
 from msight_edge_perception.evaluation.report import TRACKING_KEYS, prediction_markdown, tracking_markdown, trip_figure
 
 log = logging.getLogger(__name__)
+# Detections are cached down to this score; the operating threshold (--confidence) applies at replay,
+# so a threshold sweep needs no second render.
+CAPTURE_CONFIDENCE = 0.05
 
 
 class EvalError(ValueError):
@@ -41,6 +44,7 @@ class EvalSpec:
     pre_roll_s: float = 4.0
     cache_dir: Path | None = None
     noise: TruthNoise = TruthNoise()
+    confidence: float = 0.3  # detector operating threshold (onnx)
 
 
 def parse_cameras(text: str) -> list[str]:
@@ -62,10 +66,10 @@ def capture_for(spec: EvalSpec) -> tuple[Capture, str]:
         if not path.is_file():
             raise EvalError(f"no detector model at {path}: train one (docs/detector.md), pass --model, "
                             "or run the labelled ablation with --detector truth")  # fmt: skip
-        detector, name = build_detector(path)
+        detector, name = build_detector(path, confidence=CAPTURE_CONFIDENCE)
         if detector is None:
             raise EvalError(name)
-        key = f"{path.name}:{file_sha256(path)}"
+        key = f"{path.name}:{file_sha256(path)}@{CAPTURE_CONFIDENCE}"
     elif spec.detector != "truth":
         raise EvalError(f"--detector must be onnx or truth, got {spec.detector!r}")
     cfg = CaptureConfig(seed=spec.seed, site_yaml=spec.site_yaml.resolve(), calibration=spec.calibration,
@@ -77,7 +81,7 @@ def capture_for(spec: EvalSpec) -> tuple[Capture, str]:
 def _detector_label(spec: EvalSpec, key: str) -> str:
     if spec.detector == "truth":
         return "ABLATION: twin truth boxes + noise " + ", ".join(f"{k}={v}" for k, v in describe_noise(spec.noise).items())
-    return f"YOLOX-nano ONNX {key}"
+    return f"YOLOX-nano ONNX {key.split('@')[0]}, confidence >= {spec.confidence}"
 
 
 def _meta(spec: EvalSpec, cap: Capture, key: str, predictor: str, cameras: list[str]) -> dict:
@@ -93,7 +97,8 @@ def tracking_result(spec: EvalSpec, cameras: list[str], out_dir: Path | None = N
     """The main-result table's row for a camera setup (mean of trips), per trip, pooled."""
     t0 = time.perf_counter()
     cap, key = capture_for(spec)
-    run = replay(cap, cameras, key, predictor=spec.predictor, predictor_model=spec.predictor_model, noise=spec.noise)
+    run = replay(cap, cameras, key, predictor=spec.predictor, predictor_model=spec.predictor_model, noise=spec.noise,
+                 confidence=spec.confidence)  # fmt: skip
     metrics = score(cap, run)
     result = _meta(spec, cap, key, run.predictor, cameras)
     result.update({k: metrics["overall"][k] for k in TRACKING_KEYS})
@@ -114,7 +119,8 @@ def prediction_result(spec: EvalSpec, out_dir: Path | None = None, baselines: tu
     t0 = time.perf_counter()
     cap, key = capture_for(spec)
     cams = list(CAMERAS)
-    run = replay(cap, cams, key, predictor=spec.predictor, predictor_model=spec.predictor_model, noise=spec.noise)
+    run = replay(cap, cams, key, predictor=spec.predictor, predictor_model=spec.predictor_model, noise=spec.noise,
+                 confidence=spec.confidence)  # fmt: skip
     metrics = score(cap, run)
     result = _meta(spec, cap, key, run.predictor, cams)
     result.update(_prediction_view(metrics["overall"], metrics["pooled"]))
@@ -123,7 +129,7 @@ def prediction_result(spec: EvalSpec, out_dir: Path | None = None, baselines: tu
     result["pooled"] = metrics["pooled"]
     result["baselines"] = {}
     for name in baselines:
-        other = score(cap, replay(cap, cams, key, predictor=name, noise=spec.noise))
+        other = score(cap, replay(cap, cams, key, predictor=name, noise=spec.noise, confidence=spec.confidence))
         result["baselines"][name] = {**_prediction_view(other["overall"], other["pooled"]), "mota": other["overall"]["mota"]}
     result["timing_s"] = {**cap.timing_s, "total_s": time.perf_counter() - t0}
     if out_dir is not None:
