@@ -194,6 +194,11 @@ class Pipeline:
     # neighbours (two cars side by side are >= 3 m apart), smaller lets duplicates spawn tracks.
     dedup_vehicle_m: float = 2.0
     dedup_vru_m: float = 0.6
+    # A camera's detection outside its region (and its fusion band) still counts when no fused
+    # object is near it and it is within this range of the camera: the region's owner missed the
+    # road user (occlusion, a weak detector near its nadir or rim). 0 turns this off (the paper's
+    # strict split). Larger recovers more misses, but far detections are poorly localized.
+    fallback_range_m: float = 50.0
     clock_ns: Callable[[], int] = time.time_ns
 
     def __post_init__(self) -> None:
@@ -224,7 +229,11 @@ class Pipeline:
         per_camera = self._localize(results, alignments or {})
         t_loc = time.perf_counter()
         present = sorted(per_camera)
-        fused = fuse(per_camera, self.regions.regions(present), self.fusion) if per_camera else _no_fused()
+        regions = self.regions.regions(present)
+        fused = fuse(per_camera, regions, self.fusion) if per_camera else _no_fused()
+        if self.fallback_range_m > 0 and per_camera:
+            fused = add_fallbacks(fused, per_camera, regions, {c: self.cameras[c].position_enu_m for c in per_camera},
+                                  self.fusion, self.fallback_range_m)  # fmt: skip
         t_fuse = time.perf_counter()
         capture_ns = min((f.capture_ns for f in frames.values()), default=None)
         tracker_t = self._tracker_time(capture_ns)
@@ -320,6 +329,46 @@ def dedup_ground(dets: CameraDetections, vehicle_m: float, vru_m: float, vru_cla
         return dets
     return CameraDetections(dets.enu_m[keep], dets.cov_enu_m2[keep], np.asarray(dets.class_id)[keep], dets.confidence[keep],
                             None if dets.valid is None else np.asarray(dets.valid)[keep])  # fmt: skip
+
+
+def add_fallbacks(fused: FusedDetections, per_camera: Mapping[str, CameraDetections], regions: Mapping[str, FloatArray],
+                  positions: Mapping[str, FloatArray], settings: FusionSettings, range_m: float) -> FusedDetections:  # fmt: skip
+    """Detections outside their camera's region + band, within ``range_m`` of the camera and farther
+    than twice the gate from every fused object (and from each other), appended as objects."""
+    from msight_edge_perception.geometry.fusion import distance_to_polygon, points_in_polygon
+
+    cand = []
+    for cam, det in per_camera.items():
+        ok = det.valid_mask()
+        if not ok.any():
+            continue
+        idx = np.nonzero(ok)[0]
+        pts = det.enu_m[idx]
+        poly = np.asarray(regions[cam], dtype=np.float64)
+        outside = ~points_in_polygon(pts, poly) & (distance_to_polygon(pts, poly) > settings.margin_m)
+        near = np.linalg.norm(pts - positions[cam], axis=1) <= range_m
+        cand += [(float(det.confidence[i]), cam, int(i)) for i in idx[outside & near]]
+    if not cand:
+        return fused
+    kept_xy = [p for p in fused.enu_m]
+    add_xy, add_cov, add_cls, add_conf, add_src = [], [], [], [], []
+    for conf, cam, i in sorted(cand, reverse=True):
+        p = per_camera[cam].enu_m[i]
+        if any(np.hypot(*(p - q)) < 2.0 * settings.gate_m for q in kept_xy):
+            continue
+        kept_xy.append(p)
+        add_xy.append(p)
+        add_cov.append(per_camera[cam].cov_enu_m2[i])
+        add_cls.append(int(per_camera[cam].class_id[i]))
+        add_conf.append(conf)
+        add_src.append([(cam, i)])
+    if not add_xy:
+        return fused
+    return FusedDetections(np.vstack([fused.enu_m.reshape(-1, 2), np.array(add_xy)]),
+                           np.vstack([fused.cov_enu_m2.reshape(-1, 3), np.array(add_cov)]),
+                           np.concatenate([np.asarray(fused.class_id, dtype=int), np.array(add_cls, dtype=int)]),
+                           np.concatenate([np.asarray(fused.confidence, dtype=float), np.array(add_conf)]),
+                           [*fused.sources, *add_src])  # fmt: skip
 
 
 def _no_fused() -> FusedDetections:

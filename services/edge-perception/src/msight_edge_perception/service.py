@@ -310,7 +310,8 @@ class EdgeService:
         self.pipeline = Pipeline(self.site.id, self.site.enu, cams, self.detector, tracker,
                                  FusionSettings(settings.fusion.margin_m, settings.fusion.gate_m),
                                  all_camera_ids=[c.id for c in self.site.cameras],
-                                 reset_gap_s=settings.clock.tracker_reset_gap_s, clock_ns=clock_ns)  # fmt: skip
+                                 reset_gap_s=settings.clock.tracker_reset_gap_s, clock_ns=clock_ns,
+                                 fallback_range_m=settings.fusion.fallback_range_m)  # fmt: skip
         if self.detector is None:
             for cid in cams:
                 self.workers[cid].problems["detector"] = self.detector_name

@@ -58,6 +58,9 @@ class FusionBlock(BaseModel):
     margin_m: Annotated[float, Field(ge=0.0, le=30.0)] = 4.0
     # Largest distance between two cameras' estimates of one vehicle (fewer doubles vs merged neighbours).
     gate_m: Annotated[float, Field(gt=0.0, le=10.0)] = 2.5
+    # A detection outside its camera's region still counts within this range of the camera when no
+    # fused object is near (the region's owner missed it); 0 = the paper's strict split.
+    fallback_range_m: Annotated[float, Field(ge=0.0, le=150.0)] = 50.0
 
 
 class AlignmentBlock(BaseModel):

@@ -96,7 +96,7 @@ class ReplayResult:
 
 def replay(cap: Capture, cameras: Sequence[str], detector: str, *, predictor: str = "transformer",
            predictor_model=None, fusion: FusionSettings | None = None, noise: TruthNoise | None = None,
-           confidence: float = 0.3) -> ReplayResult:  # noqa: ANN001  # fmt: skip
+           confidence: float = 0.3, fallback_range_m: float = 50.0) -> ReplayResult:  # noqa: ANN001  # fmt: skip
     """Run the pipeline over every clip of ``cap`` with the cameras of the setup.
 
     ``detector``: ``"truth"`` (ablation) or the model key of ``cap.detections``; ``confidence``: the
@@ -113,7 +113,8 @@ def replay(cap: Capture, cameras: Sequence[str], detector: str, *, predictor: st
     seq = 0
     for w_i, window in enumerate(cap.windows):
         tracker, out.predictor = build_tracker(predictor, predictor_model)
-        pipe = Pipeline(site.id, site.enu, models, None, tracker, fusion or FusionSettings(), all_camera_ids=list(CAMERAS))
+        pipe = Pipeline(site.id, site.enu, models, None, tracker, fusion or FusionSettings(), all_camera_ids=list(CAMERAS),
+                        fallback_range_m=fallback_range_m)  # fmt: skip
         lists = []
         for k in range(len(window.times_s)):
             frames, results, aligns = {}, {}, {}
