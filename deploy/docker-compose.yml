@@ -141,7 +141,7 @@ services:
     volumes:
       - ./config:/config:ro
       - ../sites:/sites:ro
-      - ../../shared/real-site:/real-site:ro
+      - ../../shared/real-site:/shared/real-site:ro  # the site file's sources: /sites/<site>/../../../shared/real-site
       - edge-spool:/var/lib/msight/spool
     depends_on:
       zenoh-edge: {condition: service_healthy}
