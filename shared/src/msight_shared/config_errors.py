@@ -41,10 +41,11 @@ def validation_to_config_error(path: Path | str, exc: ValidationError) -> Config
 
 
 def env_overrides(prefix: str, environ: dict[str, str]) -> dict[str, Any]:
-    """``PREFIX_A__B=v`` -> ``{"a": {"b": v}}``; values are parsed as YAML scalars (so 8080 is an int).
+    """``PREFIX_A__B=v`` -> ``{"a": {"b": v}}``.
 
-    This is how deployments pass secrets (docker compose ``env_file``) without writing them into
-    the mounted YAML.
+    Values stay strings (the model coerces "8080" to an int field, and a numeric-looking secret stays
+    a string); a value that starts with ``[`` or ``{`` is parsed as JSON/YAML for list and mapping
+    fields. This is how deployments pass secrets (docker compose) without writing them into the YAML.
     """
     tree: dict[str, Any] = {}
     for name, raw in environ.items():
@@ -54,10 +55,13 @@ def env_overrides(prefix: str, environ: dict[str, str]) -> dict[str, Any]:
         node = tree
         for part in parts[:-1]:
             node = node.setdefault(part, {})
-        try:
-            node[parts[-1]] = yaml.safe_load(raw) if raw.strip() else raw
-        except yaml.YAMLError:
-            node[parts[-1]] = raw
+        value: Any = raw
+        if raw.lstrip()[:1] in ("[", "{"):
+            try:
+                value = yaml.safe_load(raw)
+            except yaml.YAMLError:
+                value = raw
+        node[parts[-1]] = value
     return tree
 
 

@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated
 
-from msight_shared.config_errors import load_yaml_model, validation_to_config_error
+from msight_shared.config_errors import load_yaml_model
 from msight_shared.zenoh_config import ZenohSettings
-from pydantic import BaseModel, ConfigDict, Field, SecretStr, ValidationError, field_validator
-from pydantic_settings import BaseSettings, PydanticBaseSettingsSource, SettingsConfigDict
+from pydantic import BaseModel, ConfigDict, Field, SecretStr, field_validator
 
 _PLACEHOLDERS = {"", "changeme", "change-me", "secret", "password", "xxx", "todo"}
 
@@ -32,8 +31,8 @@ class S3Settings(BaseModel):
         return value
 
 
-class Settings(BaseSettings):
-    model_config = SettingsConfigDict(env_prefix="MSIGHT_ARCHIVER_", env_nested_delimiter="__", extra="forbid")
+class Settings(BaseModel):
+    model_config = ConfigDict(extra="forbid")
 
     zenoh: ZenohSettings = Field(default_factory=ZenohSettings)
     s3: S3Settings
@@ -53,27 +52,7 @@ class Settings(BaseSettings):
     queue_max: Annotated[int, Field(ge=100)] = 100_000
     log_level: str = "INFO"
 
-    @classmethod
-    def settings_customise_sources(
-        cls,
-        settings_cls: type[BaseSettings],
-        init_settings: PydanticBaseSettingsSource,
-        env_settings: PydanticBaseSettingsSource,
-        dotenv_settings: PydanticBaseSettingsSource,
-        file_secret_settings: PydanticBaseSettingsSource,
-    ) -> tuple[PydanticBaseSettingsSource, ...]:
-        return env_settings, init_settings
-
-
-class _RawYaml(BaseModel):
-    model_config = ConfigDict(extra="allow")
-
 
 def load_settings(path: Path | str) -> Settings:
     """The YAML at ``path`` plus environment overrides; raises ConfigError on any problem."""
-    raw = load_yaml_model(path, _RawYaml)
-    data: dict[str, Any] = dict(raw.model_extra or {})
-    try:
-        return Settings(**data)
-    except ValidationError as exc:
-        raise validation_to_config_error(path, exc) from None
+    return load_yaml_model(path, Settings, env_prefix="MSIGHT_ARCHIVER_")

@@ -10,13 +10,12 @@ from __future__ import annotations
 import functools
 import os
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Annotated, Literal
 
-from msight_shared.config_errors import ConfigError, load_yaml_model, validation_to_config_error
+from msight_shared.config_errors import ConfigError, load_yaml_model
 from msight_shared.contracts import ID_PATTERN
 from msight_shared.zenoh_config import ZenohSettings
-from pydantic import BaseModel, ConfigDict, Field, SecretStr, ValidationError, field_validator
-from pydantic_settings import BaseSettings, PydanticBaseSettingsSource, SettingsConfigDict
+from pydantic import BaseModel, ConfigDict, Field, SecretStr, field_validator
 
 ENV_PREFIX = "MSIGHT_CLOUD_GATEWAY_"
 CONFIG_ENV = "MSIGHT_CLOUD_GATEWAY_CONFIG"
@@ -60,8 +59,8 @@ class EdgeKey(BaseModel):
     key_sha256: Sha256Hex
 
 
-class Settings(BaseSettings):
-    model_config = SettingsConfigDict(env_prefix=ENV_PREFIX, env_nested_delimiter="__", extra="forbid")
+class Settings(BaseModel):
+    model_config = ConfigDict(extra="forbid")
 
     zenoh: ZenohSettings = Field(default_factory=ZenohSettings)
     http: HttpSettings = Field(default_factory=HttpSettings)
@@ -105,32 +104,10 @@ class Settings(BaseSettings):
     ws_implementation: Literal["websockets", "websockets-sansio", "wsproto"] = "websockets"  # uvicorn ws=
     log_level: str = "INFO"
 
-    @classmethod
-    def settings_customise_sources(
-        cls,
-        settings_cls: type[BaseSettings],
-        init_settings: PydanticBaseSettingsSource,
-        env_settings: PydanticBaseSettingsSource,
-        dotenv_settings: PydanticBaseSettingsSource,
-        file_secret_settings: PydanticBaseSettingsSource,
-    ) -> tuple[PydanticBaseSettingsSource, ...]:
-        return env_settings, init_settings
-
-
-class _RawYaml(BaseModel):
-    """Only checks that the file is a mapping; the fields are validated by ``Settings``."""
-
-    model_config = ConfigDict(extra="allow")
-
 
 def load_settings(path: Path | str) -> Settings:
     """The YAML file at ``path`` plus environment overrides; raises ConfigError on any problem."""
-    raw = load_yaml_model(path, _RawYaml)
-    data: dict[str, Any] = dict(raw.model_extra or {})
-    try:
-        return Settings(**data)
-    except ValidationError as exc:
-        raise validation_to_config_error(path, exc) from None
+    return load_yaml_model(path, Settings, env_prefix=ENV_PREFIX)
 
 
 @functools.lru_cache(maxsize=1)

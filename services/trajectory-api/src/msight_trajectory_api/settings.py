@@ -5,11 +5,10 @@ from __future__ import annotations
 import functools
 import os
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated
 
-from msight_shared.config_errors import ConfigError, load_yaml_model, validation_to_config_error
-from pydantic import BaseModel, ConfigDict, Field, SecretStr, ValidationError, field_validator
-from pydantic_settings import BaseSettings, PydanticBaseSettingsSource, SettingsConfigDict
+from msight_shared.config_errors import ConfigError, load_yaml_model
+from pydantic import BaseModel, ConfigDict, Field, SecretStr, field_validator
 
 CONFIG_ENV = "MSIGHT_TRAJECTORY_API_CONFIG"
 _PLACEHOLDERS = {"", "changeme", "change-me", "secret", "password", "xxx", "todo"}
@@ -42,8 +41,8 @@ class S3Settings(BaseModel):
         return value
 
 
-class Settings(BaseSettings):
-    model_config = SettingsConfigDict(env_prefix="MSIGHT_TRAJECTORY_API_", env_nested_delimiter="__", extra="forbid")
+class Settings(BaseModel):
+    model_config = ConfigDict(extra="forbid")
 
     http: HttpSettings = Field(default_factory=HttpSettings)
     s3: S3Settings
@@ -56,29 +55,9 @@ class Settings(BaseSettings):
     listing_ttl_s: Annotated[float, Field(ge=0.0)] = 5.0
     log_level: str = "INFO"
 
-    @classmethod
-    def settings_customise_sources(
-        cls,
-        settings_cls: type[BaseSettings],
-        init_settings: PydanticBaseSettingsSource,
-        env_settings: PydanticBaseSettingsSource,
-        dotenv_settings: PydanticBaseSettingsSource,
-        file_secret_settings: PydanticBaseSettingsSource,
-    ) -> tuple[PydanticBaseSettingsSource, ...]:
-        return env_settings, init_settings
-
-
-class _RawYaml(BaseModel):
-    model_config = ConfigDict(extra="allow")
-
 
 def load_settings(path: Path | str) -> Settings:
-    raw = load_yaml_model(path, _RawYaml)
-    data: dict[str, Any] = dict(raw.model_extra or {})
-    try:
-        return Settings(**data)
-    except ValidationError as exc:
-        raise validation_to_config_error(path, exc) from None
+    return load_yaml_model(path, Settings, env_prefix="MSIGHT_TRAJECTORY_API_")
 
 
 @functools.lru_cache(maxsize=1)
