@@ -21,6 +21,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+
 from msight_edge_perception.detection.detector import DetectorSettings, OnnxDetector
 from msight_edge_perception.detection.evaluate import CAMERAS, default_model_path, frame_sets
 from msight_edge_perception.detection.letterbox import letterbox_into

@@ -26,6 +26,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+
 from msight_edge_perception.geometry.align import (
     Alignment,
     load_alignment_config,

@@ -22,6 +22,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+
 from msight_sim.output import encode_jpeg
 from msight_sim.scene import Scene
 

@@ -24,6 +24,7 @@ import sys
 import time
 
 import numpy as np
+
 from msight_edge_perception.tracking import (
     DEFAULT_MODEL,
     ConstantTurnRate,

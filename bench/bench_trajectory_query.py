@@ -92,6 +92,7 @@ def _iso(ns: int) -> str:
 
 def run(args: argparse.Namespace) -> dict:
     import httpx
+
     from msight_archiver.trajectories import partition_prefix, to_parquet_bytes
     from msight_cli.ports import free_ports
     from msight_cli.seaweed import PORT_NAMES, SeaweedPlan, create_buckets, s3_client, s3_ready

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 import signal
 import subprocess
 import sys
@@ -13,7 +12,6 @@ from pathlib import Path
 import pytest
 
 from msight_cli.ports import free_ports, is_listening
-
 from tests.support import REAL_SITE, REPO  # noqa: F401
 
 

@@ -18,6 +18,7 @@ from typing import Any
 
 import httpx
 import yaml
+
 from msight_cli.ports import free_ports
 from msight_cli.seaweed import (
     PORT_NAMES,
@@ -195,6 +196,7 @@ def synth_hour_table(*, hour_start_ns: int, rate_hz: float = 2.5, concurrent: in
     ``life_s`` long, a new id every ``life_s / concurrent`` seconds, moving east at 10 m/s."""
     import numpy as np
     import pyarrow as pa
+
     from msight_archiver.trajectories import SCHEMA
 
     dt_ns = int(1e9 / rate_hz)

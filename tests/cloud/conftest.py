@@ -16,6 +16,7 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # the test kit beside this file
 
 from cloudkit import EDGE_KEY_A, EDGE_KEY_B, READER_KEY, SITE_A, SITE_B, Service, Weed  # noqa: E402
+
 from msight_cli.ports import free_ports  # noqa: E402
 from msight_cloud_gateway.auth import hash_key  # noqa: E402
 from msight_shared.zenoh_config import ZenohSettings, open_session  # noqa: E402

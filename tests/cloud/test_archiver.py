@@ -9,6 +9,7 @@ import httpx
 import pyarrow.parquet as pq
 import pytest
 from cloudkit import EDGE_KEY_A, EDGE_KEY_B, SITE_A, SITE_B, Service, list_objects, make_list, ndjson
+
 from msight_shared import keys
 from msight_shared.presence import is_alive
 

@@ -8,10 +8,11 @@ import time
 import httpx
 import pytest
 from cloudkit import EDGE_KEY_A, EDGE_KEY_B, READER_KEY, SITE_A, SITE_B, Collector, make_list, ndjson
-from msight_shared import keys
-from msight_shared.contracts import VehicleList
 from websockets.exceptions import ConnectionClosedError, InvalidStatus
 from websockets.sync.client import connect as ws_connect
+
+from msight_shared import keys
+from msight_shared.contracts import VehicleList
 
 NDJSON = {"Content-Type": "application/x-ndjson"}
 

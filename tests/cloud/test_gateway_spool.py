@@ -7,6 +7,7 @@ import time
 
 import pytest
 from cloudkit import SITE_A, make_list
+
 from msight_cloud_gateway.dedup import SeqWindow, Verdict
 from msight_cloud_gateway.spool import SegmentName, Spool, read_index
 

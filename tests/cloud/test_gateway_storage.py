@@ -8,6 +8,7 @@ import httpx
 import pytest
 from botocore.exceptions import ClientError
 from cloudkit import EDGE_KEY_A, EDGE_KEY_B, SITE_A, SITE_B, Weed, list_objects, make_list, ndjson
+
 from msight_shared.contracts import VehicleList
 
 MINUTE_NS = 60 * 10**9

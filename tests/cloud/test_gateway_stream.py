@@ -9,9 +9,10 @@ import time
 import httpx
 import pytest
 from cloudkit import EDGE_KEY_A, READER_KEY, SITE_A, SITE_B, make_list, ndjson
-from msight_shared.contracts import VehicleList
 from websockets.exceptions import InvalidStatus
 from websockets.sync.client import connect as ws_connect
+
+from msight_shared.contracts import VehicleList
 
 
 def post(gw, site, key, lists):

@@ -7,6 +7,7 @@ import json
 
 import pytest
 from cloudkit import SITE_A, make_list, ndjson
+
 from msight_cloud_gateway.parsing import BadInput
 from msight_cloud_gateway.validation import ListMeta, Validator
 

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pytest
 import yaml
+
 from msight_archiver.settings import load_settings as load_archiver
 from msight_cloud_gateway.settings import load_settings as load_gateway
 from msight_shared.config_errors import ConfigError

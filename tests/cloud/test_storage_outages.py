@@ -9,6 +9,7 @@ import httpx
 import pyarrow.parquet as pq
 import pytest
 from cloudkit import EDGE_KEY_A, SITE_A, Service, Weed, list_objects, make_list, ndjson
+
 from msight_cli.ports import free_ports
 from msight_shared.presence import is_alive
 

@@ -7,6 +7,7 @@ import time
 import httpx
 import pytest
 from cloudkit import SITE_A, Service, synth_hour_table
+
 from msight_archiver.trajectories import partition_prefix, to_parquet_bytes
 from msight_cli.ports import free_ports
 from msight_trajectory_api.engine import Query, TrajectoryStore

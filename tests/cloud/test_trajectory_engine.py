@@ -6,6 +6,7 @@ import json
 
 import pyarrow as pa
 import pytest
+
 from msight_trajectory_api.engine import BBox, hour_prefixes, paginate
 from msight_trajectory_api.render import page_geojson, page_json, track_json
 

@@ -6,6 +6,7 @@ import time
 
 import pytest
 from cloudkit import EDGE_KEY_A, SITE_A, Collector, make_list
+
 from msight_cli.ports import free_ports
 from msight_edge_perception.uplink import DiskQueue, Uplink, UplinkSettings, wait_drained
 from msight_shared import keys

@@ -13,6 +13,7 @@ from pathlib import Path
 import pytest
 import zenoh
 from cloudkit import Collector
+
 from msight_cli.ports import free_ports
 from msight_cloud_gateway.zenoh_acl import router_config
 from msight_shared import keys

@@ -7,6 +7,7 @@ import io
 
 import numpy as np
 import pytest
+
 from msight_edge_perception.detection.coco_eval import GroundTruth, Prediction, evaluate
 
 NAMES = ["a", "b", "c"]

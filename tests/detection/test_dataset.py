@@ -7,10 +7,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from msight_edge_perception.detection.classes import class_id_for_name, to_object_class
 from msight_edge_perception.detection.dataset import DatasetError, find_annotation_file, load_coco
 from msight_shared.contracts import ObjectClass
-
 from tests.detection.helpers import gray_image, write_coco
 
 

@@ -6,9 +6,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from msight_edge_perception.detection.classes import CLASS_NAMES
 from msight_edge_perception.detection.detector import DetectorSettings, ModelError, OnnxDetector
-
 from tests.detection.helpers import build_synthetic_model, gray_image, image_with_box
 
 BLUEISH, REDDISH = (255, 200, 200), (200, 200, 255)

@@ -9,8 +9,8 @@ from pathlib import Path
 
 import cv2
 import pytest
-from msight_edge_perception.detection import cli
 
+from msight_edge_perception.detection import cli
 from tests.detection.helpers import image_with_box, write_coco
 
 BLUEISH, REDDISH = (255, 200, 200), (200, 200, 255)

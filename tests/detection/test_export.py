@@ -12,6 +12,7 @@ torch = pytest.importorskip("torch", reason="torch is the train extra: pip insta
 pytest.importorskip("onnx", reason="export writes ONNX with the onnx package")
 
 import onnxruntime as ort  # noqa: E402
+
 from msight_edge_perception.detection.decode import anchor_grid, decode_boxes_xyxy  # noqa: E402
 from msight_edge_perception.detection.detector import DetectorSettings, OnnxDetector  # noqa: E402
 from msight_train.detector.export import export_onnx  # noqa: E402

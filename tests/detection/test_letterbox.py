@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from msight_edge_perception.detection.letterbox import FILL_VALUE, letterbox, letterbox_into
 
 

@@ -13,7 +13,6 @@ pytest.importorskip("onnx", reason="training exports ONNX with the onnx package"
 
 from msight_train.detector import cli  # noqa: E402
 from msight_train.detector.trainer import TrainConfig, lr_at, train  # noqa: E402
-
 from tests.detection.helpers import image_with_box, write_coco  # noqa: E402
 
 

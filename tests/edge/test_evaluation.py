@@ -9,11 +9,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from msight_edge_perception.evaluation.capture import CaptureConfig, plan_windows
 from msight_edge_perception.evaluation.replay import TruthNoise, replay, score
 from msight_edge_perception.evaluation.report import probe_points, tracking_markdown, trip_figure
 from msight_edge_perception.metrics import MetricsConfig, PerceivedFrame, TruthTrajectory
-
 from tests.edge.conftest import SITE_YAML
 
 MSIGHT = str(Path(sys.executable).parent / "msight")

@@ -6,6 +6,7 @@ from collections.abc import Mapping
 
 import numpy as np
 import pytest
+
 from msight_edge_perception.detection.detections import Detections
 from msight_edge_perception.detection.detector import FrameResult
 from msight_edge_perception.geometry.fusion import points_in_polygon

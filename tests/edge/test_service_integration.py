@@ -13,9 +13,9 @@ from pathlib import Path
 
 import pytest
 import yaml
+
 from msight_shared.contracts import CameraState, CameraStatus, VehicleList
 from msight_shared.zenoh_config import ZenohSettings, open_session
-
 from tests.conftest import stop_process
 from tests.edge.conftest import SITE_YAML
 from tests.edge.helpers import build_red_detector
@@ -83,7 +83,6 @@ def gateway_url(tmp_path: Path, zenoh_router: str) -> Iterator[str]:
     import hashlib
 
     from msight_cli.ports import free_ports
-
     from tests.cloud.cloudkit import Service, Weed
 
     weed = Weed(tmp_path / "weed")

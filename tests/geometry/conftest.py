@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+
 from msight_edge_perception.geometry.synthetic import build_synthetic_site
 
 

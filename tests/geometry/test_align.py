@@ -8,6 +8,7 @@ import time
 import cv2
 import numpy as np
 import pytest
+
 from msight_edge_perception.geometry.align import (
     Alignment,
     AlignmentConfig,

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from msight_edge_perception.geometry.calibrate import VARIANT_BY_NAME, calibrate
 from msight_edge_perception.geometry.synthetic import synthetic_camera, synthetic_landmarks
 

@@ -7,6 +7,8 @@ import math
 import cv2
 import numpy as np
 import pytest
+from pydantic import ValidationError
+
 from msight_edge_perception.geometry.synthetic import synthetic_camera
 from msight_shared.camera import (
     CalibrationModel,
@@ -18,7 +20,6 @@ from msight_shared.camera import (
     rotation_to_rvec,
 )
 from msight_shared.config_errors import ConfigError
-from pydantic import ValidationError
 
 LENSES = [
     (0.0, 0.0, 0.0, 0.0),

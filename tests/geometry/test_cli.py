@@ -9,6 +9,7 @@ import shutil
 import cv2
 import numpy as np
 import pytest
+
 from msight_edge_perception.geometry.cli import register_calibrate, register_eval_geometry
 from msight_shared.camera import load_calibration
 

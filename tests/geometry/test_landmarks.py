@@ -6,6 +6,7 @@ import shutil
 
 import pytest
 import yaml
+
 from msight_edge_perception.geometry.synthetic import synthetic_georef
 from msight_edge_perception.geometry.workflow import CameraFiles, load_camera_landmarks
 from msight_shared.config_errors import ConfigError

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from msight_edge_perception.geometry.localize import CameraLocalizer, LocalizedPoints, PositionNoise
 from msight_edge_perception.geometry.synthetic import synthetic_camera
 from msight_shared.geodesy import EnuFrame

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from msight_edge_perception.geometry.paths import default_real_site_root, repo_root
 
 REAL = default_real_site_root()

@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+
 from msight_shared.contracts import DetectedObject, VehicleList
 from msight_shared.geodesy import EnuFrame
 

@@ -6,6 +6,7 @@ import math
 import random
 
 import pytest
+
 from msight_rsu_bridge import codec
 from msight_rsu_bridge.bsm import ProxyBsmEncoder, decode_bsm, resolve_sec_mark
 

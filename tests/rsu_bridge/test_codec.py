@@ -7,6 +7,7 @@ import random
 from pathlib import Path
 
 import pytest
+
 from msight_rsu_bridge import codec, fastuper
 
 # ../shared beside the repository (read-only data): the public vectors and their decoded values.

@@ -7,6 +7,7 @@ import socket
 import time
 
 import pytest
+
 from msight_rsu_bridge import codec
 from msight_rsu_bridge.emulator import EmulatorThread, RsuEmulator, parse_address
 from msight_rsu_bridge.immediate_forward import ImmediateForward

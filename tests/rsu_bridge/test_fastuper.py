@@ -6,6 +6,7 @@ import random
 from typing import Any
 
 import pytest
+
 from msight_rsu_bridge import codec, fastuper
 
 S = fastuper.schema()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pytest
+
 from msight_rsu_bridge.immediate_forward import ImmediateForward, ImmediateForwardError, parse
 
 MESSAGE = ImmediateForward(

@@ -13,6 +13,7 @@ import time
 from pathlib import Path
 
 import pytest
+
 from msight_rsu_bridge.emulator import EmulatorThread, RsuEmulator
 from msight_rsu_bridge.listener import V2XListener
 from msight_rsu_bridge.phase2 import wait_alive

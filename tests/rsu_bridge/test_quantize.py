@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import pytest
+
 from msight_rsu_bridge import quantize as q
 
 

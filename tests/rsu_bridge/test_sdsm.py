@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import pytest
+
 from msight_rsu_bridge import codec
 from msight_rsu_bridge.quantize import ddatetime_to_ns
 from msight_rsu_bridge.sdsm import SdsmEncoder, decode_sdsm

@@ -8,6 +8,7 @@ import time
 from pathlib import Path
 
 import pytest
+
 from msight_rsu_bridge import codec
 from msight_rsu_bridge.immediate_forward import parse
 from msight_rsu_bridge.service import Bridge

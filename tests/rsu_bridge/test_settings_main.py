@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 import pytest
+
 from msight_rsu_bridge.main import main
 from msight_rsu_bridge.settings import load_settings
 from msight_shared.config_errors import ConfigError

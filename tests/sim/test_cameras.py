@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+
 from msight_shared.camera import CalibrationModel
 from msight_sim.cameras import CALIBRATION_UTC, DriftModel, UnknownCamera, load_rig, plausible_camera
 

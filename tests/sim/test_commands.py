@@ -8,8 +8,8 @@ import threading
 from pathlib import Path
 
 import pytest
-from msight_cli.main import main
 
+from msight_cli.main import main
 from tests.sim.conftest import needs_basemap
 
 RENDER = ["sim", "render", "--seed", "3", "--cameras", "SE", "--calibration", "plausible", "--start", "290", "--fps", "5"]

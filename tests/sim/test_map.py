@@ -6,6 +6,7 @@ import json
 
 import numpy as np
 import pytest
+
 from msight_sim.mapbuild import STATE_ELLSWORTH, RoundaboutSpec, _check_ring_order
 from msight_sim.roadmap import MapError, load_map
 

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from msight_sim.classes import BY_NAME
 from msight_sim.recording import RecordingError, load_recording, save_recording
 

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from msight_sim.trips import RTK_HZ, hermite_resample, probe_truths, read_trips_csv
 
 SHIPPED_TRIPS = Path(__file__).resolve().parents[2] / "sites" / "state-ellsworth" / "twin" / "probe_trips.csv.gz"

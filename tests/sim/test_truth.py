@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+
 from msight_sim.classes import CLASS_NAMES
 from msight_sim.recording import State
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
 from msight_edge_perception.tracking import GroundDetections
 
 NS = 1_000_000_000

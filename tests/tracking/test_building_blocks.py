@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from filterpy.common import Q_discrete_white_noise
+
 from msight_edge_perception.tracking import ConstantTurnRate, ConstantVelocity, GroundDetections, kalman
 from msight_edge_perception.tracking.association import associate_distance, associate_iou
 from msight_edge_perception.tracking.footprint import iou_matrix, paired_iou

@@ -6,6 +6,7 @@ import json
 
 import numpy as np
 import pytest
+
 from msight_edge_perception.metrics import (
     MetricsConfig,
     PerceivedFrame,

@@ -8,6 +8,7 @@ import textwrap
 
 import numpy as np
 import pytest
+
 from msight_edge_perception.tracking import DEFAULT_MODEL, ConstantTurnRate, ConstantVelocity, OnnxPredictor
 
 

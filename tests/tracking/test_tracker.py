@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from msight_edge_perception.tracking import (
     ConstantTurnRate,
     ConstantVelocity,
@@ -14,7 +15,6 @@ from msight_edge_perception.tracking import (
 )
 from msight_shared.contracts import ObjectClass
 from msight_shared.geodesy import EnuFrame
-
 from tests.tracking.scenes import NS, Mover, detections_at, roundabout
 
 T0 = 1_700_000_000 * NS

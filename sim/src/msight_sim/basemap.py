@@ -7,6 +7,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
 from msight_shared.geodesy import BasemapGeoref, EnuFrame
 
 

@@ -26,9 +26,9 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 import numpy as np
+
 from msight_shared.camera import FisheyeCamera, ImageCircle, KannalaBrandt, load_calibration, rodrigues
 from msight_shared.site import load_site
-
 from msight_sim.paths import calibration_dir
 
 IMAGE_SIZE_PX = (1280, 960)

@@ -22,7 +22,6 @@ def _site_arg(parser: argparse.ArgumentParser) -> None:
 
 def _resolve_site(name: str) -> Path:
     from msight_shared.site import find_site
-
     from msight_sim.paths import SITES_DIR
 
     return find_site(name, SITES_DIR).resolve()
@@ -67,7 +66,6 @@ def register_traffic(parser: argparse.ArgumentParser) -> None:
 
 def _traffic(args: argparse.Namespace) -> int:
     from msight_shared.site import load_site
-
     from msight_sim.paths import default_map
     from msight_sim.recording import load_recording
     from msight_sim.roadmap import load_map
@@ -97,7 +95,6 @@ def register_trips(parser: argparse.ArgumentParser) -> None:
 
 def _trips(args: argparse.Namespace) -> int:
     from msight_shared.site import load_site
-
     from msight_sim.paths import default_map, twin_dir
     from msight_sim.recording import load_recording
     from msight_sim.roadmap import load_map

@@ -234,7 +234,6 @@ def features_to_geojson(feats: list[_Feature], enu, basemap_name: str) -> dict: 
 
 def write_map(site_yaml: Path, basemap_jpg: Path, out: Path, spec: RoundaboutSpec = STATE_ELLSWORTH) -> dict:
     from msight_shared.site import load_site
-
     from msight_sim.basemap import load_basemap_georef
 
     enu = load_site(site_yaml).enu

@@ -5,8 +5,8 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from msight_shared.site import load_site
 
+from msight_shared.site import load_site
 from msight_sim.basemap import load_basemap
 from msight_sim.roadmap import load_map
 

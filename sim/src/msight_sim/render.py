@@ -20,8 +20,8 @@ from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
-from msight_shared.camera import FisheyeCamera
 
+from msight_shared.camera import FisheyeCamera
 from msight_sim.basemap import Basemap
 from msight_sim.bodies import DARK, GLASS, LIGHT, RIDER, SKIN, TROUSERS, Quads, body_quads_local, concat, place
 from msight_sim.classes import BY_NAME, CLASS_NAMES

@@ -15,10 +15,10 @@ from pathlib import Path
 
 import numpy as np
 import shapely
-from msight_shared.geodesy import EnuFrame
 from shapely.geometry import shape
 from shapely.geometry.base import BaseGeometry
 
+from msight_shared.geodesy import EnuFrame
 from msight_sim.geometry import FloatArray
 from msight_sim.mapbuild import MAP_SCHEMA
 

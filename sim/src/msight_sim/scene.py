@@ -12,8 +12,8 @@ from datetime import UTC, datetime, timedelta
 from pathlib import Path
 
 import numpy as np
-from msight_shared.site import load_site
 
+from msight_shared.site import load_site
 from msight_sim.basemap import Basemap, load_basemap
 from msight_sim.cameras import DriftModel, TwinCamera, load_rig
 from msight_sim.lighting import Lighting, lighting_for

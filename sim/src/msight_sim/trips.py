@@ -16,8 +16,8 @@ from datetime import UTC, datetime, timedelta
 from pathlib import Path
 
 import numpy as np
-from msight_shared.geodesy import EnuFrame
 
+from msight_shared.geodesy import EnuFrame
 from msight_sim.recording import DT_S, Recording
 
 RTK_HZ = 50

@@ -8,9 +8,8 @@ import signal
 import sys
 import threading
 
-from msight_shared.config_errors import ConfigError
-
 from msight_archiver.settings import Settings
+from msight_shared.config_errors import ConfigError
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -29,11 +28,10 @@ def main(argv: list[str] | None = None) -> int:
         return healthcheck(settings)
     logging.basicConfig(level=settings.log_level.upper(), stream=sys.stderr,
                         format="%(asctime)s %(levelname)s %(name)s: %(message)s")  # fmt: skip
-    from msight_shared.presence import declare_presence
-    from msight_shared.zenoh_config import open_session
-
     from msight_archiver import __version__
     from msight_archiver.service import Archiver, make_s3_client
+    from msight_shared.presence import declare_presence
+    from msight_shared.zenoh_config import open_session
 
     log = logging.getLogger("msight_archiver")
     stop = threading.Event()

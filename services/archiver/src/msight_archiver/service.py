@@ -18,13 +18,13 @@ from collections import OrderedDict
 from dataclasses import dataclass
 from typing import Any
 
-from msight_shared import keys
-from msight_shared.contracts import VehicleList
 from pydantic import ValidationError
 
 from msight_archiver.settings import Settings
 from msight_archiver.store import HourStore
 from msight_archiver.trajectories import to_parquet_bytes
+from msight_shared import keys
+from msight_shared.contracts import VehicleList
 
 log = logging.getLogger(__name__)
 

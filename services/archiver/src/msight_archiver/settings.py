@@ -5,9 +5,10 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Annotated
 
+from pydantic import BaseModel, ConfigDict, Field, SecretStr, field_validator
+
 from msight_shared.config_errors import load_yaml_model
 from msight_shared.zenoh_config import ZenohSettings
-from pydantic import BaseModel, ConfigDict, Field, SecretStr, field_validator
 
 _PLACEHOLDERS = {"", "changeme", "change-me", "secret", "password", "xxx", "todo"}
 

@@ -22,10 +22,10 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from msight_shared.contracts import VehicleList
 from pydantic import ValidationError
 
 from msight_archiver.trajectories import HOUR_NS, PointBuffer, hour_label, hour_of, partition_prefix
+from msight_shared.contracts import VehicleList
 
 log = logging.getLogger(__name__)
 

@@ -19,6 +19,7 @@ from datetime import UTC, datetime
 
 import pyarrow as pa
 import pyarrow.parquet as pq
+
 from msight_shared.contracts import VehicleList
 
 HOUR_NS = 3_600_000_000_000

@@ -12,8 +12,6 @@ from typing import Any
 
 from fastapi import FastAPI
 from fastapi.openapi.utils import get_openapi
-from msight_shared.presence import declare_presence
-from msight_shared.zenoh_config import open_session
 
 from msight_cloud_gateway import __version__
 from msight_cloud_gateway.auth import KeyRing
@@ -28,6 +26,8 @@ from msight_cloud_gateway.spool import Spool
 from msight_cloud_gateway.state import AppState
 from msight_cloud_gateway.storage import StorageLink, make_s3_client
 from msight_cloud_gateway.validation import Validator
+from msight_shared.presence import declare_presence
+from msight_shared.zenoh_config import open_session
 
 log = logging.getLogger(__name__)
 SERVICE = "cloud-gateway"

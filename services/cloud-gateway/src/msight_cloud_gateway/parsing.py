@@ -8,8 +8,9 @@ re-serialised too, so the spool keeps one list per line.
 
 from __future__ import annotations
 
-from msight_shared.contracts import VehicleList
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from msight_shared.contracts import VehicleList
 
 
 class IngestBatch(BaseModel):

@@ -12,10 +12,11 @@ import os
 from pathlib import Path
 from typing import Annotated, Literal
 
+from pydantic import BaseModel, ConfigDict, Field, SecretStr, field_validator
+
 from msight_shared.config_errors import ConfigError, load_yaml_model
 from msight_shared.contracts import ID_PATTERN
 from msight_shared.zenoh_config import ZenohSettings
-from pydantic import BaseModel, ConfigDict, Field, SecretStr, field_validator
 
 ENV_PREFIX = "MSIGHT_CLOUD_GATEWAY_"
 CONFIG_ENV = "MSIGHT_CLOUD_GATEWAY_CONFIG"

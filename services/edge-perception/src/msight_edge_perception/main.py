@@ -37,11 +37,10 @@ def main(argv: list[str] | None = None) -> int:
 
 def _healthcheck(config: Path) -> int:
     """For container healthchecks: is this site's edge-perception presence visible on zenoh?"""
+    from msight_edge_perception.settings import load_settings
     from msight_shared.presence import is_alive
     from msight_shared.site import load_site
     from msight_shared.zenoh_config import open_session
-
-    from msight_edge_perception.settings import load_settings
 
     try:
         settings = load_settings(config)

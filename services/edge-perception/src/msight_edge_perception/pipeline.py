@@ -25,9 +25,6 @@ from pathlib import Path
 from typing import Protocol
 
 import numpy as np
-from msight_shared.camera import CalibrationModel, FisheyeCamera
-from msight_shared.contracts import MAX_OBJECTS, VehicleList
-from msight_shared.geodesy import EnuFrame
 from numpy.typing import NDArray
 
 from msight_edge_perception.detection.detections import Detections
@@ -38,6 +35,9 @@ from msight_edge_perception.sources import Frame
 from msight_edge_perception.tracking.detections import GroundDetections
 from msight_edge_perception.tracking.tracker import IdCounter, Tracker, TrackerConfig
 from msight_edge_perception.tracking.tracks import TrackSet
+from msight_shared.camera import CalibrationModel, FisheyeCamera
+from msight_shared.contracts import MAX_OBJECTS, VehicleList
+from msight_shared.geodesy import EnuFrame
 
 log = logging.getLogger(__name__)
 FloatArray = NDArray[np.float64]

@@ -90,13 +90,12 @@ def _read(path: Path) -> np.ndarray | None:
 
 
 def run_realsite(args: argparse.Namespace) -> dict:
-    from msight_shared.camera import load_calibration
-
     from msight_edge_perception.geometry.fusion import FusionSettings
     from msight_edge_perception.geometry.paths import resolve_site
     from msight_edge_perception.pipeline import Pipeline, build_detector, build_tracker, camera_model
     from msight_edge_perception.service import build_aligner, default_data_root, resolve_calibration
     from msight_edge_perception.sources import Frame
+    from msight_shared.camera import load_calibration
 
     site = resolve_site(args.site)
     data_root = args.data_root or default_data_root(site)

@@ -24,13 +24,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from msight_shared import keys
-from msight_shared.camera import CalibrationModel, ImageCircle, load_calibration
-from msight_shared.config_errors import ConfigError
-from msight_shared.contracts import AlignmentStatus, CameraState, CameraStatus, VehicleList
-from msight_shared.presence import declare_presence
-from msight_shared.site import CameraConfig, SiteConfig, load_site
-from msight_shared.zenoh_config import open_session
 
 from msight_edge_perception import __version__
 from msight_edge_perception.detection.detector import FrameResult
@@ -45,6 +38,13 @@ from msight_edge_perception.pipeline import (
 )
 from msight_edge_perception.settings import EdgeSettings
 from msight_edge_perception.sources import ClockGuard, FolderSource, Frame, Source, SourceCounters, open_source
+from msight_shared import keys
+from msight_shared.camera import CalibrationModel, ImageCircle, load_calibration
+from msight_shared.config_errors import ConfigError
+from msight_shared.contracts import AlignmentStatus, CameraState, CameraStatus, VehicleList
+from msight_shared.presence import declare_presence
+from msight_shared.site import CameraConfig, SiteConfig, load_site
+from msight_shared.zenoh_config import open_session
 
 log = logging.getLogger(__name__)
 NS_PER_S = 1_000_000_000

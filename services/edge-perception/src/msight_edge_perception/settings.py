@@ -9,9 +9,10 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Annotated, Literal
 
+from pydantic import BaseModel, ConfigDict, Field
+
 from msight_shared.config_errors import load_yaml_model
 from msight_shared.zenoh_config import ZenohSettings
-from pydantic import BaseModel, ConfigDict, Field
 
 
 class GatewayUplink(BaseModel):

@@ -31,6 +31,7 @@ from pathlib import Path
 from typing import Protocol
 
 import numpy as np
+
 from msight_shared.site import StreamSource
 
 log = logging.getLogger(__name__)

@@ -29,8 +29,9 @@ from pathlib import Path
 from typing import Annotated
 from urllib.parse import urlsplit
 
-from msight_shared.contracts import VehicleList, is_identifier
 from pydantic import BaseModel, ConfigDict, Field, SecretStr
+
+from msight_shared.contracts import VehicleList, is_identifier
 
 log = logging.getLogger(__name__)
 

@@ -24,11 +24,11 @@ def register_encode(parser: argparse.ArgumentParser) -> None:
 
 
 def _encode(args: argparse.Namespace) -> int:
-    from msight_shared.contracts import VehicleList
     from pydantic import ValidationError
 
     from msight_rsu_bridge.bsm import ProxyBsmEncoder
     from msight_rsu_bridge.sdsm import SdsmEncoder
+    from msight_shared.contracts import VehicleList
 
     try:
         vehicles = VehicleList.from_wire(sys.stdin.buffer.read())

@@ -17,13 +17,12 @@ from collections import deque
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
 
-from msight_shared.geodesy import EnuFrame
-
 from msight_rsu_bridge import codec
 from msight_rsu_bridge.bsm import decode_bsm
 from msight_rsu_bridge.measurement import LatencyMatcher, digest, unpack_record
 from msight_rsu_bridge.objects import V2XObject
 from msight_rsu_bridge.sdsm import decode_sdsm
+from msight_shared.geodesy import EnuFrame
 
 log = logging.getLogger("msight.rsu_bridge.listener")
 

@@ -20,9 +20,8 @@ from typing import TYPE_CHECKING
 from msight_shared.config_errors import ConfigError
 
 if TYPE_CHECKING:
-    from msight_shared.site import SiteConfig
-
     from msight_rsu_bridge.settings import Settings
+    from msight_shared.site import SiteConfig
 
 log = logging.getLogger("msight.rsu_bridge")
 
@@ -44,9 +43,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _healthcheck(args.config)
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO, stream=sys.stderr,
                         format="%(asctime)s %(levelname)s %(name)s: %(message)s")  # fmt: skip
-    from msight_shared.site import load_site
-
     from msight_rsu_bridge.settings import load_settings
+    from msight_shared.site import load_site
 
     try:
         settings = load_settings(args.config)
@@ -63,11 +61,11 @@ def main(argv: Sequence[str] | None = None) -> int:
 def serve(settings: Settings, site: SiteConfig, stop: threading.Event) -> int:
     """Subscribe, declare presence, report status every ``status_interval_s`` until ``stop``."""
     import zenoh
+
+    from msight_rsu_bridge.service import SERVICE, Bridge, status_key
     from msight_shared import keys
     from msight_shared.presence import declare_presence
     from msight_shared.zenoh_config import open_session
-
-    from msight_rsu_bridge.service import SERVICE, Bridge, status_key
 
     bridge = Bridge(settings, site)
     try:
@@ -98,12 +96,11 @@ def serve(settings: Settings, site: SiteConfig, stop: threading.Event) -> int:
 
 def _healthcheck(config: str) -> int:
     """For container healthchecks: is this site's rsu-bridge presence visible on zenoh?"""
+    from msight_rsu_bridge.service import SERVICE
+    from msight_rsu_bridge.settings import load_settings
     from msight_shared.presence import is_alive
     from msight_shared.site import load_site
     from msight_shared.zenoh_config import open_session
-
-    from msight_rsu_bridge.service import SERVICE
-    from msight_rsu_bridge.settings import load_settings
 
     try:
         settings = load_settings(config)

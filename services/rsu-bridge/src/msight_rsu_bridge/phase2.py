@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
 from msight_shared.contracts import DetectedObject, ObjectClass, VehicleList
 from msight_shared.geodesy import EnuFrame
 

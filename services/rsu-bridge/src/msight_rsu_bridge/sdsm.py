@@ -23,9 +23,6 @@ import time
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
-from msight_shared.contracts import DetectedObject, ObjectClass, VehicleList
-from msight_shared.geodesy import EnuFrame
-
 from msight_rsu_bridge import codec
 from msight_rsu_bridge.objects import (
     VEHICLE_CLASS_CAR,
@@ -52,6 +49,8 @@ from msight_rsu_bridge.quantize import (
     units_to_latlon,
     units_to_speed,
 )
+from msight_shared.contracts import DetectedObject, ObjectClass, VehicleList
+from msight_shared.geodesy import EnuFrame
 
 MAX_OBJECTS_PER_SDSM = 256  # DetectedObjectList SIZE(1..256)
 # posConfidence values, one shared (read-only) dict per class: no elevation is perceived.

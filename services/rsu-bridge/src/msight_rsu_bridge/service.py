@@ -17,8 +17,6 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-from msight_shared.contracts import VehicleList
-from msight_shared.site import RsuEndpoint, SiteConfig
 from pydantic import ValidationError
 
 from msight_rsu_bridge import codec
@@ -28,6 +26,8 @@ from msight_rsu_bridge.measurement import MeasurementSender
 from msight_rsu_bridge.quantize import AXIS_STEP_M, ClampCounter
 from msight_rsu_bridge.sdsm import SdsmEncoder
 from msight_rsu_bridge.settings import MessageSettings, Settings
+from msight_shared.contracts import VehicleList
+from msight_shared.site import RsuEndpoint, SiteConfig
 
 log = logging.getLogger("msight.rsu_bridge")
 

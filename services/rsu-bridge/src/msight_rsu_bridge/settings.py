@@ -10,12 +10,13 @@ from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
 from msight_rsu_bridge.immediate_forward import MAX_PAYLOAD_BYTES
 from msight_shared.config_errors import ConfigError, validation_to_config_error
 from msight_shared.site import RsuEndpoint
 from msight_shared.zenoh_config import ZenohSettings
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
-from pydantic_settings import BaseSettings, SettingsConfigDict
 
 TIME_CONFIDENCES = ("unavailable", "time-100-000", "time-050-000", "time-020-000", "time-010-000",
                     "time-002-000", "time-001-000", "time-000-500", "time-000-200", "time-000-100",

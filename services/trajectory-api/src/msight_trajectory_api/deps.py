@@ -6,9 +6,9 @@ from datetime import UTC, datetime
 from typing import Annotated
 
 from fastapi import Depends, HTTPException, Query
-from msight_shared.contracts import ID_PATTERN, ObjectClass
 from starlette.requests import HTTPConnection
 
+from msight_shared.contracts import ID_PATTERN, ObjectClass
 from msight_trajectory_api.engine import BBox
 from msight_trajectory_api.state import ApiState
 

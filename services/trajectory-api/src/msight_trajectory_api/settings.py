@@ -7,8 +7,9 @@ import os
 from pathlib import Path
 from typing import Annotated
 
-from msight_shared.config_errors import ConfigError, load_yaml_model
 from pydantic import BaseModel, ConfigDict, Field, SecretStr, field_validator
+
+from msight_shared.config_errors import ConfigError, load_yaml_model
 
 CONFIG_ENV = "MSIGHT_TRAJECTORY_API_CONFIG"
 _PLACEHOLDERS = {"", "changeme", "change-me", "secret", "password", "xxx", "todo"}

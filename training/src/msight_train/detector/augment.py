@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
+
 from msight_edge_perception.detection.letterbox import FILL_VALUE, letterbox
 
 

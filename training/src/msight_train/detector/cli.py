@@ -63,7 +63,6 @@ def _run(args: argparse.Namespace) -> int:
         sys.stderr.write("msight train detector: torch is not installed: pip install torch==2.13.0 (train extra)\n")
         return 2
     from msight_edge_perception.detection.dataset import DatasetError
-
     from msight_train.detector.trainer import train
 
     try:

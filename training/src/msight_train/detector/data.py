@@ -12,9 +12,9 @@ from collections.abc import Sequence
 import cv2
 import numpy as np
 import torch
-from msight_edge_perception.detection.dataset import CocoImage
 from torch.utils.data import Dataset
 
+from msight_edge_perception.detection.dataset import CocoImage
 from msight_train.detector.augment import AugmentConfig, augment_sample, letterbox_sample
 
 

@@ -8,8 +8,8 @@ import warnings
 from pathlib import Path
 
 import torch
-from msight_edge_perception.detection.classes import CLASS_NAMES
 
+from msight_edge_perception.detection.classes import CLASS_NAMES
 from msight_train.detector.model import STRIDES, YOLOX, ExportModel
 
 OPSET = 17

@@ -19,9 +19,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import torch
-from msight_edge_perception.detection.dataset import load_coco
 from torch.utils.data import DataLoader
 
+from msight_edge_perception.detection.dataset import load_coco
 from msight_train.detector.augment import AugmentConfig
 from msight_train.detector.data import CocoDetection, collate
 from msight_train.detector.export import export_onnx

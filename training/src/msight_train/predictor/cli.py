@@ -45,7 +45,6 @@ def run(args: argparse.Namespace) -> int:
         log.error("torch is not installed: `.venv/bin/pip install torch==2.13.0` (CPU wheel), or `make train-deps`")
         return 2
     from msight_edge_perception.tracking.predictor import DEFAULT_MODEL
-
     from msight_train.predictor.pipeline import PipelineOptions, run_pipeline
 
     out = args.out or DEFAULT_MODEL

@@ -270,8 +270,9 @@ def tracked_scenes(traj: Trajectories, *, seeds: tuple[int, ...] = (0,), phases:
     users stay in the scene as context only.
     """
     context = set(np.asarray(context_only if context_only is not None else [], np.int64).tolist())
-    from msight_edge_perception.tracking import Tracker, TrackerConfig
     from scipy.optimize import linear_sum_assignment
+
+    from msight_edge_perception.tracking import Tracker, TrackerConfig
 
     noise = noise or DetectionNoise()
     ahead = step_frames * np.arange(1, n_future + 1)

@@ -12,9 +12,9 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
-from msight_edge_perception.metrics import lat_lon_errors
 from numpy.typing import NDArray
 
+from msight_edge_perception.metrics import lat_lon_errors
 from msight_train.predictor.dataset import Scenes
 
 FloatArray = NDArray[np.float64]

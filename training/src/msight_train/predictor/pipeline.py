@@ -12,8 +12,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from msight_edge_perception.tracking import ConstantTurnRate, ConstantVelocity, OnnxPredictor
 
+from msight_edge_perception.tracking import ConstantTurnRate, ConstantVelocity, OnnxPredictor
 from msight_train.predictor.dataset import (
     Scenes,
     Trajectories,

@@ -21,6 +21,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+
 from msight_edge_perception.metrics import MetricsConfig, PerceivedFrame, TruthTrajectory, evaluate_trips
 from msight_edge_perception.tracking import (
     ConstantTurnRate,
@@ -29,7 +30,6 @@ from msight_edge_perception.tracking import (
     Tracker,
     TrackerConfig,
 )
-
 from msight_train.predictor.dataset import DetectionNoise, load_twin_recording, simulated_detections
 
 NS = 1_000_000_000

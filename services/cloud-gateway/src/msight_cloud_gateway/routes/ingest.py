@@ -16,7 +16,6 @@ from typing import Annotated, Any
 
 from fastapi import APIRouter, HTTPException, Path, Request, WebSocket, status
 from fastapi.responses import JSONResponse, Response
-from msight_shared.contracts import ID_PATTERN
 from starlette.websockets import WebSocketDisconnect
 
 from msight_cloud_gateway.auth import Role
@@ -25,6 +24,7 @@ from msight_cloud_gateway.parsing import BadInput
 from msight_cloud_gateway.service import ClockSkewError, IngestResult
 from msight_cloud_gateway.state import AppState
 from msight_cloud_gateway.validation import Item, Validator
+from msight_shared.contracts import ID_PATTERN
 
 log = logging.getLogger(__name__)
 router = APIRouter(tags=["ingest"])

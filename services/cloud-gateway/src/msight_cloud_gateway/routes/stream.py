@@ -14,11 +14,11 @@ from typing import Annotated
 from fastapi import APIRouter, HTTPException, Query, WebSocket, status
 from fastapi.responses import JSONResponse
 from fastapi.sse import EventSourceResponse, ServerSentEvent
-from msight_shared.contracts import ID_PATTERN
 from starlette.websockets import WebSocketDisconnect
 
 from msight_cloud_gateway.auth import Role
 from msight_cloud_gateway.deps import API_KEY_HEADER, ReaderDep, StateDep
+from msight_shared.contracts import ID_PATTERN
 
 router = APIRouter(tags=["stream"])
 SiteQuery = Annotated[str, Query(pattern=ID_PATTERN, description="site id")]

@@ -30,11 +30,11 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
-from msight_shared.camera import FisheyeCamera
 from numpy.typing import NDArray
 
 from msight_edge_perception.detection.detections import Detections
 from msight_edge_perception.metrics import TruthTrajectory
+from msight_shared.camera import FisheyeCamera
 
 log = logging.getLogger(__name__)
 CAMERAS = ("NE", "NW", "SE", "SW")
@@ -160,9 +160,8 @@ def _empty_state(recording):  # noqa: ANN001, ANN202 - msight_sim State with nob
 
 def _make_aligner(scene, cam: str, seed: int, n_frames: int):  # noqa: ANN001, ANN202
     """The camera's aligner against the twin's standard image (the camera at its calibration, no traffic)."""
-    from msight_sim.cameras import CALIBRATION_UTC
-
     from msight_edge_perception.geometry.align import AlignmentConfig, BackgroundAligner, make_aligner
+    from msight_sim.cameras import CALIBRATION_UTC
 
     std_r = scene.renderer(cam, CALIBRATION_UTC, drift_days_override=0.0)
     standard, _ = std_r.render(_empty_state(scene.recording), np.random.default_rng([seed, 7, 7]), truth=False)
@@ -197,10 +196,9 @@ class CaptureBuilder:
         self.cfg, self.detector, self.model_key = cfg, detector, model_key
 
     def build(self) -> Capture:
+        from msight_edge_perception.sources import utc_ns
         from msight_sim.scene import Scene
         from msight_sim.streams import CAMERA_CLOCK_OFFSET_MS
-
-        from msight_edge_perception.sources import utc_ns
 
         cfg = self.cfg
         t_open = time.perf_counter()

@@ -67,10 +67,9 @@ def register_phase1(parser: argparse.ArgumentParser) -> None:
 
 
 def _spec(args: argparse.Namespace):  # noqa: ANN202 - EvalSpec
-    from msight_shared.site import find_site
-
     from msight_edge_perception.evaluation.run import EvalSpec
     from msight_edge_perception.geometry.paths import repo_root
+    from msight_shared.site import find_site
 
     site_yaml = find_site(args.site, repo_root() / "sites").resolve()
     trips = tuple(t.strip() for t in args.trips.split(",") if t.strip()) if args.trips else None
@@ -86,9 +85,8 @@ def _emit(result: dict, as_json: bool) -> None:
 
 def _guarded(fn):  # noqa: ANN001, ANN202
     def run(args: argparse.Namespace) -> int:
-        from msight_shared.config_errors import ConfigError
-
         from msight_edge_perception.evaluation.run import EvalError
+        from msight_shared.config_errors import ConfigError
 
         logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s", stream=sys.stderr)
         try:

@@ -87,10 +87,9 @@ def detector_model(arg: Path | None, work: Path) -> tuple[Path, str]:
 def prepare(args: argparse.Namespace, work: Path) -> Path:
     """Render the clip (once) and write its site folder; returns the site file (the real site's
     own file for ``--frames real``)."""
-    from msight_shared.site import find_site
-
     from msight_edge_perception.evaluation.twin_site import render_clip, write_twin_site
     from msight_edge_perception.geometry.paths import repo_root
+    from msight_shared.site import find_site
 
     site_yaml = find_site(args.site, repo_root() / "sites").resolve()
     if args.frames == "real":

@@ -18,8 +18,6 @@ from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
-from msight_shared.contracts import VehicleList
-from msight_shared.site import load_site
 
 from msight_edge_perception.detection.detections import Detections
 from msight_edge_perception.detection.detector import FrameResult
@@ -34,6 +32,8 @@ from msight_edge_perception.metrics import (
 )
 from msight_edge_perception.pipeline import Pipeline, build_tracker, camera_model
 from msight_edge_perception.sources import Frame
+from msight_shared.contracts import VehicleList
+from msight_shared.site import load_site
 
 log = logging.getLogger(__name__)
 _NO_IMAGE = np.zeros((0, 0, 3), np.uint8)

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import yaml
+
 from msight_shared.camera import CalibrationModel
 from msight_shared.site import load_site
 
@@ -29,6 +30,7 @@ def write_twin_site(site_yaml: Path, clip_dir: Path, out_dir: Path, seed: int, c
                     cameras: list[str] | None = None, fps: float = 5.0, loop: bool = True) -> Path:  # fmt: skip
     """Write ``out_dir/site.yaml`` (+ calibration/, standard/) for the clip in ``clip_dir``; returns its path."""
     import cv2
+
     from msight_sim.cameras import CALIBRATION_UTC
     from msight_sim.scene import Scene
 

@@ -35,13 +35,13 @@ from pathlib import Path
 from typing import Literal
 
 import numpy as np
-from msight_shared.camera import FisheyeCamera, FloatArray, ImageCircle, KannalaBrandt, rodrigues, rotation_to_rvec
-from msight_shared.config_errors import load_yaml_model
-from msight_shared.contracts import AlignmentStatus
 from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field
 
 from msight_edge_perception.geometry.localize import apply_homography
+from msight_shared.camera import FisheyeCamera, FloatArray, ImageCircle, KannalaBrandt, rodrigues, rotation_to_rvec
+from msight_shared.config_errors import load_yaml_model
+from msight_shared.contracts import AlignmentStatus
 
 log = logging.getLogger(__name__)
 

@@ -24,6 +24,8 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.optimize import least_squares
+
 from msight_shared.camera import (
     FisheyeCamera,
     FloatArray,
@@ -33,7 +35,6 @@ from msight_shared.camera import (
     rodrigues,
     rotation_to_rvec,
 )
-from scipy.optimize import least_squares
 
 log = logging.getLogger(__name__)
 

@@ -10,8 +10,9 @@ rows, not a contour, are used.
 from __future__ import annotations
 
 import numpy as np
-from msight_shared.camera import FloatArray, ImageCircle
 from numpy.typing import NDArray
+
+from msight_shared.camera import FloatArray, ImageCircle
 
 BORDER_THRESHOLD = 25  # grey level separating the lit disc from the black surround
 BLUR_PX = 7

@@ -24,8 +24,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from msight_shared.camera import CalibrationModel, FisheyeCamera
-from msight_shared.site import SiteConfig
 
 from msight_edge_perception.geometry.align import load_alignment_config, make_aligner, temporal_median, to_gray
 from msight_edge_perception.geometry.landmarks import LandmarkSet
@@ -38,6 +36,8 @@ from msight_edge_perception.geometry.workflow import (
     read_image,
     report_row,
 )
+from msight_shared.camera import CalibrationModel, FisheyeCamera
+from msight_shared.site import SiteConfig
 
 log = logging.getLogger(__name__)
 

@@ -22,6 +22,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+
 from msight_shared.camera import BoolArray, FloatArray
 
 Polygon = FloatArray  # (K, 2) ENU metres

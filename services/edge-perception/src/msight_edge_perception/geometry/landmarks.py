@@ -14,10 +14,11 @@ from pathlib import Path
 from typing import Literal
 
 import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
 from msight_shared.camera import FloatArray, ImageCircle
 from msight_shared.config_errors import ConfigError, load_yaml_model
 from msight_shared.geodesy import BasemapGeoref, EnuFrame
-from pydantic import BaseModel, ConfigDict, Field
 
 MIN_LANDMARKS = 6
 # Smallest / largest spread of the landmarks' ground positions (singular values): below this the

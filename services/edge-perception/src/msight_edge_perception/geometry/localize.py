@@ -21,9 +21,10 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
+
 from msight_shared.camera import BoolArray, CalibrationModel, FisheyeCamera, FloatArray, as_points
 from msight_shared.geodesy import EnuFrame
-from numpy.typing import ArrayLike
 
 
 @dataclass(frozen=True)

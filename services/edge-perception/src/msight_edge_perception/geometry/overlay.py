@@ -11,9 +11,10 @@
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import NDArray
+
 from msight_shared.camera import FisheyeCamera, FloatArray
 from msight_shared.geodesy import BasemapGeoref, EnuFrame
-from numpy.typing import NDArray
 
 Image = NDArray[np.uint8]
 

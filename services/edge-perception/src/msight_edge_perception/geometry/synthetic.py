@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+
 from msight_shared.camera import FisheyeCamera, FloatArray, ImageCircle, KannalaBrandt, nadir_rotation, rodrigues
 
 
@@ -121,6 +122,7 @@ def build_synthetic_site(root, cameras: tuple[str, ...] = ("NE", "NW"), n_landma
 
     import cv2
     import yaml
+
     from msight_shared.geodesy import EnuFrame
 
     root = Path(root)

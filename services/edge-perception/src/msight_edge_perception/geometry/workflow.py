@@ -9,13 +9,13 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from msight_shared.camera import CalibrationModel, FitSummary, ImageCircle, LandmarkResidual, load_calibration
-from msight_shared.config_errors import ConfigError, load_yaml_model
-from msight_shared.site import SiteConfig
 
 from msight_edge_perception.geometry.calibrate import CalibrationResult, calibrate
 from msight_edge_perception.geometry.circle import fit_image_circle
 from msight_edge_perception.geometry.landmarks import LandmarkFile, LandmarkSet, load_landmarks
+from msight_shared.camera import CalibrationModel, FitSummary, ImageCircle, LandmarkResidual, load_calibration
+from msight_shared.config_errors import ConfigError, load_yaml_model
+from msight_shared.site import SiteConfig
 
 log = logging.getLogger(__name__)
 

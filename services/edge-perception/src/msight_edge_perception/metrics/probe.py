@@ -33,8 +33,9 @@ from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-from msight_shared.contracts import PREDICTION_DT_S, VehicleList
 from numpy.typing import ArrayLike, NDArray
+
+from msight_shared.contracts import PREDICTION_DT_S, VehicleList
 
 FloatArray = NDArray[np.float64]
 NS_PER_S = 1_000_000_000

@@ -12,8 +12,9 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from msight_shared.contracts import ObjectClass
 from numpy.typing import ArrayLike, NDArray
+
+from msight_shared.contracts import ObjectClass
 
 CLASSES: tuple[ObjectClass, ...] = tuple(ObjectClass)
 """``class_id`` i means ``CLASSES[i]`` (the contracts' order: car, truck/bus/trailer, VRU)."""

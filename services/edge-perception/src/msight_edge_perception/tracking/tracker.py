@@ -30,7 +30,6 @@ from dataclasses import dataclass, field, fields
 from typing import Literal
 
 import numpy as np
-from msight_shared.contracts import PREDICTION_DT_S
 from numpy.typing import NDArray
 
 from msight_edge_perception.tracking import kalman
@@ -39,6 +38,7 @@ from msight_edge_perception.tracking.baselines import MotionPredictor
 from msight_edge_perception.tracking.detections import CLASSES, GroundDetections
 from msight_edge_perception.tracking.footprint import iou_matrix
 from msight_edge_perception.tracking.tracks import TrackSet
+from msight_shared.contracts import PREDICTION_DT_S
 
 log = logging.getLogger(__name__)
 FloatArray = NDArray[np.float64]

@@ -13,11 +13,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from msight_shared.contracts import PREDICTION_DT_S, PREDICTION_STEPS, DetectedObject, Prediction
-from msight_shared.geodesy import EnuFrame
 from numpy.typing import NDArray
 
 from msight_edge_perception.tracking.detections import CLASSES
+from msight_shared.contracts import PREDICTION_DT_S, PREDICTION_STEPS, DetectedObject, Prediction
+from msight_shared.geodesy import EnuFrame
 
 FloatArray = NDArray[np.float64]
 _MAX_SPEED_MPS, _MAX_LENGTH_M, _MAX_WIDTH_M = 163.8, 40.0, 10.0

@@ -7,8 +7,8 @@ from datetime import UTC, datetime, timedelta
 from typing import Annotated
 
 from fastapi import APIRouter, Header, HTTPException, Path, Response
-from msight_shared.contracts import ID_PATTERN
 
+from msight_shared.contracts import ID_PATTERN
 from msight_trajectory_api.deps import FormatParam, OptTimeParam, StateDep, wants_geojson, window_ns
 from msight_trajectory_api.engine import Query as TrajQuery
 from msight_trajectory_api.engine import StorageUnavailable, paginate
