@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import io
+import signal
 import time
+from urllib.parse import urlsplit
 
 import httpx
 import pyarrow.parquet as pq
 import pytest
-from cloudkit import EDGE_KEY_A, SITE_A, Service, Weed, list_objects, make_list, ndjson
+from cloudkit import EDGE_KEY_A, SITE_A, HangingLink, Service, Weed, list_objects, make_list, ndjson
 
 from msight_cli.ports import free_ports
 from msight_shared.presence import is_alive
@@ -64,6 +66,55 @@ def test_archiver_keeps_points_while_storage_is_down(gateway_factory, own_weed, 
     finally:
         svc.stop()
     assert "will retry" in svc.log_path.read_text()
+
+
+def _journaled(spool) -> int:
+    return sum(len(p.read_bytes().splitlines()) for p in (spool / "open").glob("*.jsonl"))
+
+
+def test_archiver_stops_in_time_and_keeps_points_when_storage_hangs(gateway_factory, own_weed, zenoh_router,
+                                                                    zenoh_client, tmp_path):  # fmt: skip
+    """A storage that stops answering (as when `kill -9` of `msight up` takes it down mid-request)
+    must neither stall the journal nor the stop; what was not written is written by the next start."""
+    gw = gateway_factory(weed_server=own_weed)
+    end = urlsplit(own_weed.endpoint)
+    link = HangingLink((end.hostname, end.port))
+    spool = tmp_path / "arch"
+    s3 = {**own_weed.s3_settings("archiver", BUCKET), "prefix": "hang"}
+    cfg = {"zenoh": {"mode": "client", "connect": [zenoh_router]}, "s3": {**s3, "endpoint": link.url},
+           "spool_dir": str(spool), "flush_interval_s": 0.3, "shutdown_timeout_s": 3}  # fmt: skip
+    svc = Service("archiver", cfg, tmp_path)
+    svc.start(ready_file_check=lambda: is_alive(zenoh_client, scope="cloud", service="archiver", timeout_s=0.5))
+    t = (time.time_ns() // HOUR_NS - 1) * HOUR_NS
+
+    def post(seqs: range) -> None:
+        lists = [make_list(SITE_A, s, n_objects=2, t_ns=t + s * 10**8) for s in seqs]
+        r = httpx.post(f"{gw.url}/v1/sites/{SITE_A}/vehicle-lists", content=ndjson(lists),
+                       headers={"X-API-Key": EDGE_KEY_A, "Content-Type": "application/x-ndjson"}, timeout=10)  # fmt: skip
+        assert r.status_code == 200
+
+    try:
+        post(range(20))
+        assert wait_for(lambda: rows(own_weed, "hang") == 40)
+        link.hang.set()
+        time.sleep(1.0)  # a write-out is now stuck inside storage
+        post(range(20, 50))
+        assert wait_for(lambda: _journaled(spool) == 50, timeout_s=10), "the journal stalled behind storage"
+        assert svc.proc is not None
+        started = time.monotonic()
+        svc.proc.send_signal(signal.SIGTERM)
+        svc.proc.wait(timeout=20)
+        assert time.monotonic() - started < 3 + 2.0, "the stop waited on a storage that hangs"
+        assert "the journal keeps" in svc.log_path.read_text()
+    finally:
+        svc.stop()
+        link.close()
+    restarted = Service("archiver", {**cfg, "s3": s3}, tmp_path)
+    restarted.start(ready_file_check=lambda: is_alive(zenoh_client, scope="cloud", service="archiver", timeout_s=0.5))
+    try:
+        assert wait_for(lambda: rows(own_weed, "hang") == 100)
+    finally:
+        restarted.stop()
 
 
 def test_trajectory_api_answers_503_while_storage_is_down(own_weed, tmp_path):

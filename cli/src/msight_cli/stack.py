@@ -8,6 +8,7 @@ then stops the children in reverse start order) and, on Linux, PR_SET_PDEATHSIG 
 from __future__ import annotations
 
 import ctypes
+import functools
 import logging
 import os
 import signal
@@ -22,11 +23,13 @@ log = logging.getLogger("msight.up")
 _PR_SET_PDEATHSIG = 1
 
 
-def _die_with_parent() -> None:
+def _die_with_parent(parent_pid: int) -> None:
     try:
         ctypes.CDLL("libc.so.6", use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
     except OSError:  # not Linux: process groups and the stop path still apply
-        pass
+        return
+    if os.getppid() != parent_pid:  # the parent died before prctl took effect: no signal will come
+        os._exit(1)
 
 
 class ChildFailed(RuntimeError):
@@ -70,7 +73,7 @@ class Stack:
                 stdout=logf,
                 stderr=subprocess.STDOUT,
                 start_new_session=True,
-                preexec_fn=_die_with_parent,
+                preexec_fn=functools.partial(_die_with_parent, os.getpid()),
                 env={**os.environ, **(child.env or {})},
             )
         self.children.append(child)

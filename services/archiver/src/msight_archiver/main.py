@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import signal
 import sys
 import threading
@@ -35,8 +36,14 @@ def main(argv: list[str] | None = None) -> int:
 
     log = logging.getLogger("msight_archiver")
     stop = threading.Event()
+
+    def on_signal(*_: object) -> None:
+        if not stop.is_set():
+            _exit_after(settings.shutdown_timeout_s, log)
+        stop.set()
+
     for sig in (signal.SIGTERM, signal.SIGINT):
-        signal.signal(sig, lambda *_: stop.set())
+        signal.signal(sig, on_signal)
     archiver = Archiver(settings, s3=make_s3_client(settings))
     session = open_session(settings.zenoh)
     try:
@@ -48,10 +55,24 @@ def main(argv: list[str] | None = None) -> int:
         stop.wait()
         presence.undeclare()
     finally:
-        archiver.close()
+        archiver.close(timeout_s=settings.shutdown_timeout_s / 2)
         session.close()
         log.info("archiver stopped: %s", archiver.stats)
     return 0
+
+
+def _exit_after(deadline_s: float, log: logging.Logger) -> None:
+    """A stop must end even when storage or the router died with us (``kill -9`` of ``msight up``
+    takes them all down at once): past the deadline, exit. The journal on disk already holds every
+    list that was not written out; the next start writes it."""
+
+    def give_up() -> None:
+        log.error("stop took over %.0f s (storage or zenoh unreachable); exiting, the journal keeps the rest", deadline_s)
+        os._exit(1)
+
+    timer = threading.Timer(deadline_s, give_up)
+    timer.daemon = True
+    timer.start()
 
 
 def healthcheck(settings: Settings) -> int:

@@ -1,4 +1,7 @@
-"""The archiver: one advanced subscriber on the fan-out, one worker thread, Parquet to S3.
+"""The archiver: one advanced subscriber on the fan-out, a journal worker, a writer, Parquet to S3.
+
+The journal worker never waits on storage: a storage that hangs (not just one that refuses)
+stalls only the writer thread, while every list received keeps going into the journal on disk.
 
 Recovery (choice: zenoh advanced pub/sub, plus the journal). The gateway's advanced publishers
 cache ``fanout_cache_samples`` lists per site (1000 = 400 s at 2.5 Hz); this subscriber asks for
@@ -89,7 +92,10 @@ class Archiver:
                                object_exists=self._object_exists)  # fmt: skip
         for site, seq, capture_ns in self.store.recover():
             self._seen.add(site, seq, capture_ns)
-        self._worker = threading.Thread(target=self._run, name="archiver-worker", daemon=True)
+        # Guards the store: the worker adds to hours while the writer snapshots and evicts them.
+        self._lock = threading.Lock()
+        self._worker = threading.Thread(target=self._run, name="archiver-journal", daemon=True)
+        self._writer = threading.Thread(target=self._write_loop, name="archiver-writer", daemon=True)
         self._subscriber: Any = None
 
     def _object_exists(self, key: str) -> bool:
@@ -111,6 +117,7 @@ class Archiver:
         import zenoh.ext as zext
 
         self._worker.start()
+        self._writer.start()
         self._subscriber = zext.declare_advanced_subscriber(
             session,
             keys.cloud_vehicles_all(),
@@ -128,35 +135,43 @@ class Archiver:
 
     # --- worker -----------------------------------------------------------------------------
     def _run(self) -> None:
-        last_flush = time.monotonic()
+        """Journal worker: parse, deduplicate, journal; ends once stopped and drained."""
         last_report = last_prune = 0.0
         while True:
             try:
                 payload = self._queue.get(timeout=0.1)
             except queue.Empty:
-                payload = None
                 if self._stop.is_set():
                     break
+                payload = None
             if payload is not None:
                 try:
-                    self._handle(payload)
+                    with self._lock:
+                        self._handle(payload)
                 except OSError as exc:  # the journal's disk: count it, keep the service up
                     self.stats.journal_failures += 1
                     log.error("journal write failed, list not archived: %s", exc)
             now = time.monotonic()
-            if now - last_flush >= self.settings.flush_interval_s:
-                try:
-                    self.flush()
-                except OSError as exc:  # fsync or moving a journal failed: retried next time
-                    log.error("flush failed: %s", exc)
-                last_flush = now
             if now - last_prune >= 600.0:
-                self.store.prune(retention_s=self.settings.journal_retention_h * 3600.0)
+                with self._lock:
+                    self.store.prune(retention_s=self.settings.journal_retention_h * 3600.0)
                 last_prune = now
             if now - last_report >= 60.0:
                 log.info("archiver stats: %s", self.stats)
                 last_report = now
-        self.flush()
+
+    def _write_loop(self) -> None:
+        """Writer: every ``flush_interval_s`` write out the hours that changed; once more at the end."""
+        while not self._stop.wait(self.settings.flush_interval_s):
+            self._flush_logged()
+        self._worker.join()  # the lists still queued at the stop go into the last write-out
+        self._flush_logged()
+
+    def _flush_logged(self) -> None:
+        try:
+            self.flush()
+        except OSError as exc:  # fsync or moving a journal failed: retried next time
+            log.error("flush failed: %s", exc)
 
     def _handle(self, payload: bytes) -> None:
         self.stats.received += 1
@@ -177,30 +192,44 @@ class Archiver:
         """Rewrite every hour that changed; an hour that fails stays dirty and is retried."""
         from botocore.exceptions import BotoCoreError, ClientError
 
-        self.store.fsync()
-        for h in self.store.dirty():
-            key = h.object_key(self.settings.s3.prefix)
+        with self._lock:  # a snapshot of each changed hour; storage is then talked to unlocked
+            self.store.fsync()
+            todo = [(h, h.object_key(self.settings.s3.prefix), h.buffer.table()) for h in self.store.dirty()]
+            for h, _, _ in todo:
+                h.dirty, h.writing = False, True
+        for h, key, table in todo:
             try:
-                body = to_parquet_bytes(h.buffer.table(), row_group_rows=self.settings.row_group_rows)
+                body = to_parquet_bytes(table, row_group_rows=self.settings.row_group_rows)
                 self._s3.put_object(Bucket=self.settings.s3.bucket, Key=key, Body=body,
                                     ContentType="application/vnd.apache.parquet")  # fmt: skip
             except (BotoCoreError, ClientError) as exc:
                 self.stats.write_failures += 1
                 log.error("writing %s failed (%s); will retry", key, exc)
+                with self._lock:
+                    h.dirty = True
                 continue
-            h.dirty = False
+            finally:
+                h.writing = False
             self.stats.objects_written += 1
-            log.debug("wrote %s (%d points)", key, h.buffer.rows)
-        self.store.evict_closed(now_ns=time.time_ns(), grace_s=self.settings.hour_grace_s)
+            log.debug("wrote %s (%d points)", key, table.num_rows)
+        with self._lock:
+            self.store.evict_closed(now_ns=time.time_ns(), grace_s=self.settings.hour_grace_s)
 
     def close(self, timeout_s: float = 4.0) -> None:
-        """Stop receiving, archive what was received, write it out."""
+        """Stop receiving, journal what was received, write it out (for at most ``timeout_s``)."""
         if self._subscriber is not None:
             try:
                 self._subscriber.undeclare()
             except Exception as exc:  # noqa: BLE001 - zenoh's ZError
                 log.debug("undeclare: %s", exc)
         self._stop.set()
-        if self._worker.is_alive():
-            self._worker.join(timeout=timeout_s)
+        deadline = time.monotonic() + timeout_s
+        for thread in (self._worker, self._writer):
+            if thread.is_alive():
+                thread.join(timeout=max(0.0, deadline - time.monotonic()))
+        if self._worker.is_alive() or self._writer.is_alive():  # storage hangs: leave it, the journal has it
+            log.warning("storage did not answer within %.0f s; the journal keeps what was not written", timeout_s)
+            with self._lock:
+                self.store.fsync()
+            return
         self.store.close()

@@ -51,6 +51,8 @@ class Settings(BaseModel):
     history_max_samples: Annotated[int, Field(ge=1)] = 100_000
     row_group_rows: Annotated[int, Field(ge=1000)] = 16_384
     queue_max: Annotated[int, Field(ge=100)] = 100_000
+    # After SIGTERM: longest wait for the last write-out before exiting anyway (the journal keeps it).
+    shutdown_timeout_s: Annotated[float, Field(ge=1.0, le=300.0)] = 10.0
     log_level: str = "INFO"
 
 

@@ -40,6 +40,7 @@ class Hour:
     buffer: PointBuffer = field(default_factory=PointBuffer)
     index: array = field(default_factory=lambda: array("q"))
     dirty: bool = True
+    writing: bool = False  # its snapshot is on its way to storage: not to be evicted yet
 
     def object_key(self, prefix: str) -> str:
         return f"{partition_prefix(prefix, self.site, self.hour)}{self.part}.parquet"
@@ -148,7 +149,7 @@ class HourStore:
         over = [
             key
             for key, h in self._hours.items()
-            if not h.dirty and now_ns >= (h.hour + 1) * HOUR_NS + int(grace_s * 1e9)
+            if not h.dirty and not h.writing and now_ns >= (h.hour + 1) * HOUR_NS + int(grace_s * 1e9)
         ]
         for key in over:
             h = self._hours.pop(key)
