@@ -73,3 +73,32 @@ def test_runtime_accepts_the_export_and_reads_metadata(trained_like: tuple[YOLOX
 def test_640_model_fits_the_size_budget(tmp_path: Path) -> None:
     path = export_onnx(YOLOX(), tmp_path / "m640.onnx", (640, 640))
     assert path.stat().st_size <= 4 * 1024 * 1024
+
+
+def test_warm_start_from_onnx_reproduces_the_exported_model(trained_like: tuple[YOLOX, Path]) -> None:
+    """The export folds BatchNorm away; loading the file back must give the same function in
+    eval mode, and batch statistics (train mode) close to the recalibrated running ones."""
+    from msight_train.detector.warmstart import load_exported_onnx
+
+    model, path = trained_like
+    torch.manual_seed(1)
+    calib = torch.rand(4, 3, 96, 128) * 255
+    fresh = YOLOX()
+    assert load_exported_onnx(fresh, path, calib) == sum(isinstance(m, torch.nn.Conv2d) for m in fresh.modules())
+    x = torch.rand(2, 3, 96, 128) * 255
+    with torch.no_grad():
+        ref = ExportModel(model)(x)
+        got = ExportModel(fresh.eval())(x)
+        assert float((got - ref).abs().max()) < 1e-3
+        train_mode = ExportModel(fresh.train())(calib)
+        eval_mode = ExportModel(fresh.eval())(calib)
+    assert float((train_mode[..., 4:] - eval_mode[..., 4:]).abs().max()) < 1e-3  # the calibration batch itself
+
+
+def test_warm_start_refuses_a_file_of_another_architecture(tmp_path: Path) -> None:
+    from msight_train.detector.model import ModelConfig
+    from msight_train.detector.warmstart import load_exported_onnx
+
+    other = export_onnx(YOLOX(ModelConfig(num_classes=5)), tmp_path / "other.onnx", (64, 64))
+    with pytest.raises(ValueError, match="weight"):
+        load_exported_onnx(YOLOX(), other, torch.zeros(1, 3, 64, 64))

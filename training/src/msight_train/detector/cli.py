@@ -24,6 +24,8 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--cache", action="store_true", help="keep letterboxed images in memory")
     parser.add_argument("--crop", type=int, default=None, help="train on random CROP x CROP parts of the letterboxed image")
     parser.add_argument("--resume", action="store_true", help="continue from OUT/last.pt")
+    parser.add_argument("--init-onnx", type=Path, default=None,
+                        help="start from an exported model (e.g. the shipped ONNX) instead of from scratch")  # fmt: skip
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--export-from", type=Path, default=None, help="only export this checkpoint to ONNX (--out FILE)")
     parser.add_argument("--export-hw", default=None, help="export input size HxW, e.g. 480x640 (default: IMG_SIZE square)")
@@ -53,7 +55,8 @@ def config_from_args(args: argparse.Namespace):  # noqa: ANN201 - TrainConfig, i
     return TrainConfig(data=args.data, out_dir=out, val_data=args.val_data, img_size=args.img_size,
                        epochs=args.epochs, batch_size=args.batch, lr=args.lr, max_images=args.max_images,
                        seed=args.seed, device=args.device, threads=args.threads, cache=args.cache,
-                       max_minutes=args.max_minutes, resume=args.resume, crop=args.crop)  # fmt: skip
+                       max_minutes=args.max_minutes, resume=args.resume, crop=args.crop,
+                       init_onnx=args.init_onnx)  # fmt: skip
 
 
 def _run(args: argparse.Namespace) -> int:

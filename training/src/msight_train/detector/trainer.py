@@ -58,6 +58,7 @@ class TrainConfig:
     crop: int | None = None  # train on random crops of the letterboxed image: same object scale, less compute
     max_minutes: float | None = None
     resume: bool = False
+    init_onnx: Path | None = None  # warm start from an exported model (see warmstart.py)
     log_every: int = 20
     augment: AugmentConfig = field(default_factory=AugmentConfig)
 
@@ -167,7 +168,14 @@ def train(cfg: TrainConfig) -> dict:
     cfg.out_dir.mkdir(parents=True, exist_ok=True)
     images = load_coco(cfg.data)[: cfg.max_images]
     dataset = CocoDetection(images, (cfg.img_size, cfg.img_size), cfg.augment, cfg.seed, cfg.cache, cfg.crop)
-    model = YOLOX(ModelConfig()).to(device)
+    model = YOLOX(ModelConfig())
+    if cfg.init_onnx is not None and not (cfg.resume and (cfg.out_dir / "last.pt").is_file()):
+        from msight_train.detector.warmstart import load_exported_onnx
+
+        calib = torch.stack([dataset[i][0] for i in range(min(16, len(dataset)))])
+        n = load_exported_onnx(model, cfg.init_onnx, calib)
+        log.info("started from %s (%d convolutions, BatchNorms recalibrated on %d images)", cfg.init_onnx, n, len(calib))
+    model = model.to(device)
     opt = torch.optim.Adam(param_groups(model, cfg.weight_decay), lr=cfg.lr)
     iters_per_epoch = math.ceil(len(dataset) / cfg.batch_size)
     ema = ModelEMA(model, tau=max(50.0, min(2000.0, cfg.epochs * iters_per_epoch / 5))) if cfg.ema else None
