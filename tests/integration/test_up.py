@@ -63,12 +63,34 @@ def _assert_all_gone(pids: dict[str, int], ports: list[int], within_s: float = 1
     raise AssertionError(f"left behind: processes {alive}, ports {busy}")
 
 
+def _check_cloud_router_logins(run_dir: Path) -> None:
+    """As in compose: the fan-out reaches the third-party login, and nobody gets in without one."""
+    import zenoh
+
+    from msight_shared import keys
+    from msight_shared.zenoh_config import ZenohSettings, ZenohUser, open_session
+
+    endpoints = json.loads((run_dir / "endpoints.json").read_text())
+    router = endpoints["zenoh-cloud"].split()[0]
+    with pytest.raises(zenoh.ZError):
+        open_session(ZenohSettings(connect=[router], connect_timeout_ms=2000)).close()
+    got: list[bytes] = []
+    with open_session(ZenohSettings(connect=[router], auth=ZenohUser(**endpoints["zenoh_reader"]))) as session:
+        sub = session.declare_subscriber(keys.cloud_vehicles_all(), lambda s: got.append(s.payload.to_bytes()))
+        deadline = time.monotonic() + 15
+        while not got and time.monotonic() < deadline:
+            time.sleep(0.2)
+        sub.undeclare()
+    assert got, "no vehicle list reached the third-party login on the cloud fan-out"
+
+
 def test_up_for_20_seconds_starts_everything_and_leaves_nothing(tmp_path):
     proc = _start(tmp_path, "--for", "20")
     try:
         lines = _wait_up(proc)
         pids = _pids(lines)
         assert set(PARTS) <= set(pids), lines
+        _check_cloud_router_logins(tmp_path)
         out, err = proc.communicate(timeout=120)
     finally:
         if proc.poll() is None:

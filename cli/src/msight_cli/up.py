@@ -2,6 +2,9 @@
 
 Two zenoh routers (roadside and cloud, pure-Python router sessions), SeaweedFS (``weed mini``)
 as S3, and the five services as child processes, each logging to ``<run>/logs/<name>.log``.
+The cloud router runs as in the compose deployment: user/password login and default-deny access
+control (``msight gateway zenoh-acl``), one generated password per cloud service and one for
+third-party readers, written to ``<run>/config`` (mode 0600) and shown at start-up.
 Children start in dependency order and each must be healthy before the next starts. If a child
 dies, ``msight up`` names it, shows its last log lines and stops the rest: a partial stack
 misbehaves silently, and restarts belong to the deployment (docker compose restart policies).
@@ -34,6 +37,7 @@ log = logging.getLogger("msight.up")
 
 EDGE_SERVICES = ("rsu-bridge", "edge-perception")
 CLOUD_ZENOH_SERVICES = ("archiver",)
+THIRD_PARTY_USER = "reader"  # the cloud router's login for third-party subscribers
 
 
 def repo_root() -> Path:
@@ -95,15 +99,18 @@ def _has_command(name: str) -> bool:
 class _ZenohProbe:
     """One client session per router, opened lazily, for liveliness health checks."""
 
-    def __init__(self) -> None:
+    def __init__(self, logins: dict[int, dict[str, str]] | None = None) -> None:
         self.sessions: dict[int, Any] = {}
+        self.logins = logins or {}  # port -> {"user", "password"} where the router wants a login
 
     def alive(self, port: int, scope: str, service: str) -> bool:
         from msight_shared.presence import is_alive
-        from msight_shared.zenoh_config import ZenohSettings, open_session
+        from msight_shared.zenoh_config import ZenohSettings, ZenohUser, open_session
 
         if port not in self.sessions:
-            self.sessions[port] = open_session(ZenohSettings(mode="client", connect=[f"tcp/127.0.0.1:{port}"]))
+            login = self.logins.get(port)
+            self.sessions[port] = open_session(ZenohSettings(mode="client", connect=[f"tcp/127.0.0.1:{port}"],
+                                                             auth=ZenohUser(**login) if login else None))  # fmt: skip
         return is_alive(self.sessions[port], scope=scope, service=service, timeout_s=0.5)
 
     def close(self) -> None:
@@ -133,7 +140,13 @@ def run(args: argparse.Namespace) -> int:
     py = sys.executable
     bindir = Path(py).parent
     zen_edge = {"mode": "client", "connect": [f"tcp/127.0.0.1:{ports['zenoh_edge']}"]}
-    zen_cloud = {"mode": "client", "connect": [f"tcp/127.0.0.1:{ports['zenoh_cloud']}"]}
+    cloud_endpoint = f"tcp/127.0.0.1:{ports['zenoh_cloud']}"
+    cloud_logins = {user: secrets.token_urlsafe(18) for user in ("gateway", "archiver", THIRD_PARTY_USER)}
+    cloud_router_config = _cloud_router_config(conf, site.id, cloud_endpoint, cloud_logins)
+
+    def zen_cloud(user: str) -> dict[str, Any]:
+        return {"mode": "client", "connect": [cloud_endpoint], "auth": {"user": user, "password": cloud_logins[user]}}
+
     weed = SeaweedPlan(run_dir / "s3" / "data", ports["s3"], {n: ports[n] for n in PORT_NAMES})
     s3_config = weed.write_config()
     ids = weed.identities
@@ -146,12 +159,12 @@ def run(args: argparse.Namespace) -> int:
 
     configs = {
         "cloud-gateway": {
-            "zenoh": zen_cloud, "http": {"host": "127.0.0.1", "port": ports["gateway"]},
+            "zenoh": zen_cloud("gateway"), "http": {"host": "127.0.0.1", "port": ports["gateway"]},
             "s3": s3("gateway", RAW_BUCKET), "spool_dir": str(run_dir / "spool" / "gateway"),
             "edge_keys": [{"site": site.id, "key_sha256": _sha256(edge_key)}],
             "reader_keys_sha256": [_sha256(reader_key)],
         },
-        "archiver": {"zenoh": zen_cloud, "s3": s3("archiver", TRAJECTORY_BUCKET), "spool_dir": str(run_dir / "spool" / "archiver")},
+        "archiver": {"zenoh": zen_cloud("archiver"), "s3": s3("archiver", TRAJECTORY_BUCKET), "spool_dir": str(run_dir / "spool" / "archiver")},
         "trajectory-api": {"http": {"host": "127.0.0.1", "port": ports["api"]}, "s3": s3("trajectory-api", TRAJECTORY_BUCKET)},
         "rsu-bridge": {"site": str(site_path.resolve()), "zenoh": zen_edge, "rsus": [{"name": "emulator", "host": "127.0.0.1", "port": ports["rsu_emulator"]}]},
         "edge-perception": {
@@ -161,7 +174,8 @@ def run(args: argparse.Namespace) -> int:
     }  # fmt: skip
     paths = {name: _write_yaml(conf / f"{name}.yaml", doc) for name, doc in configs.items()}
 
-    probe = _ZenohProbe()
+    reader_login = {"user": THIRD_PARTY_USER, "password": cloud_logins[THIRD_PARTY_USER]}
+    probe = _ZenohProbe({ports["zenoh_cloud"]: reader_login})
     stack = Stack()
 
     def child(name: str, argv: list[str], ready, listens: str = "") -> Child:  # noqa: ANN001
@@ -173,8 +187,8 @@ def run(args: argparse.Namespace) -> int:
     plan: list[Child] = [
         child("zenoh-edge", [py, "-m", "msight_cli.zenoh_router", "--listen", f"tcp/127.0.0.1:{ports['zenoh_edge']}"],
               lambda: is_listening(ports["zenoh_edge"]), f"tcp/127.0.0.1:{ports['zenoh_edge']} (roadside pub/sub)"),
-        child("zenoh-cloud", [py, "-m", "msight_cli.zenoh_router", "--listen", f"tcp/127.0.0.1:{ports['zenoh_cloud']}"],
-              lambda: is_listening(ports["zenoh_cloud"]), f"tcp/127.0.0.1:{ports['zenoh_cloud']} (cloud fan-out)"),
+        child("zenoh-cloud", [py, "-m", "msight_cli.zenoh_router", "--listen", cloud_endpoint, "--config", str(cloud_router_config)],
+              lambda: is_listening(ports["zenoh_cloud"]), f"{cloud_endpoint} (cloud fan-out; login required)"),
         child("seaweedfs", weed.argv(s3_config), lambda: s3_ready(weed.endpoint, ids["admin"]), f"{weed.endpoint} (S3)"),
         service("cloud-gateway", lambda: _http_ok(f"{gateway_url}/healthz"), f"{gateway_url} (ingest, stream; docs at /docs)"),
         service("archiver", lambda: probe.alive(ports["zenoh_cloud"], "cloud", "archiver")),
@@ -200,9 +214,11 @@ def run(args: argparse.Namespace) -> int:
         probe.close()
         endpoints = {c.name: c.listens for c in plan if c.listens}
         endpoints["edge_api_key"] = f"see {paths['edge-perception']}"
-        (run_dir / "endpoints.json").write_text(json.dumps({**endpoints, "reader_key": reader_key}, indent=2))
+        (run_dir / "endpoints.json").write_text(
+            json.dumps({**endpoints, "reader_key": reader_key, "zenoh_reader": reader_login}, indent=2)
+        )
         if not stop.is_set():
-            _print_ready(site.id, plan, run_dir, reader_key, site_path)
+            _print_ready(site.id, plan, run_dir, reader_key, site_path, reader_login)
         deadline = time.monotonic() + args.duration_s if args.duration_s else None
         while not stop.is_set():
             dead = stack.first_dead()
@@ -221,7 +237,25 @@ def run(args: argparse.Namespace) -> int:
     return status
 
 
-def _print_ready(site_id: str, plan: list[Child], run_dir: Path, reader_key: str, site_path: Path) -> None:
+def _cloud_router_config(conf: Path, site_id: str, endpoint: str, logins: dict[str, str]) -> Path:
+    """The cloud router's configuration (auth + ACL, as compose's) and its users file, both 0600."""
+    import subprocess
+
+    users = conf / "zenoh-cloud-users.txt"
+    users.touch(mode=0o600)
+    users.write_text("".join(f"{user}:{password}\n" for user, password in logins.items()))
+    argv = [str(Path(sys.executable).parent / "msight"), "gateway", "zenoh-acl", "--site", site_id,
+            "--third-party", THIRD_PARTY_USER, "--listen", endpoint, "--users-file", str(users)]  # fmt: skip
+    out = subprocess.run(argv, capture_output=True, text=True, check=True).stdout
+    path = conf / "zenoh-cloud.json5"
+    path.touch(mode=0o600)
+    path.write_text(out)
+    return path
+
+
+def _print_ready(
+    site_id: str, plan: list[Child], run_dir: Path, reader_key: str, site_path: Path, reader_login: dict[str, str]
+) -> None:
     out = [f"MSight is up for site {site_id} ({site_path})", ""]
     width = max(len(c.name) for c in plan)
     for c in plan:
@@ -230,6 +264,7 @@ def _print_ready(site_id: str, plan: list[Child], run_dir: Path, reader_key: str
         "",
         f"  run folder: {run_dir} (logs/, config/, s3/, spool/)",
         f"  third-party stream key (read-only): {reader_key}",
+        f"  third-party zenoh login (subscribe only): {reader_login['user']} / {reader_login['password']}",
         "  Ctrl-C stops everything.",
         "",
     ]
