@@ -52,7 +52,7 @@ def _ports(run_dir: Path) -> list[int]:
     return [int(p) for v in endpoints.values() for p in re.findall(r"127\.0\.0\.1:(\d+)", str(v))]
 
 
-def _assert_all_gone(pids: dict[str, int], ports: list[int], within_s: float = 15) -> None:
+def _assert_all_gone(pids: dict[str, int], ports: list[int], within_s: float = 15, log_dir: Path | None = None) -> None:
     deadline = time.monotonic() + within_s
     while time.monotonic() < deadline:
         alive = {n: p for n, p in pids.items() if pid_exists(p)}
@@ -60,7 +60,22 @@ def _assert_all_gone(pids: dict[str, int], ports: list[int], within_s: float = 1
         if not alive and not busy:
             return
         time.sleep(0.2)
-    raise AssertionError(f"left behind: processes {alive}, ports {busy}")
+    raise AssertionError(f"left behind: processes {alive}, ports {busy}\n{_diagnose(alive, log_dir)}")
+
+
+def _diagnose(alive: dict[str, int], log_dir: Path | None) -> str:
+    """What each process left behind is doing: state, kernel wait channel, its log's last lines."""
+    out = []
+    for name, pid in alive.items():
+        try:
+            state = next(line for line in Path(f"/proc/{pid}/status").read_text().splitlines() if line.startswith("State"))
+            wchan = Path(f"/proc/{pid}/wchan").read_text()
+        except (OSError, StopIteration):
+            state = wchan = "?"
+        log = log_dir / f"{name}.log" if log_dir else None
+        tail = "\n    ".join(log.read_text(errors="replace").splitlines()[-12:]) if log and log.exists() else ""
+        out.append(f"{name} (pid {pid}): {state}, wchan {wchan}\n    {tail}")
+    return "\n".join(out)
 
 
 def _check_cloud_router_logins(run_dir: Path) -> None:
@@ -97,7 +112,7 @@ def test_up_for_20_seconds_starts_everything_and_leaves_nothing(tmp_path):
             proc.kill()
     assert proc.returncode == 0, err
     assert "stack stopped" in out
-    _assert_all_gone(pids, _ports(tmp_path))
+    _assert_all_gone(pids, _ports(tmp_path), log_dir=tmp_path / "logs")
     for part in PARTS:
         assert (tmp_path / "logs" / f"{part}.log").exists()
 
@@ -116,7 +131,7 @@ def test_no_orphans_after_sigterm_or_sigkill(tmp_path, sig):
     if sig == signal.SIGTERM:
         assert proc.returncode == 0
     # After SIGKILL nothing stops the children but PR_SET_PDEATHSIG: they must still go.
-    _assert_all_gone(pids, ports, within_s=30)
+    _assert_all_gone(pids, ports, within_s=30, log_dir=tmp_path / "logs")
 
 
 def test_a_dying_child_is_named_and_the_rest_stopped(tmp_path):
@@ -132,4 +147,4 @@ def test_a_dying_child_is_named_and_the_rest_stopped(tmp_path):
             proc.kill()
     assert proc.returncode == 1
     assert "archiver died" in err and "stopping the rest" in err
-    _assert_all_gone(pids, _ports(tmp_path))
+    _assert_all_gone(pids, _ports(tmp_path), log_dir=tmp_path / "logs")

@@ -2,7 +2,11 @@
 
 Each child gets its own process group (so a terminal's Ctrl-C reaches only ``msight up``, which
 then stops the children in reverse start order) and, on Linux, PR_SET_PDEATHSIG so that even a
-``kill -9`` of ``msight up`` takes its children down with it.
+``kill -9`` of ``msight up`` takes its children down with it. That signal is SIGKILL, not SIGTERM:
+with the supervisor gone, nine children stopping at once on a loaded machine each wait on the
+others (storage, routers) that are stopping too, and one of them may outlive any deadline. Every
+service is safe against a kill (spool, journal and uplink queue are on disk before an ack), so
+the abnormal path is the certain one; the graceful stop stays for Ctrl-C and SIGTERM.
 """
 
 from __future__ import annotations
@@ -25,7 +29,7 @@ _PR_SET_PDEATHSIG = 1
 
 def _die_with_parent(parent_pid: int) -> None:
     try:
-        ctypes.CDLL("libc.so.6", use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
     except OSError:  # not Linux: process groups and the stop path still apply
         return
     if os.getppid() != parent_pid:  # the parent died before prctl took effect: no signal will come
