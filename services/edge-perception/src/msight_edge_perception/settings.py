@@ -32,7 +32,7 @@ class DetectorBlock(BaseModel):
     model_config = ConfigDict(extra="forbid")
     model_path: Path | None = None  # default: the model shipped in msight_edge_perception/models
     # Below this score a box is dropped: higher = fewer false alarms, more misses.
-    confidence_threshold: Annotated[float, Field(ge=0.0, le=1.0)] = 0.3
+    confidence_threshold: Annotated[float, Field(ge=0.0, le=1.0)] = 0.25  # chosen on twin seed 8 (docs/edge-perception.md)
     nms_iou_threshold: Annotated[float, Field(gt=0.0, le=1.0)] = 0.45
     # onnxruntime threads: 2 uses both cores of the edge box for the one big call per cycle.
     num_threads: Annotated[int, Field(ge=1, le=64)] = 2

@@ -37,7 +37,7 @@ class DetectorSettings(BaseModel):
     model_config = ConfigDict(extra="forbid")
     model_path: Path
     # Below this objectness x class probability a box is dropped: higher = fewer false alarms, more misses.
-    confidence_threshold: Annotated[float, Field(ge=0.0, le=1.0)] = 0.3
+    confidence_threshold: Annotated[float, Field(ge=0.0, le=1.0)] = 0.25  # chosen on twin seed 8 (docs/edge-perception.md)
     # NMS overlap: higher keeps more of a dense queue but risks duplicate boxes on one vehicle.
     nms_iou_threshold: Annotated[float, Field(gt=0.0, le=1.0)] = 0.45
     max_detections: Annotated[int, Field(ge=1, le=5000)] = 300

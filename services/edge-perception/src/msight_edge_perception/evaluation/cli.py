@@ -30,7 +30,7 @@ def _common(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--detector", choices=("onnx", "truth"), default="onnx",
                         help="onnx: the YOLOX model (honest path); truth: ABLATION with the twin's truth boxes + noise")  # fmt: skip
     parser.add_argument("--model", type=Path, default=None, help="detector ONNX (default: the shipped model)")
-    parser.add_argument("--confidence", type=float, default=0.3, help="detector operating threshold (applied to cached detections)")
+    parser.add_argument("--confidence", type=float, default=0.25, help="detector operating threshold (applied to cached detections)")
     parser.add_argument("--predictor", choices=("transformer", "ctrv", "cv"), default="transformer")
     parser.add_argument("--predictor-model", type=Path, default=None, help="predictor ONNX (default: the shipped model)")
     parser.add_argument("--calibration", choices=("plausible", "auto"), default="plausible",
