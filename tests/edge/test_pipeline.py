@@ -36,8 +36,8 @@ def _models(ids=("NE", "NW", "SE", "SW")) -> dict:  # noqa: ANN001
 class ProjectingDetector:
     """Test double of the detection stage: boxes around the true ground points as this camera sees them."""
 
-    def __init__(self, models: dict, world_xy: Mapping[str, np.ndarray]) -> None:
-        self.models, self.world = models, world_xy
+    def __init__(self, models: dict, world_xy: Mapping[str, np.ndarray], score: float = 0.9) -> None:
+        self.models, self.world, self.score = models, world_xy, score
         self.calls = 0
 
     def detect_frames(self, frames: Mapping[str, object]) -> dict[str, FrameResult]:
@@ -47,7 +47,7 @@ class ProjectingDetector:
             uv, ok = self.models[cam].localizer.camera.project_enu(self.world["now"])
             uv = uv[ok]
             xyxy = np.column_stack([uv - 3.0, uv + 3.0]).astype(np.float32)
-            out[cam] = FrameResult(cam, Detections(xyxy, np.zeros(len(uv), np.int64), np.full(len(uv), 0.9, np.float32)))
+            out[cam] = FrameResult(cam, Detections(xyxy, np.zeros(len(uv), np.int64), np.full(len(uv), self.score, np.float32)))
         return out
 
 
@@ -120,6 +120,29 @@ def test_pipeline_tracks_vehicles_seen_by_four_cameras_and_times_each_stage() ->
     ids_6 = {o.track_id for o in lists[6].objects}
     assert ids_6 == {o.track_id for o in last.objects}, "ids stay the same while the vehicles are seen"
     assert all(o.prediction is not None for o in last.objects)
+
+
+def test_weak_detections_continue_tracks_but_start_none() -> None:
+    models = _models()
+    world = {"now": _ring(0.0)}
+    det = ProjectingDetector(models, world)
+    tracker, _ = build_tracker("cv")
+    pipe = Pipeline("state-ellsworth", ENU, models, det, tracker, all_camera_ids=list(QUARTERS), high_confidence=0.25)
+    base = 1_700_000_000 * S
+    ids = []
+    for k in range(12):
+        det.score = 0.9 if k < 5 else 0.15  # the detector grows unsure for 7 cycles (> 3 misses)
+        world["now"] = _ring(k * 0.4)
+        out = pipe.step(_frames(models, base + int(k * 0.4 * S)), seq=k)
+        ids.append({o.track_id for o in out.vehicle_list.objects})
+    assert len(ids[4]) == 6 and ids[-1] == ids[4], "the weak boxes kept every track, no new ids"
+    assert (out.tracks.misses == 0).all()
+    # Weak boxes alone, from the start: nothing is confirmed, nothing published.
+    tracker, _ = build_tracker("cv")
+    pipe = Pipeline("state-ellsworth", ENU, models, det, tracker, all_camera_ids=list(QUARTERS), high_confidence=0.25)
+    for k in range(4):
+        out = pipe.step(_frames(models, base + int(k * 0.4 * S)), seq=k)
+    assert out.vehicle_list.objects == [] and tracker.n_targets == 0
 
 
 def test_pipeline_goes_on_when_cameras_drop_out_and_clocks_misbehave() -> None:

@@ -183,3 +183,32 @@ def test_single_car_survives_two_dropped_frames_with_same_id():
         dets = GroundDetections.empty() if k in (8, 9, 14, 15) else GroundDetections.from_arrays([m.xy(k * 0.4)])
         ids += list(tracker.update(dets, T0 + k * DT_NS).track_id)
     assert len(set(ids)) == 1 and len(ids) == 20
+
+
+def test_low_score_detections_keep_a_confirmed_track_and_never_start_one():
+    tracker = Tracker(TrackerConfig(association="kalman", min_hits=2))
+    out = drive_east(tracker, 5)
+    (tid,) = out.track_id
+    # Five cycles with only a weak box where the car is: the track goes on (without the low
+    # stage it would be deleted after three misses) and is reported as detected, not coasting.
+    for k in range(5, 10):
+        out = tracker.update(GroundDetections.empty(), T0 + k * DT_NS, low=one_car(-20.0 + 4.0 * k, score=0.1))
+        assert list(out.track_id) == [tid] and out.misses[0] == 0
+    assert abs(out.xy_enu_m[0, 0] - (-20.0 + 4.0 * 9)) < 1.0
+    # A weak box far from every target starts nothing, and one beyond low_gate_m continues nothing.
+    far = GroundDetections.from_arrays([[0.0, 60.0]], length_m=4.6, width_m=1.9, score=0.1)
+    for k in range(10, 15):
+        out = tracker.update(GroundDetections.empty(), T0 + k * DT_NS, low=far)
+    assert len(out) == 0 and tracker.n_targets == 0
+
+
+def test_low_score_stage_leaves_regular_matches_alone():
+    tracker = Tracker(TrackerConfig(association="kalman", min_hits=1))
+    drive_east(tracker, 5)
+    # A regular detection and a weak duplicate next to it: the regular one is matched; the weak
+    # one has no free target, so it neither updates nor starts anything.
+    out = tracker.update(one_car(0.0), T0 + 5 * DT_NS, low=one_car(1.5, score=0.1))
+    assert len(out) == 1 and tracker.n_targets == 1
+    assert abs(out.xy_enu_m[0, 0]) < 0.8
+    with pytest.raises(TypeError, match="low must be"):
+        tracker.update(GroundDetections.empty(), T0 + 6 * DT_NS, low=[[0.0, 0.0]])

@@ -20,7 +20,7 @@ from __future__ import annotations
 import logging
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Protocol
 
@@ -199,6 +199,13 @@ class Pipeline:
     # road user (occlusion, a weak detector near its nadir or rim). 0 turns this off (the paper's
     # strict split). Larger recovers more misses, but far detections are poorly localized.
     fallback_range_m: float = 50.0
+    # Detections at or above this score are the regular ones (fused, start tracks); those below
+    # it (down to the detector's own threshold) are fused on their own and can only continue a
+    # confirmed track (the tracker's low-score stage, as in ByteTrack). 0: every detection is
+    # regular (no low-score stage). A gap in a weak, far vehicle's detections then need not end
+    # its track (an ID switch when it is found again), at the price of the odd false alarm
+    # extending a track that already left.
+    high_confidence: float = 0.0
     clock_ns: Callable[[], int] = time.time_ns
 
     def __post_init__(self) -> None:
@@ -226,7 +233,8 @@ class Pipeline:
         """
         stages = {"detect": detect_ms}
         t = time.perf_counter()
-        per_camera = self._localize(results, alignments or {})
+        high, low = self._split_by_confidence(results)
+        per_camera = self._localize(high, alignments or {})
         t_loc = time.perf_counter()
         present = sorted(per_camera)
         regions = self.regions.regions(present)
@@ -234,12 +242,15 @@ class Pipeline:
         if self.fallback_range_m > 0 and per_camera:
             fused = add_fallbacks(fused, per_camera, regions, {c: self.cameras[c].position_enu_m for c in per_camera},
                                   self.fusion, self.fallback_range_m)  # fmt: skip
+        low_fused = self._low_candidates(low, alignments or {}, regions, fused) if low else None
         t_fuse = time.perf_counter()
         capture_ns = min((f.capture_ns for f in frames.values()), default=None)
         tracker_t = self._tracker_time(capture_ns)
         if self._timed is not None:
             self._timed.elapsed_ms = 0.0
-        tracks = self.tracker.update(GroundDetections.from_fused(fused) if len(fused) else GroundDetections.empty(), tracker_t)
+        ground = GroundDetections.from_fused(fused) if len(fused) else GroundDetections.empty()
+        low_ground = GroundDetections.from_fused(low_fused) if low_fused is not None and len(low_fused) else None
+        tracks = self.tracker.update(ground, tracker_t, low=low_ground)
         t_track = time.perf_counter()
         predict_ms = self._timed.elapsed_ms if self._timed is not None else 0.0
         stages.update(localize=_ms(t, t_loc), fuse=_ms(t_loc, t_fuse), track=max(0.0, _ms(t_fuse, t_track) - predict_ms),
@@ -249,6 +260,36 @@ class Pipeline:
         return CycleOutput(vl, tracks, fused, per_camera, dict(results), vl.stages_ms or {}, tracker_t)
 
     # -- stages ----------------------------------------------------------------------------------
+
+    def _split_by_confidence(self, results: Mapping[str, FrameResult]) -> tuple[dict[str, FrameResult], dict[str, FrameResult]]:
+        """Each camera's detections split at ``high_confidence``: (regular, low-score ones)."""
+        if self.high_confidence <= 0.0:
+            return dict(results), {}
+        high, low = {}, {}
+        for cam, res in results.items():
+            if res.detections is None:
+                high[cam] = res
+                continue
+            strong = res.detections.confidence >= self.high_confidence
+            high[cam] = replace(res, detections=res.detections[strong])
+            if not strong.all():
+                low[cam] = replace(res, detections=res.detections[~strong])
+        return high, low
+
+    def _low_candidates(self, low: Mapping[str, FrameResult], alignments: Mapping[str, object | None],
+                        regions: Mapping[str, FloatArray], fused: FusedDetections) -> FusedDetections | None:  # fmt: skip
+        """The low-score detections fused like the regular ones (own regions, no fallback), less
+        those within the fusion gate of a regular object (a weaker duplicate of it)."""
+        per_camera = {c: d for c, d in self._localize(low, alignments).items() if c in regions}
+        if not per_camera:
+            return None
+        cand = fuse(per_camera, {c: regions[c] for c in per_camera}, self.fusion)
+        if len(cand) == 0 or len(fused) == 0:
+            return cand
+        gap = np.linalg.norm(cand.enu_m[:, None, :] - fused.enu_m[None, :, :], axis=-1).min(axis=1)
+        keep = np.nonzero(gap >= self.fusion.gate_m)[0]
+        return FusedDetections(cand.enu_m[keep], cand.cov_enu_m2[keep], np.asarray(cand.class_id)[keep],
+                               np.asarray(cand.confidence)[keep], [cand.sources[i] for i in keep])  # fmt: skip
 
     def _localize(self, results: Mapping[str, FrameResult], alignments: Mapping[str, object | None]) -> dict[str, CameraDetections]:
         out = {}

@@ -303,7 +303,8 @@ class EdgeService:
             if model is not None:
                 cams[cam.id] = model
         d = settings.detector
-        self.detector, self.detector_name = build_detector(d.model_path, confidence=d.confidence_threshold,
+        floor = d.low_confidence_threshold or d.confidence_threshold  # the pipeline splits at confidence_threshold
+        self.detector, self.detector_name = build_detector(d.model_path, confidence=floor,
                                                            nms_iou=d.nms_iou_threshold, num_threads=d.num_threads)  # fmt: skip
         p = settings.predictor
         tracker, self.predictor_name = build_tracker(p.kind, p.model_path, p.num_threads)
@@ -311,7 +312,8 @@ class EdgeService:
                                  FusionSettings(settings.fusion.margin_m, settings.fusion.gate_m),
                                  all_camera_ids=[c.id for c in self.site.cameras],
                                  reset_gap_s=settings.clock.tracker_reset_gap_s, clock_ns=clock_ns,
-                                 fallback_range_m=settings.fusion.fallback_range_m)  # fmt: skip
+                                 fallback_range_m=settings.fusion.fallback_range_m,
+                                 high_confidence=d.confidence_threshold if d.low_confidence_threshold else 0.0)  # fmt: skip
         if self.detector is None:
             for cid in cams:
                 self.workers[cid].problems["detector"] = self.detector_name

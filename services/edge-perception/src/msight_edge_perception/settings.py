@@ -9,7 +9,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from msight_shared.config_errors import load_yaml_model
 from msight_shared.zenoh_config import ZenohSettings
@@ -33,6 +33,10 @@ class DetectorBlock(BaseModel):
     model_path: Path | None = None  # default: the model shipped in msight_edge_perception/models
     # Below this score a box is dropped: higher = fewer false alarms, more misses.
     confidence_threshold: Annotated[float, Field(ge=0.0, le=1.0)] = 0.25  # chosen on twin seed 8 (docs/edge-perception.md)
+    # Boxes from this score up to confidence_threshold only continue confirmed tracks (the
+    # tracker's low-score stage, as in ByteTrack): fewer broken tracks on weak, far vehicles.
+    # 0 = off (boxes below confidence_threshold are dropped).
+    low_confidence_threshold: Annotated[float, Field(ge=0.0, le=1.0)] = 0.0
     nms_iou_threshold: Annotated[float, Field(gt=0.0, le=1.0)] = 0.45
     # onnxruntime threads: 2 uses both cores of the edge box for the one big call per cycle.
     num_threads: Annotated[int, Field(ge=1, le=64)] = 2
@@ -41,6 +45,13 @@ class DetectorBlock(BaseModel):
     # unsynchronised cameras only the last one's detection is left when the set is complete
     # (lower latency); with cameras in lockstep both cost the same.
     mode: Literal["batched", "on_arrival"] = "batched"
+
+    @model_validator(mode="after")
+    def _low_below_regular(self) -> DetectorBlock:
+        if self.low_confidence_threshold and self.low_confidence_threshold >= self.confidence_threshold:
+            raise ValueError(f"low_confidence_threshold ({self.low_confidence_threshold}) must be below "
+                             f"confidence_threshold ({self.confidence_threshold}), or 0 to turn the low-score stage off")  # fmt: skip
+        return self
 
 
 class PredictorBlock(BaseModel):

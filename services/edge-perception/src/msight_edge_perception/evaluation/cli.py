@@ -24,6 +24,9 @@ def _cache_default() -> Path:
     return Path(base) / "msight" / "eval"
 
 
+LOW_CONFIDENCE = 0.0  # the service's default (settings.DetectorBlock.low_confidence_threshold)
+
+
 def _common(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--site", default="state-ellsworth", help="site id (sites/<id>/site.yaml) or a path to a site.yaml")
     parser.add_argument("--seed", type=int, required=True, help="twin render seed (held out from the detector's training seeds)")
@@ -31,6 +34,9 @@ def _common(parser: argparse.ArgumentParser) -> None:
                         help="onnx: the YOLOX model (honest path); truth: ABLATION with the twin's truth boxes + noise")  # fmt: skip
     parser.add_argument("--model", type=Path, default=None, help="detector ONNX (default: the shipped model)")
     parser.add_argument("--confidence", type=float, default=0.25, help="detector operating threshold (applied to cached detections)")
+    parser.add_argument("--low-confidence", type=float, default=LOW_CONFIDENCE,
+                        help="detections from this score up to --confidence only continue confirmed tracks "
+                             "(the tracker's low-score stage); 0: off")  # fmt: skip
     parser.add_argument("--predictor", choices=("transformer", "ctrv", "cv"), default="transformer")
     parser.add_argument("--predictor-model", type=Path, default=None, help="predictor ONNX (default: the shipped model)")
     parser.add_argument("--calibration", choices=("plausible", "auto"), default="plausible",
@@ -67,16 +73,19 @@ def register_phase1(parser: argparse.ArgumentParser) -> None:
 
 
 def _spec(args: argparse.Namespace):  # noqa: ANN202 - EvalSpec
-    from msight_edge_perception.evaluation.run import EvalSpec
+    from msight_edge_perception.evaluation.run import CAPTURE_CONFIDENCE, EvalError, EvalSpec
     from msight_edge_perception.geometry.paths import repo_root
     from msight_shared.site import find_site
 
+    if not 0.0 < args.confidence <= 1.0 or (args.low_confidence and not CAPTURE_CONFIDENCE <= args.low_confidence < args.confidence):
+        raise EvalError(f"need 0 < --confidence <= 1 and --low-confidence 0 (off) or in [{CAPTURE_CONFIDENCE}, --confidence), "
+                        f"got {args.confidence} and {args.low_confidence}")  # fmt: skip
     site_yaml = find_site(args.site, repo_root() / "sites").resolve()
     trips = tuple(t.strip() for t in args.trips.split(",") if t.strip()) if args.trips else None
     return EvalSpec(site_yaml=site_yaml, seed=args.seed, detector=args.detector, model=args.model, predictor=args.predictor,
                     predictor_model=args.predictor_model, calibration=args.calibration, drift_days=args.drift_days,
                     trips=trips, align=not args.no_align, cache_dir=None if args.no_cache else args.cache_dir,
-                    confidence=args.confidence)  # fmt: skip
+                    confidence=args.confidence, low_confidence=args.low_confidence or None)  # fmt: skip
 
 
 def _emit(result: dict, as_json: bool) -> None:

@@ -96,12 +96,18 @@ class ReplayResult:
 
 def replay(cap: Capture, cameras: Sequence[str], detector: str, *, predictor: str = "transformer",
            predictor_model=None, fusion: FusionSettings | None = None, noise: TruthNoise | None = None,
-           confidence: float = 0.25, fallback_range_m: float = 50.0) -> ReplayResult:  # noqa: ANN001  # fmt: skip
+           confidence: float = 0.25, low_confidence: float | None = None,
+           fallback_range_m: float = 50.0) -> ReplayResult:  # noqa: ANN001  # fmt: skip
     """Run the pipeline over every clip of ``cap`` with the cameras of the setup.
 
     ``detector``: ``"truth"`` (ablation) or the model key of ``cap.detections``; ``confidence``: the
-    operating threshold applied to the cached model detections.
+    operating threshold applied to the cached model detections; ``low_confidence`` (below it):
+    the detections down to it feed the tracker's low-score stage (``Pipeline.high_confidence``).
     """
+    if low_confidence is not None and not 0.0 < low_confidence < confidence:
+        raise ValueError(f"low_confidence must be in (0, confidence={confidence}), got {low_confidence}")
+    floor = confidence if low_confidence is None else low_confidence
+    high = 0.0 if low_confidence is None or detector == "truth" else confidence
     site = load_site(cap.config["site_yaml"])
     rois = {c.id: c.roi_enu_m for c in site.cameras}
     models = {c: camera_model(c, cap.geometry[c], rois[c], site.enu, cap.geometry_source[c]) for c in cameras}
@@ -114,7 +120,7 @@ def replay(cap: Capture, cameras: Sequence[str], detector: str, *, predictor: st
     for w_i, window in enumerate(cap.windows):
         tracker, out.predictor = build_tracker(predictor, predictor_model)
         pipe = Pipeline(site.id, site.enu, models, None, tracker, fusion or FusionSettings(), all_camera_ids=list(CAMERAS),
-                        fallback_range_m=fallback_range_m)  # fmt: skip
+                        fallback_range_m=fallback_range_m, high_confidence=high)  # fmt: skip
         lists = []
         for k in range(len(window.times_s)):
             frames, results, aligns = {}, {}, {}
@@ -125,7 +131,7 @@ def replay(cap: Capture, cameras: Sequence[str], detector: str, *, predictor: st
                 if truth_det is not None:
                     dets = truth_det.detections(clip.truth[k], cap.geometry[c].circle, (w_i, CAMERAS.index(c), k))
                 else:
-                    dets = cap.detections[detector][w_i][c][k].with_min_confidence(confidence)
+                    dets = cap.detections[detector][w_i][c][k].with_min_confidence(floor)
                 results[c] = FrameResult(c, dets)
                 aligns[c] = clip.alignment
             res = pipe.step_detections(frames, results, seq, alignments=aligns)

@@ -45,6 +45,7 @@ class EvalSpec:
     cache_dir: Path | None = None
     noise: TruthNoise = TruthNoise()
     confidence: float = 0.25  # detector operating threshold (onnx)
+    low_confidence: float | None = None  # the tracker's low-score stage from here up to ``confidence``
 
 
 def parse_cameras(text: str) -> list[str]:
@@ -81,7 +82,8 @@ def capture_for(spec: EvalSpec) -> tuple[Capture, str]:
 def _detector_label(spec: EvalSpec, key: str) -> str:
     if spec.detector == "truth":
         return "ABLATION: twin truth boxes + noise " + ", ".join(f"{k}={v}" for k, v in describe_noise(spec.noise).items())
-    return f"YOLOX-nano ONNX {key.split('@')[0]}, confidence >= {spec.confidence}"
+    low = f", low-score stage from {spec.low_confidence}" if spec.low_confidence else ""
+    return f"YOLOX-nano ONNX {key.split('@')[0]}, confidence >= {spec.confidence}{low}"
 
 
 def _meta(spec: EvalSpec, cap: Capture, key: str, predictor: str, cameras: list[str]) -> dict:
@@ -98,7 +100,7 @@ def tracking_result(spec: EvalSpec, cameras: list[str], out_dir: Path | None = N
     t0 = time.perf_counter()
     cap, key = capture_for(spec)
     run = replay(cap, cameras, key, predictor=spec.predictor, predictor_model=spec.predictor_model, noise=spec.noise,
-                 confidence=spec.confidence)  # fmt: skip
+                 confidence=spec.confidence, low_confidence=spec.low_confidence)  # fmt: skip
     metrics = score(cap, run)
     result = _meta(spec, cap, key, run.predictor, cameras)
     result.update({k: metrics["overall"][k] for k in TRACKING_KEYS})
@@ -120,7 +122,7 @@ def prediction_result(spec: EvalSpec, out_dir: Path | None = None, baselines: tu
     cap, key = capture_for(spec)
     cams = list(CAMERAS)
     run = replay(cap, cams, key, predictor=spec.predictor, predictor_model=spec.predictor_model, noise=spec.noise,
-                 confidence=spec.confidence)  # fmt: skip
+                 confidence=spec.confidence, low_confidence=spec.low_confidence)  # fmt: skip
     metrics = score(cap, run)
     result = _meta(spec, cap, key, run.predictor, cams)
     result.update(_prediction_view(metrics["overall"], metrics["pooled"]))
@@ -129,7 +131,8 @@ def prediction_result(spec: EvalSpec, out_dir: Path | None = None, baselines: tu
     result["pooled"] = metrics["pooled"]
     result["baselines"] = {}
     for name in baselines:
-        other = score(cap, replay(cap, cams, key, predictor=name, noise=spec.noise, confidence=spec.confidence))
+        other = score(cap, replay(cap, cams, key, predictor=name, noise=spec.noise, confidence=spec.confidence,
+                                   low_confidence=spec.low_confidence))
         result["baselines"][name] = {**_prediction_view(other["overall"], other["pooled"]), "mota": other["overall"]["mota"]}
     result["timing_s"] = {**cap.timing_s, "total_s": time.perf_counter() - t0}
     if out_dir is not None:

@@ -11,6 +11,10 @@ Contract of ``Tracker.update(detections, t_ns)``:
   in this call, plus, when ``report_coasting``, confirmed tracks coasting through a miss (at their
   expected position: on the predicted path, or the Kalman prior). Every track carries a
   prediction of ``n_future`` positions when a predictor is configured.
+* ``low`` (optional): this frame's low-score detections (ByteTrack's second association: a
+  detector's weak boxes are mostly real road users it is unsure of). They can only continue a
+  confirmed target that the regular detections left unmatched, never start one; the unmatched
+  ones are dropped.
 * ``reset()`` forgets every track; track ids come from the ``IdCounter`` passed in, so ids stay
   unique across resets and across tracker instances that share a counter.
 
@@ -82,6 +86,10 @@ class TrackerConfig:
     # beyond the lane spacing (~4 m) the Hungarian step still prefers the nearer pair, but a
     # target whose own detection is missing may take its neighbour's.
     second_gate_m: float = 4.5
+    # Low-score stage (``update(..., low=...)``): max centre distance (m) from a confirmed,
+    # still unmatched target's expected position. Tighter than ``second_gate_m``: a weak box
+    # is more often a false alarm, so only one right where the target should be counts.
+    low_gate_m: float = 2.5
     # Detections a target needs before its predicted path replaces the Kalman prior in the
     # association: a path extrapolated from 2-3 noisy points is worse than the filter.
     min_hits_predictor: int = 4
@@ -203,10 +211,12 @@ class Tracker:
         """(T,) how many positions each target has in its history (capped at ``HISTORY_LEN``)."""
         return (self._tg.hist_t > _OLD_S / 2).sum(axis=1)
 
-    def update(self, detections: GroundDetections, t_ns: int) -> TrackSet:
+    def update(self, detections: GroundDetections, t_ns: int, low: GroundDetections | None = None) -> TrackSet:
         """Advance to ``t_ns`` with this frame's detections (possibly none); see the contract."""
         if not isinstance(detections, GroundDetections):
             raise TypeError(f"detections must be GroundDetections, got {type(detections).__name__}")
+        if low is not None and not isinstance(low, GroundDetections):
+            raise TypeError(f"low must be GroundDetections or None, got {type(low).__name__}")
         if self._t_ns is not None and t_ns <= self._t_ns:
             raise ValueError(f"t_ns must increase: got {t_ns} after {self._t_ns}")
         if self._t0_ns is None:
@@ -219,6 +229,12 @@ class Tracker:
         expected = self._expected_xy(t_s)
         det_fp = detections.footprints()
         matches, unmatched_dets = self._associate(det_fp, expected)
+        if low is not None and len(low):
+            low_matches = self._associate_low(low.footprints(), expected, matches[:, 1])
+            low_matches[:, 0] += len(detections)  # rows of the concatenation below
+            detections = GroundDetections.concatenate([detections, low])
+            det_fp = detections.footprints()
+            matches = np.vstack([matches, low_matches])
         matched = np.zeros(len(tg), dtype=bool)
         matched[matches[:, 1]] = True
         self._update_matched(matches, det_fp, detections)
@@ -280,6 +296,18 @@ class Tracker:
                 matches = np.vstack([matches, np.column_stack([u_det[m2[:, 0]], u_trk[m2[:, 1]]])])
             u_det = u_det[u_det2]
         return matches.astype(np.int64).reshape(-1, 2), u_det
+
+    def _associate_low(self, low_fp: FloatArray, expected: FloatArray, taken: NDArray[np.int64]) -> NDArray[np.int64]:
+        """Stage 3: low-score detections to the confirmed targets stages 1-2 left unmatched, on
+        centre distance within ``low_gate_m``. Returns (M, 2) [low row, target row]."""
+        free = np.ones(len(self._tg), dtype=bool)
+        free[taken] = False
+        cand = np.nonzero(free & self._tg.confirmed)[0]
+        if len(cand) == 0:
+            return np.zeros((0, 2), np.int64)
+        dist = np.linalg.norm(low_fp[:, None, 0:2] - expected[None, cand, :], axis=-1)
+        m, _, _ = associate_distance(dist, self.config.low_gate_m)
+        return np.column_stack([m[:, 0], cand[m[:, 1]]]).astype(np.int64).reshape(-1, 2)
 
     def _update_matched(self, matches: NDArray[np.int64], det_fp: FloatArray, dets: GroundDetections) -> None:
         if len(matches) == 0:
