@@ -130,8 +130,8 @@ def test_weak_detections_continue_tracks_but_start_none() -> None:
     pipe = Pipeline("state-ellsworth", ENU, models, det, tracker, all_camera_ids=list(QUARTERS), high_confidence=0.25)
     base = 1_700_000_000 * S
     ids = []
-    for k in range(12):
-        det.score = 0.9 if k < 5 else 0.15  # the detector grows unsure for 7 cycles (> 3 misses)
+    for k in range(11):
+        det.score = 0.9 if k < 5 else 0.15  # the detector grows unsure for 6 cycles (> 3 misses)
         world["now"] = _ring(k * 0.4)
         out = pipe.step(_frames(models, base + int(k * 0.4 * S)), seq=k)
         ids.append({o.track_id for o in out.vehicle_list.objects})

@@ -202,6 +202,21 @@ def test_low_score_detections_keep_a_confirmed_track_and_never_start_one():
     assert len(out) == 0 and tracker.n_targets == 0
 
 
+def test_low_score_detections_carry_a_track_for_low_max_run_cycles_only():
+    tracker = Tracker(TrackerConfig(association="kalman", min_hits=2, low_max_run=2))
+    (tid,) = drive_east(tracker, 5).track_id
+    misses = []
+    for k in range(5, 9):
+        out = tracker.update(GroundDetections.empty(), T0 + k * DT_NS, low=one_car(-20.0 + 4.0 * k, score=0.1))
+        misses.append(int(out.misses[0]) if len(out) else None)
+    assert misses == [0, 0, 1, 2], "two cycles on weak boxes, then coasting"
+    # A regular detection again: the run starts over.
+    out = tracker.update(one_car(-20.0 + 4.0 * 9), T0 + 9 * DT_NS)
+    assert list(out.track_id) == [tid]
+    out = tracker.update(GroundDetections.empty(), T0 + 10 * DT_NS, low=one_car(-20.0 + 4.0 * 10, score=0.1))
+    assert list(out.track_id) == [tid] and out.misses[0] == 0
+
+
 def test_low_score_stage_leaves_regular_matches_alone():
     tracker = Tracker(TrackerConfig(association="kalman", min_hits=1))
     drive_east(tracker, 5)

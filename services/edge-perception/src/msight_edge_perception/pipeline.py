@@ -199,6 +199,10 @@ class Pipeline:
     # road user (occlusion, a weak detector near its nadir or rim). 0 turns this off (the paper's
     # strict split). Larger recovers more misses, but far detections are poorly localized.
     fallback_range_m: float = 50.0
+    # ... when no fused object (or earlier fallback) is within this distance of it (m). Wider
+    # suppresses more doubles of a vehicle the owner did see (poorly localized far views of it),
+    # but a neighbour in the next lane (4-5 m) then hides a vehicle the owner missed.
+    fallback_clear_m: float = 5.0
     # Detections at or above this score are the regular ones (fused, start tracks); those below
     # it (down to the detector's own threshold) are fused on their own and can only continue a
     # confirmed track (the tracker's low-score stage, as in ByteTrack). 0: every detection is
@@ -241,7 +245,7 @@ class Pipeline:
         fused = fuse(per_camera, regions, self.fusion) if per_camera else _no_fused()
         if self.fallback_range_m > 0 and per_camera:
             fused = add_fallbacks(fused, per_camera, regions, {c: self.cameras[c].position_enu_m for c in per_camera},
-                                  self.fusion, self.fallback_range_m)  # fmt: skip
+                                  self.fusion, self.fallback_range_m, self.fallback_clear_m)  # fmt: skip
         low_fused = self._low_candidates(low, alignments or {}, regions, fused) if low else None
         t_fuse = time.perf_counter()
         capture_ns = min((f.capture_ns for f in frames.values()), default=None)
@@ -373,9 +377,10 @@ def dedup_ground(dets: CameraDetections, vehicle_m: float, vru_m: float, vru_cla
 
 
 def add_fallbacks(fused: FusedDetections, per_camera: Mapping[str, CameraDetections], regions: Mapping[str, FloatArray],
-                  positions: Mapping[str, FloatArray], settings: FusionSettings, range_m: float) -> FusedDetections:  # fmt: skip
-    """Detections outside their camera's region + band, within ``range_m`` of the camera and farther
-    than twice the gate from every fused object (and from each other), appended as objects."""
+                  positions: Mapping[str, FloatArray], settings: FusionSettings, range_m: float,
+                  clear_m: float) -> FusedDetections:  # fmt: skip
+    """Detections outside their camera's region + band, within ``range_m`` of the camera and at
+    least ``clear_m`` from every fused object (and from each other), appended as objects."""
     from msight_edge_perception.geometry.fusion import distance_to_polygon, points_in_polygon
 
     cand = []
@@ -395,7 +400,7 @@ def add_fallbacks(fused: FusedDetections, per_camera: Mapping[str, CameraDetecti
     add_xy, add_cov, add_cls, add_conf, add_src = [], [], [], [], []
     for conf, cam, i in sorted(cand, reverse=True):
         p = per_camera[cam].enu_m[i]
-        if any(np.hypot(*(p - q)) < 2.0 * settings.gate_m for q in kept_xy):
+        if any(np.hypot(*(p - q)) < clear_m for q in kept_xy):
             continue
         kept_xy.append(p)
         add_xy.append(p)

@@ -32,11 +32,12 @@ class DetectorBlock(BaseModel):
     model_config = ConfigDict(extra="forbid")
     model_path: Path | None = None  # default: the model shipped in msight_edge_perception/models
     # Below this score a box is dropped: higher = fewer false alarms, more misses.
-    confidence_threshold: Annotated[float, Field(ge=0.0, le=1.0)] = 0.25  # chosen on twin seed 8 (docs/edge-perception.md)
+    # Both chosen together on twin seeds 8 and 9 (docs/edge-perception.md), seed 7 held out.
+    confidence_threshold: Annotated[float, Field(ge=0.0, le=1.0)] = 0.3
     # Boxes from this score up to confidence_threshold only continue confirmed tracks (the
     # tracker's low-score stage, as in ByteTrack): fewer broken tracks on weak, far vehicles.
     # 0 = off (boxes below confidence_threshold are dropped).
-    low_confidence_threshold: Annotated[float, Field(ge=0.0, le=1.0)] = 0.0
+    low_confidence_threshold: Annotated[float, Field(ge=0.0, le=1.0)] = 0.05
     nms_iou_threshold: Annotated[float, Field(gt=0.0, le=1.0)] = 0.45
     # onnxruntime threads: 2 uses both cores of the edge box for the one big call per cycle.
     num_threads: Annotated[int, Field(ge=1, le=64)] = 2

@@ -18,13 +18,17 @@ import os
 import sys
 from pathlib import Path
 
+from msight_edge_perception.settings import DetectorBlock
+
 
 def _cache_default() -> Path:
     base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
     return Path(base) / "msight" / "eval"
 
 
-LOW_CONFIDENCE = 0.0  # the service's default (settings.DetectorBlock.low_confidence_threshold)
+# The service's defaults, so the evaluation measures what runs.
+CONFIDENCE = DetectorBlock.model_fields["confidence_threshold"].default
+LOW_CONFIDENCE = DetectorBlock.model_fields["low_confidence_threshold"].default
 
 
 def _common(parser: argparse.ArgumentParser) -> None:
@@ -33,7 +37,8 @@ def _common(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--detector", choices=("onnx", "truth"), default="onnx",
                         help="onnx: the YOLOX model (honest path); truth: ABLATION with the twin's truth boxes + noise")  # fmt: skip
     parser.add_argument("--model", type=Path, default=None, help="detector ONNX (default: the shipped model)")
-    parser.add_argument("--confidence", type=float, default=0.25, help="detector operating threshold (applied to cached detections)")
+    parser.add_argument("--confidence", type=float, default=CONFIDENCE,
+                        help="detector operating threshold (applied to cached detections)")  # fmt: skip
     parser.add_argument("--low-confidence", type=float, default=LOW_CONFIDENCE,
                         help="detections from this score up to --confidence only continue confirmed tracks "
                              "(the tracker's low-score stage); 0: off")  # fmt: skip

@@ -96,7 +96,7 @@ class ReplayResult:
 
 def replay(cap: Capture, cameras: Sequence[str], detector: str, *, predictor: str = "transformer",
            predictor_model=None, fusion: FusionSettings | None = None, noise: TruthNoise | None = None,
-           confidence: float = 0.25, low_confidence: float | None = None,
+           confidence: float = 0.3, low_confidence: float | None = None,
            fallback_range_m: float = 50.0) -> ReplayResult:  # noqa: ANN001  # fmt: skip
     """Run the pipeline over every clip of ``cap`` with the cameras of the setup.
 

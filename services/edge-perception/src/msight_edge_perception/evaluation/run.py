@@ -44,7 +44,7 @@ class EvalSpec:
     pre_roll_s: float = 4.0
     cache_dir: Path | None = None
     noise: TruthNoise = TruthNoise()
-    confidence: float = 0.25  # detector operating threshold (onnx)
+    confidence: float = 0.3  # detector operating threshold (onnx); the CLI passes the service's defaults
     low_confidence: float | None = None  # the tracker's low-score stage from here up to ``confidence``
 
 

@@ -13,8 +13,8 @@ Contract of ``Tracker.update(detections, t_ns)``:
   prediction of ``n_future`` positions when a predictor is configured.
 * ``low`` (optional): this frame's low-score detections (ByteTrack's second association: a
   detector's weak boxes are mostly real road users it is unsure of). They can only continue a
-  confirmed target that the regular detections left unmatched, never start one; the unmatched
-  ones are dropped.
+  confirmed target that the regular detections left unmatched, never start one, and carry it
+  for at most ``low_max_run`` consecutive calls; the unmatched ones are dropped.
 * ``reset()`` forgets every track; track ids come from the ``IdCounter`` passed in, so ids stay
   unique across resets and across tracker instances that share a counter.
 
@@ -89,7 +89,12 @@ class TrackerConfig:
     # Low-score stage (``update(..., low=...)``): max centre distance (m) from a confirmed,
     # still unmatched target's expected position. Tighter than ``second_gate_m``: a weak box
     # is more often a false alarm, so only one right where the target should be counts.
-    low_gate_m: float = 2.5
+    # Twin MOTA, seeds 8 + 9, thresholds 0.3 / 0.05: 0.947 at 2.5 m, 0.950 at 3.5 m.
+    low_gate_m: float = 3.5
+    # Consecutive cycles a target may be carried by low-score detections alone; then it must be
+    # seen by a regular one again (or coast and die). Stops a track that left from being held
+    # by a steady weak false alarm (a lamp head, a rim reflection) near where it was. 0: no limit.
+    low_max_run: int = 6  # 2.4 s at 2.5 Hz
     # Detections a target needs before its predicted path replaces the Kalman prior in the
     # association: a path extrapolated from 2-3 noisy points is worse than the filter.
     min_hits_predictor: int = 4
@@ -103,6 +108,8 @@ class TrackerConfig:
     def __post_init__(self) -> None:
         if self.association not in ("predictor", "kalman"):
             raise ValueError(f"association must be 'predictor' or 'kalman', got {self.association!r}")
+        if self.low_max_run < 0 or self.low_gate_m <= 0:
+            raise ValueError("low_max_run must be >= 0 and low_gate_m > 0")
         if self.max_misses < 1 or self.tentative_max_misses < 1 or self.min_hits < 1:
             raise ValueError("max_misses, tentative_max_misses and min_hits must be >= 1")
         if not 0.0 <= self.iou_min < 1.0:
@@ -135,13 +142,14 @@ class _Targets:
     pred_t: FloatArray
     pred_mean: FloatArray
     pred_var: FloatArray
+    low_run: NDArray[np.int64]  # consecutive cycles continued by low-score detections only
 
     @classmethod
     def empty(cls, n_future: int) -> _Targets:
         return cls(np.zeros(0, np.int64), np.zeros((0, 8)), np.zeros((0, 8, 8)), np.zeros(0, np.int64),
                    np.zeros(0, np.int64), np.zeros(0, bool), np.zeros((0, len(CLASSES))), np.zeros(0),
                    np.zeros((0, HISTORY_LEN)), np.zeros((0, HISTORY_LEN, 2)), np.zeros(0),
-                   np.zeros((0, n_future, 2)), np.zeros((0, n_future, 2)))  # fmt: skip
+                   np.zeros((0, n_future, 2)), np.zeros((0, n_future, 2)), np.zeros(0, np.int64))  # fmt: skip
 
     def __len__(self) -> int:
         return len(self.ids)
@@ -229,8 +237,10 @@ class Tracker:
         expected = self._expected_xy(t_s)
         det_fp = detections.footprints()
         matches, unmatched_dets = self._associate(det_fp, expected)
+        tg.low_run[matches[:, 1]] = 0
         if low is not None and len(low):
             low_matches = self._associate_low(low.footprints(), expected, matches[:, 1])
+            tg.low_run[low_matches[:, 1]] += 1
             low_matches[:, 0] += len(detections)  # rows of the concatenation below
             detections = GroundDetections.concatenate([detections, low])
             det_fp = detections.footprints()
@@ -302,6 +312,8 @@ class Tracker:
         centre distance within ``low_gate_m``. Returns (M, 2) [low row, target row]."""
         free = np.ones(len(self._tg), dtype=bool)
         free[taken] = False
+        if self.config.low_max_run > 0:
+            free &= self._tg.low_run < self.config.low_max_run
         cand = np.nonzero(free & self._tg.confirmed)[0]
         if len(cand) == 0:
             return np.zeros((0, 2), np.int64)
@@ -337,7 +349,7 @@ class Tracker:
         k = self._n_future
         return _Targets(np.array([self._ids() for _ in range(n)], dtype=np.int64), x, p, np.ones(n, np.int64),
                         np.zeros(n, np.int64), np.full(n, self.config.min_hits <= 1), votes, yaw, hist_t, hist_xy,
-                        np.full(n, np.nan), np.zeros((n, k, 2)), np.zeros((n, k, 2)))  # fmt: skip
+                        np.full(n, np.nan), np.zeros((n, k, 2)), np.zeros((n, k, 2)), np.zeros(n, np.int64))  # fmt: skip
 
     def past_positions(self, t_s: float, n_past: int, dt_s: float) -> FloatArray:
         """Every target's last ``n_past`` positions ``dt_s`` apart ending at ``t_s``: (T, n_past, 2).

@@ -1,0 +1,59 @@
+"""Tracking settings over several twin seeds: how the operating thresholds were chosen.
+
+Each seed's capture (render + detection, ~3 min on 2 cores) is cached like ``msight eval
+tracking`` caches it; then every setting is only a replay (~20 s). A setting is
+``confidence:low_confidence:low_gate_m:low_max_run:fallback_clear_m`` (low_confidence 0: the
+low-score stage off). Prints one JSON line per seed and setting, then the mean over seeds.
+
+    .venv/bin/python bench/sweep_tracking.py --seeds 8,9 0.25:0:2.5:0:5 0.3:0.05:3.5:6:5
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import json
+import statistics
+from pathlib import Path
+
+import msight_edge_perception.evaluation.replay as replay_mod
+import msight_edge_perception.pipeline as pipeline_mod
+from msight_edge_perception.evaluation.capture import CAMERAS
+from msight_edge_perception.evaluation.cli import _cache_default
+from msight_edge_perception.evaluation.run import EvalSpec, capture_for
+from msight_edge_perception.tracking.tracker import TrackerConfig
+
+KEYS = ("mota", "fn_rate", "fp_rate", "id_switches", "lat_error_m", "longest_track_pct", "fde_lat_m", "fde_lon_m")
+SITE = Path(__file__).resolve().parents[1] / "sites" / "state-ellsworth" / "site.yaml"
+
+
+def run_setting(cap, key: str, setting: str) -> dict:  # noqa: ANN001
+    conf, low, gate, run, clear = (float(x) for x in setting.split(":"))
+    # The replay builds its tracker and pipeline itself: give them this setting's values.
+    pipeline_mod.TrackerConfig = functools.partial(TrackerConfig, low_gate_m=gate, low_max_run=int(run))
+    replay_mod.Pipeline = functools.partial(pipeline_mod.Pipeline, fallback_clear_m=clear)
+    result = replay_mod.replay(cap, list(CAMERAS), key, confidence=conf, low_confidence=low or None)
+    overall = replay_mod.score(cap, result)["overall"]
+    return {k: round(float(overall[k]), 4) for k in KEYS}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", required=True, help="comma-separated twin seeds")
+    parser.add_argument("--cache-dir", type=Path, default=_cache_default())
+    parser.add_argument("settings", nargs="+")
+    args = parser.parse_args()
+    rows: dict[str, list[dict]] = {s: [] for s in args.settings}
+    for seed in (int(s) for s in args.seeds.split(",")):
+        cap, key = capture_for(EvalSpec(site_yaml=SITE, seed=seed, cache_dir=args.cache_dir))
+        for setting in args.settings:
+            row = run_setting(cap, key, setting)
+            rows[setting].append(row)
+            print(json.dumps({"seed": seed, "setting": setting, **row}), flush=True)
+    for setting, per_seed in rows.items():
+        mean = {k: round(statistics.fmean(r[k] for r in per_seed), 4) for k in KEYS}
+        print(json.dumps({"seeds": args.seeds, "setting": setting, "mean": mean}))
+
+
+if __name__ == "__main__":
+    main()
