@@ -210,6 +210,10 @@ class Pipeline:
     # its track (an ID switch when it is found again), at the price of the odd false alarm
     # extending a track that already left.
     high_confidence: float = 0.0
+    # Low-score detections farther than this from every confirmed track (at its last position)
+    # are dropped before fusion: they cannot match (the tracker's low_gate_m plus a fast road
+    # user's move in one cycle, 20 m/s * 0.4 s), and a real frame has many weak boxes.
+    low_reach_m: float = 12.0
     clock_ns: Callable[[], int] = time.time_ns
 
     def __post_init__(self) -> None:
@@ -282,9 +286,25 @@ class Pipeline:
 
     def _low_candidates(self, low: Mapping[str, FrameResult], alignments: Mapping[str, object | None],
                         regions: Mapping[str, FloatArray], fused: FusedDetections) -> FusedDetections | None:  # fmt: skip
-        """The low-score detections fused like the regular ones (own regions, no fallback), less
-        those within the fusion gate of a regular object (a weaker duplicate of it)."""
-        per_camera = {c: d for c, d in self._localize(low, alignments).items() if c in regions}
+        """The weak boxes near a confirmed track, fused like the regular ones (own regions, no
+        fallback), less those within the fusion gate of a regular object (a weaker duplicate of it).
+        (A cheaper greedy merge instead of ``fuse`` scored 0.005 MOTA lower on seeds 7-9.)"""
+        anchors = self.tracker.confirmed_xy()
+        if len(anchors) == 0:
+            return None
+        per_camera = {}
+        for cam, res in low.items():
+            if res.detections is None or cam not in self.cameras or cam not in regions:
+                continue
+            dets = localize_detections(self.cameras[cam].localizer, res.detections, alignments.get(cam))
+            if len(dets) == 0:
+                continue
+            near = np.linalg.norm(dets.enu_m[:, None, :] - anchors[None, :, :], axis=-1).min(axis=1) <= self.low_reach_m
+            keep = np.nonzero(near & dets.valid_mask())[0]
+            if len(keep):
+                sub = CameraDetections(dets.enu_m[keep], dets.cov_enu_m2[keep], np.asarray(dets.class_id)[keep],
+                                       dets.confidence[keep])  # fmt: skip
+                per_camera[cam] = dedup_ground(sub, self.dedup_vehicle_m, self.dedup_vru_m)
         if not per_camera:
             return None
         cand = fuse(per_camera, {c: regions[c] for c in per_camera}, self.fusion)

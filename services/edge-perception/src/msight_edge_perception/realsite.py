@@ -32,7 +32,12 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, required=True, help="output folder (tracks.png, vehicle_lists.jsonl, summary.json)")
     parser.add_argument("--rate", type=float, default=2.5, help="cycles per second")
     parser.add_argument("--max-skew", type=float, default=0.25, help="largest capture-time gap between cameras of a cycle (s)")
-    parser.add_argument("--confidence", type=float, default=0.3, help="detector operating threshold")
+    from msight_edge_perception.settings import DetectorBlock
+
+    defaults = DetectorBlock()  # the service's thresholds
+    parser.add_argument("--confidence", type=float, default=defaults.confidence_threshold, help="detector operating threshold")
+    parser.add_argument("--low-confidence", type=float, default=defaults.low_confidence_threshold,
+                        help="weak boxes from here up to --confidence only continue tracks (0: off)")  # fmt: skip
     parser.add_argument("--no-align", action="store_true")
     parser.add_argument("--data-root", type=Path, default=None, help="real-site folder (default ../shared/real-site)")
     parser.add_argument("--json", action="store_true", help="print the summary as one JSON line")
@@ -99,7 +104,8 @@ def run_realsite(args: argparse.Namespace) -> dict:
 
     site = resolve_site(args.site)
     data_root = args.data_root or default_data_root(site)
-    detector, det_name = build_detector(args.model, confidence=args.confidence)
+    low = args.low_confidence if 0.0 < args.low_confidence < args.confidence else 0.0
+    detector, det_name = build_detector(args.model, confidence=low or args.confidence)
     if detector is None:
         raise FileNotFoundError(det_name)
     models, calibs, missing = {}, {}, {}
@@ -134,7 +140,8 @@ def run_realsite(args: argparse.Namespace) -> dict:
             align_report[cam_id] = st.model_dump(mode="json")
             alignments[cam_id] = ba.current() if st.converged else None
     tracker, pred_name = build_tracker()
-    pipe = Pipeline(site.id, site.enu, models, detector, tracker, FusionSettings(), all_camera_ids=[c.id for c in site.cameras])
+    pipe = Pipeline(site.id, site.enu, models, detector, tracker, FusionSettings(), all_camera_ids=[c.id for c in site.cameras],
+                    high_confidence=args.confidence if low else 0.0)  # fmt: skip
     args.out.mkdir(parents=True, exist_ok=True)
     per_cam = {c: [] for c in frames}
     tracks: dict[int, list[tuple[float, float]]] = {}

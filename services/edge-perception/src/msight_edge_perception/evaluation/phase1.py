@@ -50,6 +50,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--threads", type=int, default=2, help="detector onnxruntime threads")
     parser.add_argument("--mode", action="append", choices=("batched", "on_arrival"), default=None,
                         help="detector mode (repeat to compare; default batched)")  # fmt: skip
+    parser.add_argument("--low-confidence", type=float, action="append", default=None,
+                        help="detector.low_confidence_threshold (repeat to compare; 0: off; default: the service's)")  # fmt: skip
     parser.add_argument("--frames", choices=("twin", "real"), default="twin",
                         help="twin: a rendered clip (cameras nearly in lockstep); real: ../shared/real-site (real camera phases)")  # fmt: skip
     parser.add_argument("--work-dir", type=Path, default=None, help="keep the clip and configs here (default: a temp dir)")
@@ -100,9 +102,12 @@ def prepare(args: argparse.Namespace, work: Path) -> Path:
     return write_twin_site(site_yaml, clip, work / "site", args.seed)
 
 
-def _config(work: Path, site_path: Path, model: Path, endpoint: str, threads: int, mode: str = "batched") -> Path:
+def _config(work: Path, site_path: Path, model: Path, endpoint: str, threads: int, mode: str = "batched",
+            low: float | None = None) -> Path:  # fmt: skip
     doc = {"site": str(site_path), "zenoh": {"mode": "client", "connect": [endpoint]},
            "detector": {"model_path": str(model), "num_threads": threads, "mode": mode}}  # fmt: skip
+    if low is not None:
+        doc["detector"]["low_confidence_threshold"] = low
     path = work / "edge-perception.yaml"
     path.write_text(yaml.safe_dump(doc), encoding="utf-8")
     return path
@@ -204,14 +209,16 @@ def run_phase1(args: argparse.Namespace) -> dict:
         load_before = os.getloadavg()
         site_path = prepare(args, work)
         models = [detector_model(m, work) for m in (args.model or [None])]
-        variants = [(m, f"{label}, {mode}", mode) for m, label in models for mode in (args.mode or ["batched"])]
+        lows = args.low_confidence or [None]
+        variants = [(m, f"{label}, {mode}" + ("" if low is None else f", low {low}"), mode, low)
+                    for m, label in models for mode in (args.mode or ["batched"]) for low in lows]  # fmt: skip
         endpoint = f"tcp/127.0.0.1:{free_port()}"
-        runs: dict[str, list[dict]] = {label: [] for _, label, _ in variants}
+        runs: dict[str, list[dict]] = {label: [] for _, label, _, _ in variants}
         with open_session(ZenohSettings(mode="router", listen=[endpoint])):
             time.sleep(0.5)
             for i in range(args.runs):
-                for j, (model, label, mode) in enumerate(variants):
-                    config = _config(work, site_path, model, endpoint, args.threads, mode)
+                for j, (model, label, mode, low) in enumerate(variants):
+                    config = _config(work, site_path, model, endpoint, args.threads, mode, low)
                     runs[label].append(one_run(config, endpoint, args.seconds, args.warmup_lists, work / f"service-{i}-{j}.log"))
         track = tracker_50_objects()
         result = {

@@ -215,6 +215,11 @@ class Tracker:
         ``past_positions``)."""
         return self._tg.x[:, 0:2].copy()
 
+    def confirmed_xy(self) -> FloatArray:
+        """(C, 2) filtered positions of the confirmed targets: the only ones low-score detections
+        can continue (callers use it to skip weak boxes far from every one)."""
+        return self._tg.x[self._tg.confirmed, 0:2].copy()
+
     def n_positions(self) -> NDArray[np.int64]:
         """(T,) how many positions each target has in its history (capped at ``HISTORY_LEN``)."""
         return (self._tg.hist_t > _OLD_S / 2).sum(axis=1)
