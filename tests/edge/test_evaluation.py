@@ -106,6 +106,8 @@ def test_markdown_and_figure(short_capture, tmp_path: Path) -> None:  # noqa: AN
         (["eval", "tracking", "--seed", "1", "--cameras", "NE,XX", "--detector", "truth"], "--cameras"),
         (["eval", "tracking", "--seed", "1", "--model", "/nonexistent.onnx"], "no detector model"),
         (["eval", "prediction", "--seed", "1", "--detector", "truth", "--baselines", "lstm"], "--baselines"),
+        (["eval", "tracking", "--seed", "1", "--low-confidence", "0.5"], "--low-confidence"),
+        (["eval", "tracking", "--seed", "1", "--low-confidence", "0.01"], "--low-confidence"),
     ],
 )
 def test_eval_commands_refuse_bad_input_in_one_line(argv: list[str], message: str) -> None:

@@ -169,12 +169,17 @@ def test_service_publishes_lists_reports_faults_and_stops_cleanly(service_setup,
         assert time.monotonic() - t0 < 5.0, "SIGTERM must stop the service within 5 s"
 
 
-def test_bad_config_is_one_line_and_exit_2(tmp_path: Path) -> None:
+@pytest.mark.parametrize(
+    ("bad", "field"),
+    [({"cycle_hz": -1}, "cycle_hz"),
+     ({"detector": {"confidence_threshold": 0.2, "low_confidence_threshold": 0.3}}, "low_confidence_threshold")],
+)
+def test_bad_config_is_one_line_and_exit_2(tmp_path: Path, bad: dict, field: str) -> None:
     path = tmp_path / "bad.yaml"
-    path.write_text(yaml.safe_dump({"site": str(SITE_YAML), "cycle_hz": -1}), encoding="utf-8")
+    path.write_text(yaml.safe_dump({"site": str(SITE_YAML), **bad}), encoding="utf-8")
     proc = subprocess.run([str(EXE), "--config", str(path)], capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2
-    assert "cycle_hz" in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+    assert field in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
 
 
 def test_healthcheck_fails_when_no_instance_runs(tmp_path: Path, zenoh_router: str) -> None:
