@@ -157,7 +157,8 @@ def run_realsite(args: argparse.Namespace) -> dict:
             out = pipe.step(fs, seq, alignments)
             jl.write(out.vehicle_list.to_wire() + b"\n")
             for cam, res in out.detections.items():
-                per_cam[cam].append(0 if res.detections is None else len(res.detections))
+                # boxes at the regular threshold (the weak ones below it only continue tracks)
+                per_cam[cam].append(0 if res.detections is None else int((res.detections.confidence >= args.confidence).sum()))
             for o in out.vehicle_list.objects:
                 tracks.setdefault(o.track_id, []).append((o.x_m, o.y_m))
             for k, v in out.stages_ms.items():
