@@ -361,6 +361,17 @@ class Pipeline:
                            stages_ms={k: round(v, 3) for k, v in stages.items()})  # fmt: skip
 
 
+def confidence_split(confidence: float, low_confidence: float) -> tuple[float, float]:
+    """(the detector's own threshold, ``Pipeline.high_confidence``) for a regular threshold and
+    the low-score stage's (0: off): the detector passes boxes down to the low one and the
+    pipeline splits them at the regular one."""
+    if not low_confidence:
+        return confidence, 0.0
+    if not 0.0 < low_confidence < confidence:
+        raise ValueError(f"the low-score threshold ({low_confidence}) must be below the regular one ({confidence}), or 0 (off)")
+    return low_confidence, confidence
+
+
 def localize_detections(localizer: CameraLocalizer, dets: Detections, alignment: object | None) -> CameraDetections:
     """A camera's boxes -> ground points (box centre = bottom-face centre, the paper's convention)."""
     if len(dets) == 0:

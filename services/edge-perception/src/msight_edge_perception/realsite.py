@@ -32,11 +32,10 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, required=True, help="output folder (tracks.png, vehicle_lists.jsonl, summary.json)")
     parser.add_argument("--rate", type=float, default=2.5, help="cycles per second")
     parser.add_argument("--max-skew", type=float, default=0.25, help="largest capture-time gap between cameras of a cycle (s)")
-    from msight_edge_perception.settings import DetectorBlock
+    from msight_edge_perception.settings import CONFIDENCE_THRESHOLD, LOW_CONFIDENCE_THRESHOLD
 
-    defaults = DetectorBlock()  # the service's thresholds
-    parser.add_argument("--confidence", type=float, default=defaults.confidence_threshold, help="detector operating threshold")
-    parser.add_argument("--low-confidence", type=float, default=defaults.low_confidence_threshold,
+    parser.add_argument("--confidence", type=float, default=CONFIDENCE_THRESHOLD, help="detector operating threshold")
+    parser.add_argument("--low-confidence", type=float, default=LOW_CONFIDENCE_THRESHOLD,
                         help="weak boxes from here up to --confidence only continue tracks (0: off)")  # fmt: skip
     parser.add_argument("--no-align", action="store_true")
     parser.add_argument("--data-root", type=Path, default=None, help="real-site folder (default ../shared/real-site)")
@@ -97,15 +96,15 @@ def _read(path: Path) -> np.ndarray | None:
 def run_realsite(args: argparse.Namespace) -> dict:
     from msight_edge_perception.geometry.fusion import FusionSettings
     from msight_edge_perception.geometry.paths import resolve_site
-    from msight_edge_perception.pipeline import Pipeline, build_detector, build_tracker, camera_model
+    from msight_edge_perception.pipeline import Pipeline, build_detector, build_tracker, camera_model, confidence_split
     from msight_edge_perception.service import build_aligner, default_data_root, resolve_calibration
     from msight_edge_perception.sources import Frame
     from msight_shared.camera import load_calibration
 
     site = resolve_site(args.site)
     data_root = args.data_root or default_data_root(site)
-    low = args.low_confidence if 0.0 < args.low_confidence < args.confidence else 0.0
-    detector, det_name = build_detector(args.model, confidence=low or args.confidence)
+    floor, high = confidence_split(args.confidence, args.low_confidence)
+    detector, det_name = build_detector(args.model, confidence=floor)
     if detector is None:
         raise FileNotFoundError(det_name)
     models, calibs, missing = {}, {}, {}
@@ -141,7 +140,7 @@ def run_realsite(args: argparse.Namespace) -> dict:
             alignments[cam_id] = ba.current() if st.converged else None
     tracker, pred_name = build_tracker()
     pipe = Pipeline(site.id, site.enu, models, detector, tracker, FusionSettings(), all_camera_ids=[c.id for c in site.cameras],
-                    high_confidence=args.confidence if low else 0.0)  # fmt: skip
+                    high_confidence=high)  # fmt: skip
     args.out.mkdir(parents=True, exist_ok=True)
     per_cam = {c: [] for c in frames}
     tracks: dict[int, list[tuple[float, float]]] = {}

@@ -35,6 +35,7 @@ from msight_edge_perception.pipeline import (
     build_detector,
     build_tracker,
     camera_model,
+    confidence_split,
 )
 from msight_edge_perception.settings import EdgeSettings
 from msight_edge_perception.sources import ClockGuard, FolderSource, Frame, Source, SourceCounters, open_source
@@ -303,7 +304,7 @@ class EdgeService:
             if model is not None:
                 cams[cam.id] = model
         d = settings.detector
-        floor = d.low_confidence_threshold or d.confidence_threshold  # the pipeline splits at confidence_threshold
+        floor, high = confidence_split(d.confidence_threshold, d.low_confidence_threshold)
         self.detector, self.detector_name = build_detector(d.model_path, confidence=floor,
                                                            nms_iou=d.nms_iou_threshold, num_threads=d.num_threads)  # fmt: skip
         p = settings.predictor
@@ -313,7 +314,7 @@ class EdgeService:
                                  all_camera_ids=[c.id for c in self.site.cameras],
                                  reset_gap_s=settings.clock.tracker_reset_gap_s, clock_ns=clock_ns,
                                  fallback_range_m=settings.fusion.fallback_range_m,
-                                 high_confidence=d.confidence_threshold if d.low_confidence_threshold else 0.0)  # fmt: skip
+                                 high_confidence=high)  # fmt: skip
         if self.detector is None:
             for cid in cams:
                 self.workers[cid].problems["detector"] = self.detector_name

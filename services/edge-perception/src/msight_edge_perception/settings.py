@@ -14,6 +14,10 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 from msight_shared.config_errors import load_yaml_model
 from msight_shared.zenoh_config import ZenohSettings
 
+# Chosen together on twin seeds 8 and 9 (docs/edge-perception.md); the evaluation uses them too.
+CONFIDENCE_THRESHOLD = 0.3
+LOW_CONFIDENCE_THRESHOLD = 0.05
+
 
 class GatewayUplink(BaseModel):
     """Where the lists are pushed to the cloud (store-and-forward); absent = roadside only."""
@@ -32,12 +36,11 @@ class DetectorBlock(BaseModel):
     model_config = ConfigDict(extra="forbid")
     model_path: Path | None = None  # default: the model shipped in msight_edge_perception/models
     # Below this score a box is dropped: higher = fewer false alarms, more misses.
-    # Both chosen together on twin seeds 8 and 9 (docs/edge-perception.md), seed 7 held out.
-    confidence_threshold: Annotated[float, Field(ge=0.0, le=1.0)] = 0.3
+    confidence_threshold: Annotated[float, Field(ge=0.0, le=1.0)] = CONFIDENCE_THRESHOLD
     # Boxes from this score up to confidence_threshold only continue confirmed tracks (the
     # tracker's low-score stage, as in ByteTrack): fewer broken tracks on weak, far vehicles.
     # 0 = off (boxes below confidence_threshold are dropped).
-    low_confidence_threshold: Annotated[float, Field(ge=0.0, le=1.0)] = 0.05
+    low_confidence_threshold: Annotated[float, Field(ge=0.0, le=1.0)] = LOW_CONFIDENCE_THRESHOLD
     nms_iou_threshold: Annotated[float, Field(gt=0.0, le=1.0)] = 0.45
     # onnxruntime threads: 2 uses both cores of the edge box for the one big call per cycle.
     num_threads: Annotated[int, Field(ge=1, le=64)] = 2

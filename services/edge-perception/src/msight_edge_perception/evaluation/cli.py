@@ -18,17 +18,12 @@ import os
 import sys
 from pathlib import Path
 
-from msight_edge_perception.settings import DetectorBlock
+from msight_edge_perception.settings import CONFIDENCE_THRESHOLD, LOW_CONFIDENCE_THRESHOLD
 
 
 def _cache_default() -> Path:
     base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
     return Path(base) / "msight" / "eval"
-
-
-# The service's defaults, so the evaluation measures what runs.
-CONFIDENCE = DetectorBlock.model_fields["confidence_threshold"].default
-LOW_CONFIDENCE = DetectorBlock.model_fields["low_confidence_threshold"].default
 
 
 def _common(parser: argparse.ArgumentParser) -> None:
@@ -37,9 +32,9 @@ def _common(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--detector", choices=("onnx", "truth"), default="onnx",
                         help="onnx: the YOLOX model (honest path); truth: ABLATION with the twin's truth boxes + noise")  # fmt: skip
     parser.add_argument("--model", type=Path, default=None, help="detector ONNX (default: the shipped model)")
-    parser.add_argument("--confidence", type=float, default=CONFIDENCE,
+    parser.add_argument("--confidence", type=float, default=CONFIDENCE_THRESHOLD,
                         help="detector operating threshold (applied to cached detections)")  # fmt: skip
-    parser.add_argument("--low-confidence", type=float, default=LOW_CONFIDENCE,
+    parser.add_argument("--low-confidence", type=float, default=LOW_CONFIDENCE_THRESHOLD,
                         help="detections from this score up to --confidence only continue confirmed tracks "
                              "(the tracker's low-score stage); 0: off")  # fmt: skip
     parser.add_argument("--predictor", choices=("transformer", "ctrv", "cv"), default="transformer")

@@ -30,7 +30,8 @@ from msight_edge_perception.metrics import (
     evaluate_trips,
     frames_from_vehicle_lists,
 )
-from msight_edge_perception.pipeline import Pipeline, build_tracker, camera_model
+from msight_edge_perception.pipeline import Pipeline, build_tracker, camera_model, confidence_split
+from msight_edge_perception.settings import CONFIDENCE_THRESHOLD
 from msight_edge_perception.sources import Frame
 from msight_shared.contracts import VehicleList
 from msight_shared.site import load_site
@@ -96,7 +97,7 @@ class ReplayResult:
 
 def replay(cap: Capture, cameras: Sequence[str], detector: str, *, predictor: str = "transformer",
            predictor_model=None, fusion: FusionSettings | None = None, noise: TruthNoise | None = None,
-           confidence: float = 0.3, low_confidence: float | None = None,
+           confidence: float = CONFIDENCE_THRESHOLD, low_confidence: float | None = None,
            fallback_range_m: float = 50.0) -> ReplayResult:  # noqa: ANN001  # fmt: skip
     """Run the pipeline over every clip of ``cap`` with the cameras of the setup.
 
@@ -104,10 +105,9 @@ def replay(cap: Capture, cameras: Sequence[str], detector: str, *, predictor: st
     operating threshold applied to the cached model detections; ``low_confidence`` (below it):
     the detections down to it feed the tracker's low-score stage (``Pipeline.high_confidence``).
     """
-    if low_confidence is not None and not 0.0 < low_confidence < confidence:
-        raise ValueError(f"low_confidence must be in (0, confidence={confidence}), got {low_confidence}")
-    floor = confidence if low_confidence is None else low_confidence
-    high = 0.0 if low_confidence is None or detector == "truth" else confidence
+    floor, high = confidence_split(confidence, low_confidence or 0.0)
+    if detector == "truth":
+        high = 0.0  # the ablation's boxes all have one score
     site = load_site(cap.config["site_yaml"])
     rois = {c.id: c.roi_enu_m for c in site.cameras}
     models = {c: camera_model(c, cap.geometry[c], rois[c], site.enu, cap.geometry_source[c]) for c in cameras}

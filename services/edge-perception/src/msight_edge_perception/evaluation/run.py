@@ -17,6 +17,7 @@ from msight_edge_perception.evaluation.replay import (
     trip_frames,
 )
 from msight_edge_perception.evaluation.report import TRACKING_KEYS, prediction_markdown, tracking_markdown, trip_figure
+from msight_edge_perception.settings import CONFIDENCE_THRESHOLD, LOW_CONFIDENCE_THRESHOLD
 
 log = logging.getLogger(__name__)
 # Detections are cached down to this score; the operating threshold (--confidence) applies at replay,
@@ -44,8 +45,8 @@ class EvalSpec:
     pre_roll_s: float = 4.0
     cache_dir: Path | None = None
     noise: TruthNoise = TruthNoise()
-    confidence: float = 0.3  # detector operating threshold (onnx); the CLI passes the service's defaults
-    low_confidence: float | None = None  # the tracker's low-score stage from here up to ``confidence``
+    confidence: float = CONFIDENCE_THRESHOLD  # detector operating threshold (onnx), the service's
+    low_confidence: float | None = LOW_CONFIDENCE_THRESHOLD  # the tracker's low-score stage up to ``confidence``; None: off
 
 
 def parse_cameras(text: str) -> list[str]:
