@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
+import json
+import threading
 import time
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 
 import pytest
 from cloudkit import EDGE_KEY_A, SITE_A, Collector, make_list
 
 from msight_cli.ports import free_ports
-from msight_edge_perception.uplink import DiskQueue, Uplink, UplinkSettings, wait_drained
+from msight_edge_perception.uplink import DiskQueue, QueueClosed, Uplink, UplinkSettings, wait_drained
 from msight_shared import keys
 from msight_shared.contracts import VehicleList
 
@@ -163,3 +166,54 @@ def test_disk_queue_refuses_multi_line_items(tmp_path, line):
     with pytest.raises(ValueError):
         q.put(line)
     q.close()
+
+
+def test_close_during_a_hanging_post_leaves_the_queue_to_the_sender(tmp_path):
+    """close() returns after its timeout while a POST hangs; the queue is not closed under the
+    sender, which consumes what the gateway then acknowledges and closes the queue on its way out."""
+    received: list[bytes] = []
+    arrived, answer = threading.Event(), threading.Event()
+
+    class SlowGateway(BaseHTTPRequestHandler):
+        def do_POST(self) -> None:  # noqa: N802 - http.server's name
+            body = self.rfile.read(int(self.headers["Content-Length"]))
+            received.append(body)
+            arrived.set()
+            answer.wait(10)
+            out = json.dumps({"accepted": body.count(b"\n"), "duplicate": 0, "results": []}).encode()
+            self.send_response(200)
+            self.send_header("Content-Type", "application/json")
+            self.send_header("Content-Length", str(len(out)))
+            self.end_headers()
+            self.wfile.write(out)
+
+        def log_message(self, *args) -> None:  # quiet
+            pass
+
+    server = ThreadingHTTPServer(("127.0.0.1", 0), SlowGateway)
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    spool = tmp_path / "edge-spool"
+    try:
+        up = uplink_for(server.server_port, spool, timeout_s=10.0)
+        for s in range(5):
+            up.submit(make_list(SITE_A, s, n_objects=1))
+        assert arrived.wait(5)
+        t0 = time.monotonic()
+        up.close(timeout_s=0.3)
+        assert time.monotonic() - t0 < 2.0
+        assert not up.queue.closed  # still the sender's: it is inside the POST
+        answer.set()
+        assert wait_for(lambda: up.queue.closed, 5.0)
+        with pytest.raises(QueueClosed):
+            up.queue.put(b"{}")
+        up.close()  # idempotent
+        acked = received[0].count(b"\n")
+        assert 1 <= acked <= 5
+        rest = DiskQueue(spool, max_bytes=10**8, segment_max_lines=1000)
+        lines = rest.peek(max_lines=100, max_bytes=10**8)
+        rest.close()
+        assert [VehicleList.from_wire(x).seq for x in lines] == list(range(acked, 5))  # nothing lost, none twice
+    finally:
+        answer.set()
+        server.shutdown()
+        server.server_close()

@@ -137,6 +137,7 @@ class DiskQueue:
             raise ValueError("a queued item must be a single line")
         data = line + b"\n"
         with self._lock:
+            self._check_open()
             if self._tail_lines >= self.segment_max_lines:
                 os.close(self._fd)
                 n = self._segments[-1] + 1
@@ -168,6 +169,7 @@ class DiskQueue:
     def peek(self, *, max_lines: int, max_bytes: int) -> list[bytes]:
         """Up to ``max_lines`` lines from the head (at least one if any), without consuming them."""
         with self._lock:
+            self._check_open()
             if self._head not in self._sizes or self._offset >= self._sizes[self._head]:
                 return []
             self._peeked = (self._head, self._offset)
@@ -191,6 +193,7 @@ class DiskQueue:
     def commit(self, lines: list[bytes]) -> None:
         """Consume ``lines`` (as returned by ``peek``); deletes a fully read segment."""
         with self._lock:
+            self._check_open()
             if self._peeked != (self._head, self._offset):
                 return  # the segment was dropped for space meanwhile: those lines are gone anyway
             self._peeked = None
@@ -206,11 +209,28 @@ class DiskQueue:
         with self._lock:
             return sum(self._sizes.values()) - self._offset
 
+    @property
+    def closed(self) -> bool:
+        return self._fd < 0
+
+    def _check_open(self) -> None:
+        # After close the descriptor number may belong to another file: never write through it.
+        if self._fd < 0:
+            raise QueueClosed("the uplink queue is closed")
+
     def close(self) -> None:
+        """Flush and close; idempotent. Later ``put`` calls raise ``QueueClosed``."""
         with self._lock:
+            if self._fd < 0:
+                return
             os.fsync(self._fd)
             os.close(self._fd)
+            self._fd = -1
             self._save_cursor()
+
+
+class QueueClosed(OSError):
+    """The queue was closed (the uplink is shutting down)."""
 
 
 class Uplink:
@@ -234,6 +254,12 @@ class Uplink:
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="uplink", daemon=True)
         self._batch_cap = settings.batch_max_lists
+        # close() and the sender thread: whichever finishes last releases the queue and the
+        # connection, so a sender still inside a slow POST never finds them closed under it.
+        self._release_lock = threading.Lock()
+        self._closing = False
+        self._sender_done = False
+        self._released = False
 
     # --- producer side ----------------------------------------------------------------------
     def start(self) -> None:
@@ -255,20 +281,44 @@ class Uplink:
         self._wake.set()
 
     def close(self, timeout_s: float = 3.0) -> None:
-        """Stop the sender (what is unsent stays queued on disk for the next start)."""
+        """Stop the sender (what is unsent stays queued on disk for the next start).
+
+        Waits up to ``timeout_s`` for the sender; one still blocked in a POST (at most the HTTP
+        ``timeout_s``) closes the queue itself when it returns."""
         self._stop.set()
         self._wake.set()
         if self._thread.is_alive():
             self._thread.join(timeout=timeout_s)
+        with self._release_lock:
+            self._closing = True
+            if self._thread.ident is not None and not self._sender_done:
+                log.warning("uplink: sender still busy after %.1f s; it closes the queue when it returns", timeout_s)
+                return
+        self._release()
+
+    def _release(self) -> None:
+        with self._release_lock:
+            if self._released:
+                return
+            self._released = True
         self.queue.close()
-        if self._conn is not None:
-            self._conn.close()
+        self._reset_connection()
 
     def drained(self) -> bool:
         return self.queue.pending_bytes() == 0
 
     # --- sender thread ----------------------------------------------------------------------
     def _run(self) -> None:
+        try:
+            self._loop()
+        finally:
+            with self._release_lock:
+                self._sender_done = True
+                release = self._closing
+            if release:
+                self._release()
+
+    def _loop(self) -> None:
         backoff = self.settings.retry_initial_s
         while not self._stop.is_set():
             try:
