@@ -195,6 +195,14 @@ def _cpu_s(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
+def _children(pid: int) -> list[int]:
+    """Direct children of ``pid`` (the gateway's validation workers)."""
+    out: list[int] = []
+    for task in Path(f"/proc/{pid}/task").glob("*/children"):
+        out += [int(c) for c in task.read_text().split()]
+    return out
+
+
 def _histogram_quantiles(metrics: str, name: str, qs: tuple[float, ...]) -> dict[str, float]:
     """Upper bucket bounds (ms) holding the given quantiles of a Prometheus histogram (per request)."""
     buckets = [
@@ -291,11 +299,14 @@ def orchestrate(args: argparse.Namespace) -> dict:
         keys_file.write_text(json.dumps(edges))
         others = {"router": procs[0].pid, **({"weed": procs[1].pid} if not args.no_s3 else {})}
         others_cpu0 = {k: _cpu_s(pid) for k, pid in others.items()}
+        workers = _children(gw.pid)
+        workers_cpu0 = {w: _cpu_s(w) for w in workers}
         cpu0, t0 = _cpu_s(gw.pid), time.monotonic()
         load = subprocess.run([*me, "--role", "load", "--port", str(gw_port), "--keys", str(keys_file),
                                "--out", str(work / "load.json"), *common], stdout=log, stderr=log,
                               timeout=args.seconds + 60)  # fmt: skip
         gw_cpu_s, wall_s = _cpu_s(gw.pid) - cpu0, time.monotonic() - t0
+        workers_cpu_s = sum(_cpu_s(w) - c for w, c in workers_cpu0.items() if Path(f"/proc/{w}").exists())
         others_cores = {k: round((_cpu_s(pid) - others_cpu0[k]) / wall_s, 2) for k, pid in others.items()}
         sub.wait(timeout=30)
         metrics = httpx.get(f"http://127.0.0.1:{gw_port}/metrics", timeout=5).text
@@ -323,6 +334,7 @@ def orchestrate(args: argparse.Namespace) -> dict:
             "latency_ms": {"p50": pct(50), "p95": pct(95), "p99": pct(99), "max": pct(100)},
             "gateway_internal_ms_bucket_upper": internal,
             "gateway_cpu_cores": round(gw_cpu_s / wall_s, 2),
+            "validation_workers_cpu_cores": round(workers_cpu_s / wall_s, 2),
             "other_cpu_cores": {**others_cores, "load_generator": round(lres["cpu_s"] / lres["elapsed_s"], 2),
                                 "subscriber": round(sres["cpu_s"] / wall_s, 2)},
             "gateway_extra": json.loads(args.gateway_extra),

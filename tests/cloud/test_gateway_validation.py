@@ -19,7 +19,7 @@ def run(workers: int, kind: str, body: bytes, max_lists: int = 10):
             await v.start()
             return await v.validate(kind, body, max_lists=max_lists)
         finally:
-            v.close()
+            await v.aclose()
 
     return asyncio.run(go())
 
@@ -52,6 +52,39 @@ def test_bad_bodies_raise_bad_input(workers, kind, body, status):
     with pytest.raises(BadInput) as info:
         run(workers, kind, body)
     assert info.value.status_code == status and info.value.message
+
+
+def test_a_killed_worker_costs_at_most_its_pending_bodies_and_is_replaced():
+    import os
+    import signal
+
+    body = ndjson([make_list(SITE_A, 1, n_objects=2)])
+
+    async def go():
+        v = Validator(1)
+        await v.start()
+        try:
+            (old,) = v.pids()
+            os.kill(old, signal.SIGKILL)
+            try:  # written before the death was noticed: 503 (the edge resends), else validated
+                await v.validate("ndjson", body, max_lists=10)
+            except BadInput as exc:
+                assert exc.status_code == 503
+            for _ in range(200):
+                if v.pids() and v.pids()[0] != old:
+                    break
+                await asyncio.sleep(0.05)
+            (new,) = v.pids()
+            assert new != old
+            ((meta, _),) = await v.validate("ndjson", body, max_lists=10)
+            assert meta.seq == 1
+            return new
+        finally:
+            await v.aclose()
+
+    new = asyncio.run(go())
+    with pytest.raises(ProcessLookupError):  # aclose stopped the replacement too
+        os.kill(new, 0)
 
 
 def test_a_slow_stream_client_loses_its_oldest_lists_only():

@@ -79,7 +79,7 @@ async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         if state.gateway is not None:
             state.gateway.fanout.close()
         if state.validator is not None:
-            state.validator.close()
+            await state.validator.aclose()
         session.close()
         log.info("gateway stopped")
 

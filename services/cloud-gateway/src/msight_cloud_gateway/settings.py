@@ -80,7 +80,7 @@ class Settings(BaseModel):
 
     # Processes that validate request bodies beside the event loop (0: validate inline). One
     # worker lets the gateway use a second core; more only help with more idle cores.
-    validation_workers: Annotated[int, Field(ge=0, le=16)] = 1
+    validation_workers: Annotated[int, Field(ge=0, le=16)] = 2
 
     # Idempotency: distinct (site, seq) remembered per site. A resend older than this window is
     # stored again; a larger window costs ~100 B of memory per list.
@@ -100,7 +100,9 @@ class Settings(BaseModel):
     # Fan-out: the advanced publisher keeps this many recent lists per site so that a subscriber
     # that was down (the archiver restarting) recovers them. 1000 lists = 400 s at 2.5 Hz.
     fanout_cache_samples: Annotated[int, Field(ge=1, le=1_000_000)] = 1000
-    fanout_express: bool = True
+    # Express skips zenoh's batching. Off: a put on the event loop returns in ~23 us instead of
+    # ~63 us (p50 at 2,000 lists/s), with the same end-to-end latency at 200 lists/s (bench_gateway).
+    fanout_express: bool = False
     stream_queue_max: Annotated[int, Field(ge=1)] = 1000
     ws_implementation: Literal["websockets", "websockets-sansio", "wsproto"] = "websockets"  # uvicorn ws=
     log_level: str = "INFO"
