@@ -2,8 +2,8 @@
 
 Each seed's capture (render + detection, ~3 min on 2 cores) is cached like ``msight eval
 tracking`` caches it; then every setting is only a replay (~20 s). A setting is
-``confidence:low_confidence:low_gate_m:low_max_run:fallback_clear_m`` (low_confidence 0: the
-low-score stage off). Prints one JSON line per seed and setting, then the mean over seeds.
+``confidence:low_confidence:low_gate_m:low_max_run:fallback_clear_m[:fallback_continues]``
+(low_confidence 0: the low-score stage off; fallback_continues 0/1, default 1). Prints one JSON line per seed and setting, then the mean over seeds.
 
     .venv/bin/python bench/sweep_tracking.py --seeds 8,9 0.25:0:2.5:0:5 0.3:0.05:3.5:6:5
 """
@@ -28,10 +28,12 @@ SITE = Path(__file__).resolve().parents[1] / "sites" / "state-ellsworth" / "site
 
 
 def run_setting(cap, key: str, setting: str) -> dict:  # noqa: ANN001
-    conf, low, gate, run, clear = (float(x) for x in setting.split(":"))
+    values = [float(x) for x in setting.split(":")]
+    conf, low, gate, run, clear = values[:5]
+    continues = bool(values[5]) if len(values) > 5 else True
     # The replay builds its tracker and pipeline itself: give them this setting's values.
     pipeline_mod.TrackerConfig = functools.partial(TrackerConfig, low_gate_m=gate, low_max_run=int(run))
-    replay_mod.Pipeline = functools.partial(pipeline_mod.Pipeline, fallback_clear_m=clear)
+    replay_mod.Pipeline = functools.partial(pipeline_mod.Pipeline, fallback_clear_m=clear, fallback_continues=continues)
     result = replay_mod.replay(cap, list(CAMERAS), key, confidence=conf, low_confidence=low or None)
     overall = replay_mod.score(cap, result)["overall"]
     return {k: round(float(overall[k]), 4) for k in KEYS}

@@ -145,6 +145,50 @@ def test_weak_detections_continue_tracks_but_start_none() -> None:
     assert out.vehicle_list.objects == [] and tracker.n_targets == 0
 
 
+class HidingDetector(ProjectingDetector):
+    """As ProjectingDetector, but one camera misses the road users in ``hidden`` (their indices)."""
+
+    def __init__(self, models: dict, world_xy: Mapping[str, np.ndarray], camera: str) -> None:
+        super().__init__(models, world_xy)
+        self.camera, self.hidden = camera, set()
+
+    def detect_frames(self, frames: Mapping[str, object]) -> dict[str, FrameResult]:
+        full = self.world["now"]
+        out = {}
+        for cam in frames:
+            keep = [i for i in range(len(full)) if cam != self.camera or i not in self.hidden]
+            self.world["now"] = full[keep]
+            out.update(super().detect_frames({cam: frames[cam]}))
+        self.world["now"] = full
+        return out
+
+
+@pytest.mark.parametrize("continues", [True, False])
+def test_a_refused_fallback_continues_the_track_its_owner_missed(continues) -> None:  # noqa: ANN001
+    """The owner (NE) misses P for 6 cycles; NW and SE still see it, but as a fallback it is refused:
+    Q, 4.5 m away in the next lane, is an object. Offered to the low-score stage, it keeps P's id."""
+    models = _models()
+    world = {"now": np.zeros((2, 2))}
+    det = HidingDetector(models, world, camera="NE")
+    tracker, _ = build_tracker("cv")
+    pipe = Pipeline("state-ellsworth", ENU, models, det, tracker, all_camera_ids=list(QUARTERS),
+                    fallback_continues=continues)  # fmt: skip
+    base = 1_700_000_000 * S
+    ids = []
+    for k in range(11):
+        y = 5.0 + 2.0 * k  # both drive north at 5 m/s, P at x = 12 m, Q in the next lane
+        world["now"] = np.array([[12.0, y], [16.5, y]])
+        det.hidden = {0} if k >= 5 else set()
+        out = pipe.step(_frames(models, base + int(k * 0.4 * S)), seq=k)
+        ids.append({o.track_id for o in out.vehicle_list.objects})
+    assert len(ids[4]) == 2
+    if continues:
+        assert ids[-1] == ids[4], "P kept its track through the owner's misses"
+        assert len(out.vehicle_list.objects) == 2, "and nothing was doubled"
+    else:
+        assert len(ids[-1] & ids[4]) == 1, "refused and dropped: P's track ended"
+
+
 def test_pipeline_goes_on_when_cameras_drop_out_and_clocks_misbehave() -> None:
     models = _models()
     world = {"now": _ring(0.0)}

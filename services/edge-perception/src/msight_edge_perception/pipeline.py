@@ -203,6 +203,10 @@ class Pipeline:
     # suppresses more doubles of a vehicle the owner did see (poorly localized far views of it),
     # but a neighbour in the next lane (4-5 m) then hides a vehicle the owner missed.
     fallback_clear_m: float = 5.0
+    # A fallback refused for that clearance is still offered to the tracker's low-score stage: it
+    # can continue a confirmed track the owner missed (the probe whose neighbour in the next lane
+    # the owner did see), never start one or double a matched vehicle. False: refused is dropped.
+    fallback_continues: bool = True
     # Detections at or above this score are the regular ones (fused, start tracks); those below
     # it (down to the detector's own threshold) are fused on their own and can only continue a
     # confirmed track (the tracker's low-score stage, as in ByteTrack). 0: every detection is
@@ -247,10 +251,12 @@ class Pipeline:
         present = sorted(per_camera)
         regions = self.regions.regions(present)
         fused = fuse(per_camera, regions, self.fusion) if per_camera else _no_fused()
+        blocked: list[tuple[str, int]] = []
         if self.fallback_range_m > 0 and per_camera:
             fused = add_fallbacks(fused, per_camera, regions, {c: self.cameras[c].position_enu_m for c in per_camera},
-                                  self.fusion, self.fallback_range_m, self.fallback_clear_m)  # fmt: skip
-        low_fused = self._low_candidates(low, alignments or {}, regions, fused) if low else None
+                                  self.fusion, self.fallback_range_m, self.fallback_clear_m,
+                                  blocked=blocked if self.fallback_continues else None)  # fmt: skip
+        low_fused = self._low_candidates(low, alignments or {}, regions, fused, per_camera, blocked) if low or blocked else None
         t_fuse = time.perf_counter()
         capture_ns = min((f.capture_ns for f in frames.values()), default=None)
         tracker_t = self._tracker_time(capture_ns)
@@ -285,9 +291,12 @@ class Pipeline:
         return high, low
 
     def _low_candidates(self, low: Mapping[str, FrameResult], alignments: Mapping[str, object | None],
-                        regions: Mapping[str, FloatArray], fused: FusedDetections) -> FusedDetections | None:  # fmt: skip
+                        regions: Mapping[str, FloatArray], fused: FusedDetections,
+                        regular: Mapping[str, CameraDetections] | None = None,
+                        blocked: Sequence[tuple[str, int]] = ()) -> FusedDetections | None:  # fmt: skip
         """The weak boxes near a confirmed track, fused like the regular ones (own regions, no
-        fallback), less those within the fusion gate of a regular object (a weaker duplicate of it).
+        fallback), plus the ``blocked`` fallbacks (camera, index into ``regular``) near one, less
+        those within the fusion gate of a regular object (a weaker duplicate of it).
         (A cheaper greedy merge instead of ``fuse`` scored 0.005 MOTA lower on seeds 7-9.)"""
         anchors = self.tracker.confirmed_xy()
         if len(anchors) == 0:
@@ -305,10 +314,22 @@ class Pipeline:
                 sub = CameraDetections(dets.enu_m[keep], dets.cov_enu_m2[keep], np.asarray(dets.class_id)[keep],
                                        dets.confidence[keep])  # fmt: skip
                 per_camera[cam] = dedup_ground(sub, self.dedup_vehicle_m, self.dedup_vru_m)
-        if not per_camera:
+        cand = fuse(per_camera, {c: regions[c] for c in per_camera}, self.fusion) if per_camera else _no_fused()
+        if blocked and regular is not None:
+            pts = np.array([regular[c].enu_m[i] for c, i in blocked])
+            near = np.linalg.norm(pts[:, None, :] - anchors[None, :, :], axis=-1).min(axis=1) <= self.low_reach_m
+            picks = [b for b, n in zip(blocked, near, strict=True) if n]
+            if picks:
+                cand = FusedDetections(
+                    np.vstack([cand.enu_m.reshape(-1, 2), [regular[c].enu_m[i] for c, i in picks]]),
+                    np.vstack([cand.cov_enu_m2.reshape(-1, 3), [regular[c].cov_enu_m2[i] for c, i in picks]]),
+                    np.concatenate([np.asarray(cand.class_id, dtype=int), [int(regular[c].class_id[i]) for c, i in picks]]),
+                    np.concatenate([np.asarray(cand.confidence, dtype=float), [float(regular[c].confidence[i]) for c, i in picks]]),
+                    [*cand.sources, *([(c, i)] for c, i in picks)],
+                )  # fmt: skip
+        if len(cand) == 0:
             return None
-        cand = fuse(per_camera, {c: regions[c] for c in per_camera}, self.fusion)
-        if len(cand) == 0 or len(fused) == 0:
+        if len(fused) == 0:
             return cand
         gap = np.linalg.norm(cand.enu_m[:, None, :] - fused.enu_m[None, :, :], axis=-1).min(axis=1)
         keep = np.nonzero(gap >= self.fusion.gate_m)[0]
@@ -409,9 +430,10 @@ def dedup_ground(dets: CameraDetections, vehicle_m: float, vru_m: float, vru_cla
 
 def add_fallbacks(fused: FusedDetections, per_camera: Mapping[str, CameraDetections], regions: Mapping[str, FloatArray],
                   positions: Mapping[str, FloatArray], settings: FusionSettings, range_m: float,
-                  clear_m: float) -> FusedDetections:  # fmt: skip
+                  clear_m: float, blocked: list[tuple[str, int]] | None = None) -> FusedDetections:  # fmt: skip
     """Detections outside their camera's region + band, within ``range_m`` of the camera and at
-    least ``clear_m`` from every fused object (and from each other), appended as objects."""
+    least ``clear_m`` from every fused object (and from each other), appended as objects. Those
+    refused for the clearance are appended to ``blocked`` (camera, index) when it is given."""
     from msight_edge_perception.geometry.fusion import distance_to_polygon, points_in_polygon
 
     cand = []
@@ -432,6 +454,8 @@ def add_fallbacks(fused: FusedDetections, per_camera: Mapping[str, CameraDetecti
     for conf, cam, i in sorted(cand, reverse=True):
         p = per_camera[cam].enu_m[i]
         if any(np.hypot(*(p - q)) < clear_m for q in kept_xy):
+            if blocked is not None:
+                blocked.append((cam, i))
             continue
         kept_xy.append(p)
         add_xy.append(p)
