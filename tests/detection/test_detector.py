@@ -130,6 +130,6 @@ def test_shipped_model_loads_and_fits_the_budget() -> None:
         pytest.skip(f"no shipped model at {path}")
     assert path.stat().st_size <= 4 * 1024 * 1024
     det = OnnxDetector(DetectorSettings(model_path=path))
-    assert det.input_hw == (640, 640) and det.fixed_batch is None
+    assert det.input_hw == (480, 640) and det.fixed_batch is None  # a 1280 x 960 frame without padding
     res = det.detect_frames({c: np.full((960, 1280, 3), 90, np.uint8) for c in ("NE", "NW", "SE", "SW")})
     assert all(r.detections is not None for r in res.values())

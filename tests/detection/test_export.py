@@ -15,7 +15,7 @@ import onnxruntime as ort  # noqa: E402
 
 from msight_edge_perception.detection.decode import anchor_grid, decode_boxes_xyxy  # noqa: E402
 from msight_edge_perception.detection.detector import DetectorSettings, OnnxDetector  # noqa: E402
-from msight_train.detector.export import export_onnx  # noqa: E402
+from msight_train.detector.export import export_onnx, resize_input  # noqa: E402
 from msight_train.detector.losses import decode_levels  # noqa: E402
 from msight_train.detector.model import YOLOX, ExportModel  # noqa: E402
 
@@ -102,3 +102,19 @@ def test_warm_start_refuses_a_file_of_another_architecture(tmp_path: Path) -> No
     other = export_onnx(YOLOX(ModelConfig(num_classes=5)), tmp_path / "other.onnx", (64, 64))
     with pytest.raises(ValueError, match="weight"):
         load_exported_onnx(YOLOX(), other, torch.zeros(1, 3, 64, 64))
+
+
+def test_a_resized_export_equals_a_fresh_export_at_that_size(trained_like: tuple[YOLOX, Path], tmp_path: Path) -> None:
+    model, path = trained_like  # exported at 96 x 128
+    resized = resize_input(path, tmp_path / "r.onnx", (64, 128))
+    fresh = export_onnx(model, tmp_path / "f.onnx", (64, 128))
+    x = (np.random.default_rng(0).random((2, 3, 64, 128)) * 255).astype(np.float32)
+    out_r = ort.InferenceSession(str(resized), providers=["CPUExecutionProvider"]).run(None, {"images": x})[0]
+    out_f = ort.InferenceSession(str(fresh), providers=["CPUExecutionProvider"]).run(None, {"images": x})[0]
+    assert out_r.shape == out_f.shape == (2, 168, 8)
+    assert float(np.abs(out_r - out_f).max()) < 1e-4
+    det = OnnxDetector(DetectorSettings(model_path=resized))
+    assert det.input_hw == (64, 128)
+    assert json.loads(det.session.get_modelmeta().custom_metadata_map["input_hw"]) == [64, 128]
+    with pytest.raises(ValueError, match="multiples of 32"):
+        resize_input(path, tmp_path / "bad.onnx", (60, 128))

@@ -61,3 +61,31 @@ def export_checkpoint(checkpoint: Path, path: Path, input_hw: tuple[int, int], u
                                     "data": training.get("data"), "img_size": training.get("img_size"),
                                     "crop": training.get("crop"), "weights": "ema" if use_ema else "raw"})}  # fmt: skip
     return export_onnx(model.eval(), path, input_hw, meta)
+
+
+def resize_input(src: Path, dst: Path, input_hw: tuple[int, int]) -> Path:
+    """Re-declare an exported model's input as ``input_hw`` (multiples of 32), weights untouched.
+
+    The export computes every reshape from the tensors' shapes and the network is fully
+    convolutional, so the same graph runs at another size; its output equals a fresh export of the
+    same weights at that size (test_export.py). Used to serve 1280 x 960 cameras at 480 x 640: the
+    letterbox scale is the same 0.5 as at 640 x 640, without a quarter of the input spent on padding.
+    """
+    import onnx
+
+    if input_hw[0] % 32 or input_hw[1] % 32:
+        raise ValueError(f"input size must be multiples of 32, got {input_hw}")
+    proto = onnx.load(str(src))
+    dims = proto.graph.input[0].type.tensor_type.shape.dim
+    for dim, size in zip(dims[2:], input_hw, strict=True):
+        dim.Clear()
+        dim.dim_value = size
+    del proto.graph.value_info[:]  # shapes inferred for the old size
+    meta = {p.key: p.value for p in proto.metadata_props}
+    meta["input_hw"] = json.dumps(list(input_hw))
+    del proto.metadata_props[:]
+    for key, value in meta.items():
+        proto.metadata_props.add(key=key, value=value)
+    onnx.checker.check_model(proto)
+    onnx.save(proto, str(dst))
+    return dst
