@@ -27,12 +27,15 @@ KEYS = ("mota", "fn_rate", "fp_rate", "id_switches", "lat_error_m", "longest_tra
 SITE = Path(__file__).resolve().parents[1] / "sites" / "state-ellsworth" / "site.yaml"
 
 
-def run_setting(cap, key: str, setting: str) -> dict:  # noqa: ANN001
+def run_setting(cap, key: str, setting: str, association: str = "predictor") -> dict:  # noqa: ANN001
     values = [float(x) for x in setting.split(":")]
     conf, low, gate, run, clear = values[:5]
     continues = bool(values[5]) if len(values) > 5 else True
     # The replay builds its tracker and pipeline itself: give them this setting's values.
-    pipeline_mod.TrackerConfig = functools.partial(TrackerConfig, low_gate_m=gate, low_max_run=int(run))
+    def config(**kw) -> TrackerConfig:  # noqa: ANN003 - build_tracker's own keywords, overridden here
+        return TrackerConfig(**{**kw, "association": association, "low_gate_m": gate, "low_max_run": int(run)})
+
+    pipeline_mod.TrackerConfig = config
     replay_mod.Pipeline = functools.partial(pipeline_mod.Pipeline, fallback_clear_m=clear, fallback_continues=continues)
     result = replay_mod.replay(cap, list(CAMERAS), key, confidence=conf, low_confidence=low or None)
     overall = replay_mod.score(cap, result)["overall"]
@@ -43,18 +46,20 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", required=True, help="comma-separated twin seeds")
     parser.add_argument("--cache-dir", type=Path, default=_cache_default())
+    parser.add_argument("--association", choices=["predictor", "kalman"], default="predictor",
+                        help="where the tracker expects a target: the predictor's position (the paper) or the Kalman filter's")
     parser.add_argument("settings", nargs="+")
     args = parser.parse_args()
     rows: dict[str, list[dict]] = {s: [] for s in args.settings}
     for seed in (int(s) for s in args.seeds.split(",")):
         cap, key = capture_for(EvalSpec(site_yaml=SITE, seed=seed, cache_dir=args.cache_dir))
         for setting in args.settings:
-            row = run_setting(cap, key, setting)
+            row = run_setting(cap, key, setting, args.association)
             rows[setting].append(row)
-            print(json.dumps({"seed": seed, "setting": setting, **row}), flush=True)
+            print(json.dumps({"seed": seed, "setting": setting, "association": args.association, **row}), flush=True)
     for setting, per_seed in rows.items():
         mean = {k: round(statistics.fmean(r[k] for r in per_seed), 4) for k in KEYS}
-        print(json.dumps({"seeds": args.seeds, "setting": setting, "mean": mean}))
+        print(json.dumps({"seeds": args.seeds, "setting": setting, "association": args.association, "mean": mean}))
 
 
 if __name__ == "__main__":
