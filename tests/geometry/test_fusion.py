@@ -99,3 +99,30 @@ def test_polygon_helpers():
     pts = np.array([[10.0, 10.0], [-1.0, 10.0], [95.0, 95.0]])
     assert points_in_polygon(pts, sq).tolist() == [True, False, False]
     assert distance_to_polygon(pts, sq) == pytest.approx([10.0, 1.0, np.hypot(5, 5)])
+
+
+def test_merge_is_the_information_weighted_mean():
+    """The closed-form 2x2 merge against the textbook formula with matrix inverses."""
+    from msight_edge_perception.geometry.fusion import _merge
+
+    rng = np.random.default_rng(3)
+    for _ in range(50):
+        n = int(rng.integers(1, 4))
+        enu = [rng.uniform(-50, 50, (1, 2)) for _ in range(n)]
+        cov = []
+        for _ in range(n):
+            a = rng.normal(size=(2, 2))
+            m = a @ a.T + np.eye(2) * 0.05
+            cov.append(np.array([[m[0, 0], m[0, 1], m[1, 1]]]))
+        tapers = rng.uniform(0.1, 1.0, n)
+        members = [(k, 0, float(tapers[k])) for k in range(n)]
+        pos, c = _merge(members, enu, cov)
+        info, vec = np.zeros((2, 2)), np.zeros(2)
+        for k in range(n):
+            ve, cen, vn = cov[k][0]
+            inv = np.linalg.inv(np.array([[ve, cen], [cen, vn]])) * (tapers[k] / tapers.max())
+            info += inv
+            vec += inv @ enu[k][0]
+        p = np.linalg.inv(info)
+        np.testing.assert_allclose(pos, p @ vec, rtol=1e-6, atol=1e-6)
+        np.testing.assert_allclose(c, [p[0, 0], p[0, 1], p[1, 1]], rtol=1e-6, atol=1e-9)

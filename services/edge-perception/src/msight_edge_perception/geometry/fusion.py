@@ -120,18 +120,24 @@ def distance_to_polygon(pts: FloatArray, poly: Polygon) -> FloatArray:
 
 
 def _merge(members: list[tuple[int, int, float]], enu: list[FloatArray], cov: list[FloatArray]) -> tuple[FloatArray, FloatArray]:
-    """Information-weighted mean of (camera, index, taper) members and its covariance."""
-    info = np.zeros((2, 2))
-    vec = np.zeros(2)
+    """Information-weighted mean of (camera, index, taper) members and its covariance.
+
+    2x2 inverses in closed form: ``np.linalg.inv`` per member was most of ``fuse`` (a few
+    microseconds of call overhead each, for a real frame's dozens of weak boxes)."""
     top = max(t for _, _, t in members)  # the best-placed member counts fully
+    ia = ib = ic = ve_sum = vn_sum = 0.0  # information [[ia, ib], [ib, ic]] and information @ x
     for c, i, taper in members:
         ve, cen, vn = cov[c][i]
-        m = np.array([[ve, cen], [cen, vn]])
-        inv = np.linalg.inv(m + np.eye(2) * 1e-9) * (taper / top)
-        info += inv
-        vec += inv @ enu[c][i]
-    p = np.linalg.inv(info)
-    return p @ vec, np.array([p[0, 0], p[0, 1], p[1, 1]])
+        ve, vn = ve + 1e-9, vn + 1e-9
+        k = (taper / top) / (ve * vn - cen * cen)
+        a, b, d = vn * k, -cen * k, ve * k  # inverse of [[ve, cen], [cen, vn]], weighted
+        x, y = enu[c][i]
+        ia, ib, ic = ia + a, ib + b, ic + d
+        ve_sum += a * x + b * y
+        vn_sum += b * x + d * y
+    det = ia * ic - ib * ib
+    pe, pen, pn = ic / det, -ib / det, ia / det
+    return np.array([pe * ve_sum + pen * vn_sum, pen * ve_sum + pn * vn_sum]), np.array([pe, pen, pn])
 
 
 def fuse(per_camera: dict[str, CameraDetections], rois: dict[str, Polygon], settings: FusionSettings | None = None) -> FusedDetections:
