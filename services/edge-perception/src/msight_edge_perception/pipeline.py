@@ -18,6 +18,7 @@ its neighbours as far as they can see, instead of being dropped.
 from __future__ import annotations
 
 import logging
+import math
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
@@ -449,15 +450,18 @@ def add_fallbacks(fused: FusedDetections, per_camera: Mapping[str, CameraDetecti
         cand += [(float(det.confidence[i]), cam, int(i)) for i in idx[outside & near]]
     if not cand:
         return fused
-    kept_xy = [p for p in fused.enu_m]
+    cand.sort(reverse=True)
+    pts = np.array([per_camera[cam].enu_m[i] for _, cam, i in cand])
+    # Clear of every fused object: one distance matrix; of the fallbacks added so far: few, a loop.
+    base = fused.enu_m.reshape(-1, 2)
+    clear = np.ones(len(cand), bool) if len(base) == 0 else \
+        np.linalg.norm(pts[:, None, :] - base[None, :, :], axis=-1).min(axis=1) >= clear_m  # fmt: skip
     add_xy, add_cov, add_cls, add_conf, add_src = [], [], [], [], []
-    for conf, cam, i in sorted(cand, reverse=True):
-        p = per_camera[cam].enu_m[i]
-        if any(np.hypot(*(p - q)) < clear_m for q in kept_xy):
+    for (conf, cam, i), p, ok in zip(cand, pts, clear, strict=True):
+        if not ok or any(math.hypot(p[0] - q[0], p[1] - q[1]) < clear_m for q in add_xy):
             if blocked is not None:
                 blocked.append((cam, i))
             continue
-        kept_xy.append(p)
         add_xy.append(p)
         add_cov.append(per_camera[cam].cov_enu_m2[i])
         add_cls.append(int(per_camera[cam].class_id[i]))
