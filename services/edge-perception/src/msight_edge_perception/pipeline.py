@@ -251,7 +251,7 @@ class Pipeline:
         t_loc = time.perf_counter()
         present = sorted(per_camera)
         regions = self.regions.regions(present)
-        fused = fuse(per_camera, regions, self.fusion) if per_camera else _no_fused()
+        fused = fuse(per_camera, regions, self.fusion) if per_camera else FusedDetections.empty()
         blocked: list[tuple[str, int]] = []
         if self.fallback_range_m > 0 and per_camera:
             fused = add_fallbacks(fused, per_camera, regions, {c: self.cameras[c].position_enu_m for c in per_camera},
@@ -302,6 +302,10 @@ class Pipeline:
         anchors = self.tracker.confirmed_xy()
         if len(anchors) == 0:
             return None
+
+        def reachable(points: FloatArray) -> np.ndarray:
+            return np.linalg.norm(points[:, None, :] - anchors[None, :, :], axis=-1).min(axis=1) <= self.low_reach_m
+
         per_camera = {}
         for cam, res in low.items():
             if res.detections is None or cam not in self.cameras or cam not in regions:
@@ -309,33 +313,21 @@ class Pipeline:
             dets = localize_detections(self.cameras[cam].localizer, res.detections, alignments.get(cam))
             if len(dets) == 0:
                 continue
-            near = np.linalg.norm(dets.enu_m[:, None, :] - anchors[None, :, :], axis=-1).min(axis=1) <= self.low_reach_m
-            keep = np.nonzero(near & dets.valid_mask())[0]
+            keep = np.nonzero(reachable(dets.enu_m) & dets.valid_mask())[0]
             if len(keep):
                 sub = CameraDetections(dets.enu_m[keep], dets.cov_enu_m2[keep], np.asarray(dets.class_id)[keep],
                                        dets.confidence[keep])  # fmt: skip
                 per_camera[cam] = dedup_ground(sub, self.dedup_vehicle_m, self.dedup_vru_m)
-        cand = fuse(per_camera, {c: regions[c] for c in per_camera}, self.fusion) if per_camera else _no_fused()
+        cand = fuse(per_camera, {c: regions[c] for c in per_camera}, self.fusion) if per_camera else FusedDetections.empty()
         if blocked and regular is not None:
-            pts = np.array([regular[c].enu_m[i] for c, i in blocked])
-            near = np.linalg.norm(pts[:, None, :] - anchors[None, :, :], axis=-1).min(axis=1) <= self.low_reach_m
-            picks = [b for b, n in zip(blocked, near, strict=True) if n]
-            if picks:
-                cand = FusedDetections(
-                    np.vstack([cand.enu_m.reshape(-1, 2), [regular[c].enu_m[i] for c, i in picks]]),
-                    np.vstack([cand.cov_enu_m2.reshape(-1, 3), [regular[c].cov_enu_m2[i] for c, i in picks]]),
-                    np.concatenate([np.asarray(cand.class_id, dtype=int), [int(regular[c].class_id[i]) for c, i in picks]]),
-                    np.concatenate([np.asarray(cand.confidence, dtype=float), [float(regular[c].confidence[i]) for c, i in picks]]),
-                    [*cand.sources, *([(c, i)] for c, i in picks)],
-                )  # fmt: skip
+            refused = FusedDetections.from_sources(regular, blocked)
+            cand = cand.concat(refused.take(np.nonzero(reachable(refused.enu_m))[0]))
         if len(cand) == 0:
             return None
         if len(fused) == 0:
             return cand
         gap = np.linalg.norm(cand.enu_m[:, None, :] - fused.enu_m[None, :, :], axis=-1).min(axis=1)
-        keep = np.nonzero(gap >= self.fusion.gate_m)[0]
-        return FusedDetections(cand.enu_m[keep], cand.cov_enu_m2[keep], np.asarray(cand.class_id)[keep],
-                               np.asarray(cand.confidence)[keep], [cand.sources[i] for i in keep])  # fmt: skip
+        return cand.take(np.nonzero(gap >= self.fusion.gate_m)[0])
 
     def _localize(self, results: Mapping[str, FrameResult], alignments: Mapping[str, object | None]) -> dict[str, CameraDetections]:
         out = {}
@@ -456,31 +448,16 @@ def add_fallbacks(fused: FusedDetections, per_camera: Mapping[str, CameraDetecti
     base = fused.enu_m.reshape(-1, 2)
     clear = np.ones(len(cand), bool) if len(base) == 0 else \
         np.linalg.norm(pts[:, None, :] - base[None, :, :], axis=-1).min(axis=1) >= clear_m  # fmt: skip
-    add_xy, add_cov, add_cls, add_conf, add_src = [], [], [], [], []
-    for (conf, cam, i), p, ok in zip(cand, pts, clear, strict=True):
-        if not ok or any(math.hypot(p[0] - q[0], p[1] - q[1]) < clear_m for q in add_xy):
+    added: list[tuple[str, int]] = []
+    added_xy: list[FloatArray] = []
+    for (_, cam, i), p, ok in zip(cand, pts, clear, strict=True):
+        if not ok or any(math.hypot(p[0] - q[0], p[1] - q[1]) < clear_m for q in added_xy):
             if blocked is not None:
                 blocked.append((cam, i))
             continue
-        add_xy.append(p)
-        add_cov.append(per_camera[cam].cov_enu_m2[i])
-        add_cls.append(int(per_camera[cam].class_id[i]))
-        add_conf.append(conf)
-        add_src.append([(cam, i)])
-    if not add_xy:
-        return fused
-    return FusedDetections(np.vstack([fused.enu_m.reshape(-1, 2), np.array(add_xy)]),
-                           np.vstack([fused.cov_enu_m2.reshape(-1, 3), np.array(add_cov)]),
-                           np.concatenate([np.asarray(fused.class_id, dtype=int), np.array(add_cls, dtype=int)]),
-                           np.concatenate([np.asarray(fused.confidence, dtype=float), np.array(add_conf)]),
-                           [*fused.sources, *add_src])  # fmt: skip
-
-
-def _no_fused() -> FusedDetections:
-    return FusedDetections(np.zeros((0, 2)), np.zeros((0, 3)), np.zeros(0, dtype=int), np.zeros(0), [])
-
-
-# -- building the parts ------------------------------------------------------------------------------
+        added.append((cam, i))
+        added_xy.append(p)
+    return fused.concat(FusedDetections.from_sources(per_camera, added))
 
 
 def build_predictor(kind: str, model_path: Path | None = None, num_threads: int = 1) -> tuple[object, str]:

@@ -19,6 +19,7 @@ on the other side), so a crossing vehicle flickers. Here:
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -84,6 +85,35 @@ class FusedDetections:
 
     def __len__(self) -> int:
         return int(self.enu_m.shape[0])
+
+    @classmethod
+    def empty(cls) -> FusedDetections:
+        return cls(np.zeros((0, 2)), np.zeros((0, 3)), np.zeros(0, dtype=int), np.zeros(0), [])
+
+    @classmethod
+    def from_sources(cls, per_camera: Mapping[str, CameraDetections], picks: Sequence[tuple[str, int]]) -> FusedDetections:
+        """One object per (camera, index) detection, as it is."""
+        if not picks:
+            return cls.empty()
+        rows = [per_camera[c] for c, _ in picks]
+        return cls(np.array([d.enu_m[i] for d, (_, i) in zip(rows, picks, strict=True)]).reshape(-1, 2),
+                   np.array([d.cov_enu_m2[i] for d, (_, i) in zip(rows, picks, strict=True)]).reshape(-1, 3),
+                   np.array([int(d.class_id[i]) for d, (_, i) in zip(rows, picks, strict=True)], dtype=int),
+                   np.array([float(d.confidence[i]) for d, (_, i) in zip(rows, picks, strict=True)], dtype=float),
+                   [[(c, int(i))] for c, i in picks])  # fmt: skip
+
+    def take(self, idx: np.ndarray) -> FusedDetections:
+        return FusedDetections(self.enu_m[idx], self.cov_enu_m2[idx], np.asarray(self.class_id)[idx],
+                               np.asarray(self.confidence)[idx], [self.sources[i] for i in idx])  # fmt: skip
+
+    def concat(self, other: FusedDetections) -> FusedDetections:
+        if len(other) == 0:
+            return self
+        return FusedDetections(np.vstack([self.enu_m.reshape(-1, 2), other.enu_m]),
+                               np.vstack([self.cov_enu_m2.reshape(-1, 3), other.cov_enu_m2]),
+                               np.concatenate([np.asarray(self.class_id, dtype=int), np.asarray(other.class_id, dtype=int)]),
+                               np.concatenate([np.asarray(self.confidence, dtype=float), np.asarray(other.confidence, dtype=float)]),
+                               [*self.sources, *other.sources])  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -164,7 +194,7 @@ def fuse(per_camera: dict[str, CameraDetections], rois: dict[str, Polygon], sett
         taper = np.where(inside, 1.0, np.clip(1.0 - dist / max(s.margin_m, 1e-6), 1e-3, 1.0))
         cand += [(ci, int(i), bool(c), float(t)) for i, c, k, t in zip(idx, inside, near, taper, strict=True) if k]
     if not cand:
-        return FusedDetections(np.zeros((0, 2)), np.zeros((0, 3)), np.zeros(0, dtype=int), np.zeros(0), [])
+        return FusedDetections.empty()
     pos = np.array([enu[c][i] for c, i, _, _ in cand])
     cls = np.array([per_camera[cams[c]].class_id[i] for c, i, _, _ in cand])
     camidx = np.array([c for c, _, _, _ in cand])
