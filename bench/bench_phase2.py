@@ -7,6 +7,11 @@ over runs of each percentile, the total loss, and the 1-minute load average befo
 on a shared 2-core machine the neighbours' load is part of the result.
 
     .venv/bin/python bench/bench_phase2.py [--runs 3] [--duration-s 10] [--formats sdsm] [--json]
+        [--compare-columns]
+
+``--compare-columns`` alternates runs with the columnar SDSM path on and off
+(``MSIGHT_SDSM_COLUMNS``, read by the bridge subprocess and by the listener here), so both are
+measured side by side on the same machine state.
 """
 
 from __future__ import annotations
@@ -17,6 +22,7 @@ import os
 import platform
 import statistics
 
+from msight_rsu_bridge import sdsm_columns
 from msight_rsu_bridge.phase2 import run_phase2
 
 
@@ -28,7 +34,23 @@ def main() -> None:
     parser.add_argument("--objects", type=int, default=50)
     parser.add_argument("--formats", default="sdsm")
     parser.add_argument("--json", action="store_true")
+    parser.add_argument("--compare-columns", action="store_true", help="alternate columnar SDSM path on / off")
     args = parser.parse_args()
+    if args.compare_columns:
+        variants = {}
+        for run in range(2 * args.runs):
+            on = run % 2 == 0
+            os.environ["MSIGHT_SDSM_COLUMNS"] = "1" if on else "0"
+            sdsm_columns.ENABLED = on
+            result = run_phase2(duration_s=args.duration_s, rate_hz=args.rate_hz, n_objects=args.objects,
+                                formats=tuple(args.formats.split(",")))  # fmt: skip
+            variants.setdefault("columns" if on else "per-object", []).append(result.summary())
+        for name, summaries in variants.items():
+            print(f"{name}: p50 {statistics.median(s['p50_ms'] for s in summaries)} ms, "
+                  f"p99 {statistics.median(s['p99_ms'] for s in summaries)} ms, "
+                  f"lost {sum(s['lost'] for s in summaries)}; per run p50 {[s['p50_ms'] for s in summaries]}, "
+                  f"breakdown {[s['breakdown_p50_ms'] for s in summaries]}")  # fmt: skip
+        return
     formats = tuple(f for f in args.formats.split(",") if f)
     load_before = os.getloadavg()[0]
     summaries = []

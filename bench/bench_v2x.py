@@ -3,7 +3,8 @@
 Goals (issue #7): SDSM encode + decode <= 1 ms p50; Proxy-BSMs for 30 vehicles <= 2 ms.
 Each case is timed ``--repeat`` times per run, ``--runs`` runs; the report gives the median of
 the runs' p50 (and their p90), so a noisy neighbour on a shared machine shows as spread, not as
-the result. The asn1tools-only path (no fast path) is measured too: it is the reference the
+the result. The 50-object list of phase 2 is timed on the columnar SDSM path (``sdsm_columns``) and on the
+per-object path, case after case in each run. The asn1tools-only path (no fast path) is measured too: it is the reference the
 fast path is tested against, and the reason the fast path exists.
 
     .venv/bin/python bench/bench_v2x.py [--json] [--runs 5] [--repeat 300]
@@ -20,7 +21,7 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-from msight_rsu_bridge import codec
+from msight_rsu_bridge import codec, sdsm_columns
 from msight_rsu_bridge.bsm import ProxyBsmEncoder
 from msight_rsu_bridge.listener import decode_objects
 from msight_rsu_bridge.phase2 import ORIGIN, synthetic_list
@@ -73,7 +74,26 @@ def main() -> None:
     spec = codec.get_spec()
     inner = spec.encode("SensorDataSharingMessage", sdsm_value)
 
+    # Phase 2's list (50 objects, a quarter VRUs), on the columnar and on the per-object path.
+    list50 = synthetic_list(1, 50, now, frame)
+    enc50 = SdsmEncoder(source_id=b"MSIT", ref_lat_deg=ORIGIN[0], ref_lon_deg=ORIGIN[1], clock=lambda: now)
+    frames50 = enc50.encode(list50)
+
+    def path(columnar: bool, fn: Callable[[], Any]) -> Callable[[], Any]:
+        def run() -> Any:
+            sdsm_columns.ENABLED = columnar
+            try:
+                return fn()
+            finally:
+                sdsm_columns.ENABLED = True
+
+        return run
+
     cases: dict[str, Callable[[], Any]] = {
+        "sdsm50_encode_columnar": path(True, lambda: enc50.encode(list50)),
+        "sdsm50_encode_per_object": path(False, lambda: enc50.encode(list50)),
+        "sdsm50_decode_to_objects_columnar": path(True, lambda: [decode_objects(f, frame=frame) for f in frames50]),
+        "sdsm50_decode_to_objects_per_object": path(False, lambda: [decode_objects(f, frame=frame) for f in frames50]),
         "sdsm30_encode": lambda: sdsm_enc.encode(sdsm_list),
         "sdsm30_decode": lambda: codec.decode_message(sdsm_frame_bytes),
         "sdsm30_encode_decode": lambda: codec.decode_message(sdsm_enc.encode(sdsm_list)[0]),

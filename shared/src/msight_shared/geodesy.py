@@ -7,6 +7,7 @@ within tens of kilometres of the origin.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -67,7 +68,8 @@ class EnuFrame:
     lon0_deg: float
     h0_m: float = 0.0
 
-    @property
+    # Cached: every conversion needs both, and rebuilding them costs more than converting 50 points.
+    @functools.cached_property
     def _rotation(self) -> FloatArray:
         lat, lon = np.radians(self.lat0_deg), np.radians(self.lon0_deg)
         sl, cl, so, co = np.sin(lat), np.cos(lat), np.sin(lon), np.cos(lon)
@@ -76,7 +78,7 @@ class EnuFrame:
             [[-so, co, 0.0], [-sl * co, -sl * so, cl], [cl * co, cl * so, sl]], dtype=np.float64
         )
 
-    @property
+    @functools.cached_property
     def _origin_ecef(self) -> FloatArray:
         return geodetic_to_ecef(self.lat0_deg, self.lon0_deg, self.h0_m)
 

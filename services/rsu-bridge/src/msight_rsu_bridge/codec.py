@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import functools
 from collections import Counter
-from dataclasses import dataclass
 from importlib import resources
 from typing import Any
 
@@ -42,13 +41,35 @@ class V2XCodecError(ValueError):
     """A message that cannot be encoded or decoded (malformed bytes, value out of the schema)."""
 
 
-@dataclass(frozen=True)
 class DecodedFrame:
-    """A MessageFrame after both decoding steps."""
+    """A MessageFrame after both decoding steps.
 
-    message_id: int
-    type_name: str
-    value: dict[str, Any]
+    ``value`` may be decoded on first use: the vehicle side's columnar SDSM path
+    (``sdsm_columns``) reads the objects straight from ``inner`` and only a caller that wants the
+    message as a dict pays for it. Such a frame was fully checked by that path, so the deferred
+    decoding cannot fail.
+    """
+
+    __slots__ = ("message_id", "type_name", "inner", "_value")
+
+    def __init__(self, message_id: int, type_name: str, value: dict[str, Any] | None = None,
+                 inner: bytes | None = None) -> None:  # fmt: skip
+        if value is None and inner is None:
+            raise ValueError("a DecodedFrame needs its value or its inner octets")
+        self.message_id = message_id
+        self.type_name = type_name
+        self.inner = inner
+        self._value = value
+
+    @property
+    def value(self) -> dict[str, Any]:
+        if self._value is None:
+            assert self.inner is not None
+            self._value = decode_inner(self.message_id, self.type_name, self.inner)
+        return self._value
+
+    def __repr__(self) -> str:
+        return f"DecodedFrame(message_id={self.message_id}, type_name={self.type_name!r})"
 
 
 @functools.cache
@@ -189,21 +210,37 @@ def encode_message(message_id: int, value: dict[str, Any]) -> bytes:
         return encode_type("MessageFrame", {"messageId": message_id, "value": inner})
 
 
-def decode_message(data: bytes | bytearray | memoryview) -> DecodedFrame:
-    """Frame first, then the inner message by messageId; raises V2XCodecError on anything bad."""
+def split_frame(data: bytes | bytearray | memoryview) -> tuple[int, bytes]:
+    """The MessageFrame only, any messageId -> (messageId, inner octets); V2XCodecError if malformed."""
     data = bytes(data)
     try:
-        message_id, inner = fastuper.decode_frame(data)
+        return fastuper.decode_frame(data)
     except fastuper.Unsupported:
         frame = decode_type("MessageFrame", data)
-        message_id, inner = frame["messageId"], frame["value"]
+        return frame["messageId"], frame["value"]
+
+
+def decode_frame(data: bytes | bytearray | memoryview) -> tuple[int, str, bytes]:
+    """The MessageFrame only -> (messageId, inner type name, inner octets) of a type this codec knows."""
+    message_id, inner = split_frame(data)
     type_name = MESSAGE_TYPES.get(message_id)
     if type_name is None:
         raise V2XCodecError(f"unsupported messageId {message_id}")
+    return message_id, type_name, inner
+
+
+def decode_inner(message_id: int, type_name: str, inner: bytes) -> dict[str, Any]:
+    """The second step of ``decode_message``: the inner message's octets -> its value."""
     value = decode_type(type_name, inner)
     if message_id == BSM_ID:
         value = _decode_part_ii(value)
-    return DecodedFrame(message_id, type_name, value)
+    return value
+
+
+def decode_message(data: bytes | bytearray | memoryview) -> DecodedFrame:
+    """Frame first, then the inner message by messageId; raises V2XCodecError on anything bad."""
+    message_id, type_name, inner = decode_frame(data)
+    return DecodedFrame(message_id, type_name, decode_inner(message_id, type_name, inner), inner)
 
 
 def to_jsonable(value: Any) -> Any:

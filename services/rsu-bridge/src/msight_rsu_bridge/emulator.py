@@ -69,12 +69,12 @@ class RsuEmulator:
             return None
         expected_id = TYPE_MESSAGE_IDS.get(message.msg_type)
         try:
-            frame = codec.decode_type("MessageFrame", message.payload)
+            message_id, _ = codec.split_frame(message.payload)
         except codec.V2XCodecError as exc:
             self._problem("malformed_payload", exc)
             return None
-        if expected_id is not None and frame["messageId"] != expected_id:
-            self._problem("malformed_payload", f"Type={message.msg_type} but messageId={frame['messageId']}")
+        if expected_id is not None and message_id != expected_id:
+            self._problem("malformed_payload", f"Type={message.msg_type} but messageId={message_id}")
             return None
         return message.payload
 

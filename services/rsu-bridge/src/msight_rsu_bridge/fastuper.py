@@ -107,7 +107,7 @@ class _Writer:
         return (self.acc << pad).to_bytes(nbytes, "big")
 
 
-class _Reader:
+class Reader:
     """Reads bits MSB first. The data is one big int; ``get`` shifts a copy, which CPython does in
     C, so the cost per field is a few Python operations rather than a slice and a conversion."""
 
@@ -152,7 +152,7 @@ def _put_int(w: _Writer, s: _Schema, type_name: str, value: int) -> None:
     w.put(value - lo, bits)
 
 
-def _get_int(r: _Reader, s: _Schema, type_name: str) -> int:
+def _get_int(r: Reader, s: _Schema, type_name: str) -> int:
     lo, hi, bits = s.int[type_name]
     value = r.get(bits) + lo
     if value > hi:
@@ -171,7 +171,7 @@ def _put_enum(w: _Writer, s: _Schema, type_name: str, value: str) -> None:
         w.put(i, bits)
 
 
-def _get_enum(r: _Reader, s: _Schema, type_name: str) -> str:
+def _get_enum(r: Reader, s: _Schema, type_name: str) -> str:
     _, names, bits, extensible = s.enum[type_name]
     if extensible and r.get(1):
         raise Unsupported("enumeration extension")
@@ -193,7 +193,7 @@ def _check_keys(value: Value, allowed: frozenset[str]) -> None:
         raise Unsupported(f"unexpected keys {sorted(set(value) - allowed)}")
 
 
-def _read_group(r: _Reader, group: _Group, out: Value) -> None:
+def _read_group(r: Reader, group: _Group, out: Value) -> None:
     """One ``get`` for all the group's fields, then split with shifts on a small int."""
     total, fields = group
     v = r.get(total)
@@ -292,7 +292,7 @@ def encode_frame(message_id: int, inner: bytes) -> bytes:
 
 
 def decode_frame(data: bytes) -> tuple[int, bytes]:
-    r = _Reader(data)
+    r = Reader(data)
     head = r.get(16)
     if head & 0x8000:
         raise Unsupported("MessageFrame extension")
@@ -313,7 +313,7 @@ def _put_ddatetime(w: _Writer, s: _Schema, v: Value) -> None:
             _put_int(w, s, t, v[key])
 
 
-def _get_ddatetime(r: _Reader, s: _Schema) -> Value:
+def _get_ddatetime(r: Reader, s: _Schema) -> Value:
     present = r.get(7)
     out: Value = {}
     for i, (key, t) in enumerate(zip(_DDATETIME, _DDATETIME_TYPES, strict=True)):
@@ -328,7 +328,7 @@ def _put_accuracy(w: _Writer, s: _Schema, v: Value) -> None:
     _put_int(w, s, "SemiMajorAxisOrientation", v["orientation"])
 
 
-def _get_accuracy(r: _Reader, s: _Schema) -> Value:
+def _get_accuracy(r: Reader, s: _Schema) -> Value:
     return {
         "semiMajor": _get_int(r, s, "SemiMajorAxisAccuracy"),
         "semiMinor": _get_int(r, s, "SemiMinorAxisAccuracy"),
@@ -344,7 +344,7 @@ def _put_accel(w: _Writer, s: _Schema, v: Value) -> None:
         _put_int(w, s, t, v[key])
 
 
-def _get_accel(r: _Reader, s: _Schema) -> Value:
+def _get_accel(r: Reader, s: _Schema) -> Value:
     return {key: _get_int(r, s, t) for key, t in _ACCEL}
 
 
@@ -361,7 +361,7 @@ def _put_bits_fixed(w: _Writer, value: tuple[bytes, int], n: int) -> None:
     w.put(int.from_bytes(data, "big") >> (8 * len(data) - n), n)
 
 
-def _get_bits_fixed(r: _Reader, n: int) -> tuple[bytes, int]:
+def _get_bits_fixed(r: Reader, n: int) -> tuple[bytes, int]:
     bits = r.get(n)
     nbytes = (n + 7) // 8
     return (bits << (8 * nbytes - n)).to_bytes(nbytes, "big"), n
@@ -384,6 +384,27 @@ _OPT_DATA = ("detVeh", "detVRU", "detObst")
 def encode_sdsm(v: Value) -> bytes:
     """SensorDataSharingMessage -> UPER octets; ``Unsupported`` outside the fast path."""
     s = schema()
+    objects = v["objects"]
+    w = put_sdsm_header(v, len(objects))
+    for obj in objects:
+        # Each object is written into its own small accumulator and appended once: shifting a
+        # ~170-bit int a few hundred times is much cheaper than shifting the whole message's.
+        sub = _Writer()
+        _put_object(sub, s, obj)
+        w.put(sub.acc, sub.n)
+    return w.to_bytes()
+
+
+def encode_sdsm_packed(header: Value, n_objects: int, object_bits: int, n_bits: int) -> bytes:
+    """An SDSM whose objects are already packed (``sdsm_columns``): the header, then the bits."""
+    w = put_sdsm_header(header, n_objects)
+    w.put(object_bits, n_bits)
+    return w.to_bytes()
+
+
+def put_sdsm_header(v: Value, n_objects: int) -> _Writer:
+    """Everything of an SDSM before its first object (the object count included)."""
+    s = schema()
     _check_keys(v, _SDSM_KEYS)
     w = _Writer()
     w.put(1 if "refPosElConf" in v else 0, 1)
@@ -403,17 +424,10 @@ def encode_sdsm(v: Value) -> bytes:
     _put_accuracy(w, s, v["refPosXYConf"])
     if "refPosElConf" in v:
         _put_enum(w, s, "ElevationConfidence", v["refPosElConf"])
-    objects = v["objects"]
-    if not 1 <= len(objects) <= 256:
+    if not 1 <= n_objects <= 256:
         raise Unsupported("object count")
-    w.put(len(objects) - 1, 8)
-    for obj in objects:
-        # Each object is written into its own small accumulator and appended once: shifting a
-        # ~170-bit int a few hundred times is much cheaper than shifting the whole message's.
-        sub = _Writer()
-        _put_object(sub, s, obj)
-        w.put(sub.acc, sub.n)
-    return w.to_bytes()
+    w.put(n_objects - 1, 8)
+    return w
 
 
 def _put_object(w: _Writer, s: _Schema, obj: Value) -> None:
@@ -540,7 +554,15 @@ def _put_obst(w: _Writer, s: _Schema, v: Value) -> None:
 def decode_sdsm(data: bytes) -> Value:
     """UPER octets -> SensorDataSharingMessage dict (asn1tools layout); ``Unsupported`` if not fast."""
     s = schema()
-    r = _Reader(data)
+    r = Reader(data)
+    out, n = get_sdsm_header(r)
+    out["objects"] = [_get_object(r, s) for _ in range(n)]
+    return out
+
+
+def get_sdsm_header(r: Reader) -> tuple[Value, int]:
+    """Everything of an SDSM before its first object -> (the header fields, the object count)."""
+    s = schema()
     has_el_conf = r.get(1)
     out: Value = {"msgCnt": _get_int(r, s, "MsgCount"), "sourceID": r.get(32).to_bytes(4, "big")}
     out["equipmentType"] = _get_enum(r, s, "EquipmentType")
@@ -557,12 +579,10 @@ def decode_sdsm(data: bytes) -> Value:
     out["refPosXYConf"] = _get_accuracy(r, s)
     if has_el_conf:
         out["refPosElConf"] = _get_enum(r, s, "ElevationConfidence")
-    n = r.get(8) + 1
-    out["objects"] = [_get_object(r, s) for _ in range(n)]
-    return out
+    return out, r.get(8) + 1
 
 
-def _get_object(r: _Reader, s: _Schema) -> Value:
+def _get_object(r: Reader, s: _Schema) -> Value:
     has_opt = r.get(1)
     if r.get(1):
         raise Unsupported("DetectedObjectCommonData extension")
@@ -603,7 +623,7 @@ def _get_object(r: _Reader, s: _Schema) -> Value:
     return obj
 
 
-def _get_veh(r: _Reader, s: _Schema) -> Value:
+def _get_veh(r: Reader, s: _Schema) -> Value:
     if r.get(1):
         raise Unsupported("DetectedVehicleData extension")
     present = r.get(10)
@@ -649,7 +669,7 @@ def _get_veh(r: _Reader, s: _Schema) -> Value:
     return v
 
 
-def _get_vru(r: _Reader, s: _Schema) -> Value:
+def _get_vru(r: Reader, s: _Schema) -> Value:
     present = r.get(4)
     v: Value = {}
     if present & 8:
@@ -669,7 +689,7 @@ def _get_vru(r: _Reader, s: _Schema) -> Value:
     return v
 
 
-def _get_obst(r: _Reader, s: _Schema) -> Value:
+def _get_obst(r: Reader, s: _Schema) -> Value:
     has_h = r.get(1)
     size: Value = {"width": _get_int(r, s, "SizeValue"), "length": _get_int(r, s, "SizeValue")}
     if has_h:
@@ -742,7 +762,7 @@ def _encode_supplemental(s: _Schema, content: tuple[str, Value]) -> bytes:
 def decode_bsm(data: bytes) -> Value:
     """UPER octets -> BasicSafetyMessage dict with Part II content still as octets (as asn1tools gives)."""
     s = schema()
-    r = _Reader(data)
+    r = Reader(data)
     if r.get(1):
         raise Unsupported("BasicSafetyMessage extension")
     has_part_ii, has_regional = r.get(1), r.get(1)
@@ -772,7 +792,7 @@ def decode_bsm(data: bytes) -> Value:
 def decode_supplemental(data: bytes) -> Value:
     """A classification-only SupplementalVehicleExtensions (what Proxy-BSMs carry); else ``Unsupported``."""
     s = schema()
-    r = _Reader(data)
+    r = Reader(data)
     if r.get(1) or r.get(_SUPPLEMENTAL_OPT) != 1 << (_SUPPLEMENTAL_OPT - 1):
         raise Unsupported("SupplementalVehicleExtensions other than a classification")
     return {"classification": _get_int(r, s, "BasicVehicleClass")}

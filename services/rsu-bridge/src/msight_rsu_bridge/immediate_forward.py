@@ -23,7 +23,6 @@ _FIELDS = (
     "Version", "Type", "PSID", "Priority", "TxMode", "TxChannel", "TxInterval",
     "DeliveryStart", "DeliveryStop", "Signature", "Encryption", "Payload",
 )  # fmt: skip
-_HEX_RE = re.compile(r"^(?:[0-9A-Fa-f]{2})+$")
 _PSID_RE = re.compile(r"^0x[0-9A-Fa-f]{1,8}$")
 
 
@@ -114,10 +113,15 @@ def parse(datagram: bytes) -> ImmediateForward:
     if fields["TxMode"] not in ("CONT", "ALT"):
         raise ImmediateForwardError(f"TxMode must be CONT or ALT, got {fields['TxMode'][:20]!r}")
     payload_hex = fields["Payload"]
-    if not _HEX_RE.match(payload_hex):
-        raise ImmediateForwardError("Payload must be a non-empty even-length hex string")
     if len(payload_hex) // 2 > MAX_PAYLOAD_BYTES:
         raise ImmediateForwardError(f"Payload longer than {MAX_PAYLOAD_BYTES} octets")
+    # fromhex checks the digits in C; it also skips whitespace, which the length check catches.
+    try:
+        payload = bytes.fromhex(payload_hex)
+    except ValueError:
+        payload = b""
+    if not payload or 2 * len(payload) != len(payload_hex):
+        raise ImmediateForwardError("Payload must be a non-empty even-length hex string")
     return ImmediateForward(
         msg_type=fields["Type"],
         psid=int(fields["PSID"], 16),
@@ -129,5 +133,5 @@ def parse(datagram: bytes) -> ImmediateForward:
         delivery_stop=fields["DeliveryStop"],
         signature=_bool("Signature", fields["Signature"]),
         encryption=_bool("Encryption", fields["Encryption"]),
-        payload=bytes.fromhex(payload_hex),
+        payload=payload,
     )

@@ -17,7 +17,7 @@ from collections import deque
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
 
-from msight_rsu_bridge import codec
+from msight_rsu_bridge import codec, fastuper, sdsm_columns
 from msight_rsu_bridge.bsm import decode_bsm
 from msight_rsu_bridge.measurement import LatencyMatcher, digest, unpack_record
 from msight_rsu_bridge.objects import V2XObject
@@ -48,8 +48,18 @@ class ListenerStats:
 def decode_objects(
     payload: bytes, *, frame: EnuFrame | None = None, now_ns: int | None = None
 ) -> tuple[codec.DecodedFrame, list[V2XObject]]:
-    """One UPER MessageFrame -> (frame, objects); raises V2XCodecError for anything undecodable."""
-    decoded = codec.decode_message(payload)
+    """One UPER MessageFrame -> (frame, objects); raises V2XCodecError for anything undecodable.
+
+    An SDSM is read column-wise (``sdsm_columns``) when its objects have MSight's shapes; its
+    frame's ``value`` is then decoded only if a caller asks for it.
+    """
+    message_id, type_name, inner = codec.decode_frame(payload)
+    if message_id == codec.SDSM_ID:
+        try:
+            return codec.DecodedFrame(message_id, type_name, inner=inner), sdsm_columns.decode_objects(inner, frame)
+        except fastuper.Unsupported:
+            pass  # another sender's shapes, or invalid: the per-object path decides
+    decoded = codec.DecodedFrame(message_id, type_name, codec.decode_inner(message_id, type_name, inner), inner)
     try:
         if decoded.message_id == codec.SDSM_ID:
             return decoded, decode_sdsm(decoded.value, frame)

@@ -58,9 +58,9 @@ class ClampCounter:
         self._counts: Counter[str] = Counter()
         self._lock = threading.Lock()
 
-    def hit(self, field: str) -> None:
+    def hit(self, field: str, n: int = 1) -> None:
         with self._lock:
-            self._counts[field] += 1
+            self._counts[field] += n
 
     def snapshot(self) -> dict[str, int]:
         with self._lock:

@@ -23,7 +23,7 @@ import time
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
-from msight_rsu_bridge import codec
+from msight_rsu_bridge import codec, fastuper, sdsm_columns
 from msight_rsu_bridge.objects import (
     VEHICLE_CLASS_CAR,
     VEHICLE_CLASS_TRUCK,
@@ -99,6 +99,11 @@ class SdsmEncoder:
         self._msg_cnt = 0
         self._lock = threading.Lock()
         self.oversize_objects = 0  # objects that alone exceed max_bytes (sent anyway, counted)
+        try:  # the columnar path needs a header the fast path can write (not, e.g., a bad accuracy)
+            fastuper.put_sdsm_header(self._message([], ddatetime_from_ns(0)[0], 0), 1)
+            self._columnar = True
+        except (fastuper.Unsupported, KeyError, TypeError, ValueError):
+            self._columnar = False
 
     def encode(self, vehicles: VehicleList) -> list[bytes]:
         """All SDSM MessageFrames for one list (none for an empty list: SDSM needs >= 1 object)."""
@@ -115,9 +120,19 @@ class SdsmEncoder:
             # One capture time per list, so one measurementTime for all its objects.
             offset_ms = (vehicles.capture_time_ns - stamp_ns) / 1e6
             mt = clamp_int(offset_ms, -MEASUREMENT_TIME_MAX_MS, MEASUREMENT_TIME_MAX_MS, "measurementTime", self.clamps)
+            packed = None
+            if self._columnar:  # the usual case; the per-object path for values it does not take
+                try:
+                    packed = sdsm_columns.pack_objects(vehicles.objects, mt, self._time_confidence, self.clamps)
+                except (fastuper.Unsupported, KeyError, TypeError, ValueError):
+                    packed = None
             for start in range(0, len(vehicles.objects), size):
-                chunk = [self._object(obj, mt) for obj in vehicles.objects[start : start + size]]
-                yield from self._encode_fitting(chunk, stamp)
+                stop = min(start + size, len(vehicles.objects))
+                if packed is not None:
+                    yield from self._encode_packed(packed, start, stop, stamp)
+                else:
+                    chunk = [self._object(obj, mt) for obj in vehicles.objects[start:stop]]
+                    yield from self._encode_fitting(chunk, stamp)
 
     def _encode_fitting(self, objects: list[dict[str, Any]], stamp: dict[str, int]) -> Iterator[bytes]:
         """Encode ``objects`` as one message, or split it until every part fits ``max_bytes``.
@@ -135,6 +150,25 @@ class SdsmEncoder:
         size = math.ceil(len(objects) / parts)
         for start in range(0, len(objects), size):
             yield from self._encode_fitting(objects[start : start + size], stamp)
+
+    def _encode_packed(
+        self, packed: sdsm_columns.PackedObjects, first: int, stop: int, stamp: dict[str, int]
+    ) -> Iterator[bytes]:
+        """``_encode_fitting`` for objects ``first:stop`` of a packed list: the same messages."""
+        bits, n_bits = packed.span(first, stop)
+        header = self._message([], stamp, self._msg_cnt)
+        inner = fastuper.encode_sdsm_packed(header, stop - first, bits, n_bits)
+        frame = fastuper.encode_frame(codec.SDSM_ID, inner)
+        if len(frame) <= self._max_bytes or stop - first == 1:
+            if len(frame) > self._max_bytes:
+                self.oversize_objects += 1
+            self._msg_cnt = (self._msg_cnt + 1) % 128
+            yield frame
+            return
+        parts = max(2, math.ceil(len(frame) / (0.95 * self._max_bytes)))
+        size = math.ceil((stop - first) / parts)
+        for start in range(first, stop, size):
+            yield from self._encode_packed(packed, start, min(start + size, stop), stamp)
 
     def _message(self, objects: list[dict[str, Any]], stamp: dict[str, int], msg_cnt: int) -> dict[str, Any]:
         return {

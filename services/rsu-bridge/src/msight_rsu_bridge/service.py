@@ -207,8 +207,6 @@ class Bridge:
             encryption=params.encryption,
             payload=frame,
         ).to_datagram()
-        if self._measurement is not None:  # before the datagram, so the record usually arrives first
-            self._measurement.send(frame, t0_ns)
         self.stats.messages[kind] += 1
         self.stats.bytes[kind] += len(frame)
         for target in self._targets:
@@ -219,6 +217,10 @@ class Bridge:
                 self.stats.send_drops += 1
                 if self.stats.send_drops <= _LOG_FIRST:
                     log.warning("send to RSU %s:%d failed: %s", *target, exc)
+        # The latency record goes after the datagram: a loopback send wakes its receiver, and the
+        # record's receiver must not delay the message itself (the listener matches either order).
+        if self._measurement is not None:
+            self._measurement.send(frame, t0_ns)
 
     def status(self) -> dict[str, Any]:
         extra = {
