@@ -8,6 +8,7 @@ per-object path, case after case in each run. The asn1tools-only path (no fast p
 fast path is tested against, and the reason the fast path exists.
 
     .venv/bin/python bench/bench_v2x.py [--json] [--runs 5] [--repeat 300]
+    .venv/bin/python bench/bench_v2x.py --after-idle 30   # first call after 100 ms idle vs the next
 """
 
 from __future__ import annotations
@@ -40,6 +41,16 @@ def timed(fn: Callable[[], Any], repeat: int) -> list[float]:
     return out
 
 
+def timed_cold(fn: Callable[[], Any], calls: int) -> list[float]:
+    """``calls`` calls in a row, no warm-up call first."""
+    out = []
+    for _ in range(calls):
+        t = time.perf_counter_ns()
+        fn()
+        out.append((time.perf_counter_ns() - t) / 1e6)
+    return out
+
+
 def pct(values: list[float], q: float) -> float:
     ordered = sorted(values)
     return ordered[min(len(ordered) - 1, int(round(q / 100 * (len(ordered) - 1))))]
@@ -50,6 +61,8 @@ def main() -> None:
     parser.add_argument("--runs", type=int, default=5)
     parser.add_argument("--repeat", type=int, default=300)
     parser.add_argument("--json", action="store_true")
+    parser.add_argument("--after-idle", type=int, default=0, metavar="ROUNDS",
+                        help="instead: ROUNDS times, sleep 100 ms (the 10 Hz cadence) and time 8 calls in a row")  # fmt: skip
     args = parser.parse_args()
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})  # one core
@@ -108,6 +121,16 @@ def main() -> None:
         ),
         "asn1tools_only_sdsm30_decode_unchecked": lambda: spec.decode("SensorDataSharingMessage", inner),
     }
+    if args.after_idle:
+        # The cost of running cold: the first call after an idle period against the next ones.
+        for name in ("sdsm50_encode_columnar", "sdsm50_decode_to_objects_columnar"):
+            rows = []
+            for _ in range(args.after_idle):
+                time.sleep(0.1)
+                rows.append(timed_cold(cases[name], 8))
+            print(f"{name:36s} after 100 ms idle, calls 1..8 (median ms):",
+                  [round(statistics.median(col), 3) for col in zip(*rows, strict=True)])  # fmt: skip
+        return
     runs: dict[str, list[list[float]]] = {name: [] for name in cases}
     for _ in range(args.runs):
         for name, fn in cases.items():
