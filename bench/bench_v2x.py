@@ -33,12 +33,7 @@ from msight_shared.geodesy import EnuFrame
 
 def timed(fn: Callable[[], Any], repeat: int) -> list[float]:
     fn()  # warm
-    out = []
-    for _ in range(repeat):
-        t = time.perf_counter_ns()
-        fn()
-        out.append((time.perf_counter_ns() - t) / 1e6)
-    return out
+    return timed_cold(fn, repeat)
 
 
 def timed_cold(fn: Callable[[], Any], calls: int) -> list[float]:

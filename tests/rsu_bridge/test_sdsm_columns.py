@@ -11,22 +11,13 @@ import pytest
 from msight_rsu_bridge import codec, fastuper, sdsm_columns
 from msight_rsu_bridge.listener import decode_objects
 from msight_rsu_bridge.quantize import CHI2_2DOF_95_SCALE, POSITION_CONFIDENCE_M, ClampCounter, position_confidence
-from msight_rsu_bridge.sdsm import SdsmEncoder, decode_sdsm
+from msight_rsu_bridge.sdsm import decode_sdsm
 from msight_shared.geodesy import EnuFrame
 
-from .conftest import ORIGIN, T0_NS, make_list, make_object, random_objects
+from .conftest import ORIGIN, make_list, make_object, random_objects
+from .test_sdsm import encoder
 
 VECTORS = Path(__file__).resolve().parents[3] / "shared" / "v2x" / "test-vectors-decoded.json"
-
-
-def encoder(**kw) -> SdsmEncoder:
-    args = {
-        "source_id": b"\x0a\x0b\x0c\x0d",
-        "ref_lat_deg": ORIGIN[0],
-        "ref_lon_deg": ORIGIN[1],
-        "clock": lambda: T0_NS,
-    }
-    return SdsmEncoder(**{**args, **kw})
 
 
 def per_object(monkeypatch: pytest.MonkeyPatch):

@@ -126,39 +126,30 @@ class SdsmEncoder:
                     packed = sdsm_columns.pack_objects(vehicles.objects, mt, self._time_confidence, self.clamps)
                 except (fastuper.Unsupported, KeyError, TypeError, ValueError):
                     packed = None
-            for start in range(0, len(vehicles.objects), size):
-                stop = min(start + size, len(vehicles.objects))
-                if packed is not None:
-                    yield from self._encode_packed(packed, start, stop, stamp)
-                else:
-                    chunk = [self._object(obj, mt) for obj in vehicles.objects[start:stop]]
-                    yield from self._encode_fitting(chunk, stamp)
+            if packed is not None:
 
-    def _encode_fitting(self, objects: list[dict[str, Any]], stamp: dict[str, int]) -> Iterator[bytes]:
-        """Encode ``objects`` as one message, or split it until every part fits ``max_bytes``.
+                def encode_part(first: int, stop: int) -> bytes:
+                    bits, n_bits = packed.span(first, stop)
+                    header = self._message([], stamp, self._msg_cnt)
+                    return fastuper.encode_frame(
+                        codec.SDSM_ID, fastuper.encode_sdsm_packed(header, stop - first, bits, n_bits)
+                    )
+            else:
+                dicts = [self._object(obj, mt) for obj in vehicles.objects]
+
+                def encode_part(first: int, stop: int) -> bytes:
+                    return codec.encode_message(codec.SDSM_ID, self._message(dicts[first:stop], stamp, self._msg_cnt))
+
+            n = len(vehicles.objects)
+            for start in range(0, n, size):
+                yield from self._encode_fitting(encode_part, start, min(start + size, n))
+
+    def _encode_fitting(self, encode_part: Callable[[int, int], bytes], first: int, stop: int) -> Iterator[bytes]:
+        """Objects ``first:stop`` as one message, or split until every part fits ``max_bytes``.
 
         The size does not depend on the msgCnt value, so msgCnt is committed only for a part that fits.
         """
-        frame = codec.encode_message(codec.SDSM_ID, self._message(objects, stamp, self._msg_cnt))
-        if len(frame) <= self._max_bytes or len(objects) == 1:
-            if len(frame) > self._max_bytes:
-                self.oversize_objects += 1
-            self._msg_cnt = (self._msg_cnt + 1) % 128
-            yield frame
-            return
-        parts = max(2, math.ceil(len(frame) / (0.95 * self._max_bytes)))
-        size = math.ceil(len(objects) / parts)
-        for start in range(0, len(objects), size):
-            yield from self._encode_fitting(objects[start : start + size], stamp)
-
-    def _encode_packed(
-        self, packed: sdsm_columns.PackedObjects, first: int, stop: int, stamp: dict[str, int]
-    ) -> Iterator[bytes]:
-        """``_encode_fitting`` for objects ``first:stop`` of a packed list: the same messages."""
-        bits, n_bits = packed.span(first, stop)
-        header = self._message([], stamp, self._msg_cnt)
-        inner = fastuper.encode_sdsm_packed(header, stop - first, bits, n_bits)
-        frame = fastuper.encode_frame(codec.SDSM_ID, inner)
+        frame = encode_part(first, stop)
         if len(frame) <= self._max_bytes or stop - first == 1:
             if len(frame) > self._max_bytes:
                 self.oversize_objects += 1
@@ -168,7 +159,7 @@ class SdsmEncoder:
         parts = max(2, math.ceil(len(frame) / (0.95 * self._max_bytes)))
         size = math.ceil((stop - first) / parts)
         for start in range(first, stop, size):
-            yield from self._encode_packed(packed, start, min(start + size, stop), stamp)
+            yield from self._encode_fitting(encode_part, start, min(start + size, stop))
 
     def _message(self, objects: list[dict[str, Any]], stamp: dict[str, int], msg_cnt: int) -> dict[str, Any]:
         return {
