@@ -205,3 +205,24 @@ def test_probe_trip_reader_converts_heading(tmp_path):
     truth = read_probe_trips(path)["p1"]
     assert np.allclose(truth.heading_deg, 0.0)  # CCW from east 90 = clockwise from north 0
     assert truth.t_ns[1] == 20_000_000
+
+
+def test_float16_weights_halve_the_file_and_keep_the_predictions(tmp_path):
+    from msight_train.predictor.export import FP16_TOL_M, load_onnx_weights, onnx_config
+
+    torch.manual_seed(0)
+    model = TrajectoryPredictor(TINY).eval()
+    with torch.no_grad():  # as if trained: no two weights alike (the exporter merges equal ones)
+        for p in model.parameters():
+            p.add_(0.05 * torch.randn_like(p))
+    fp32, fp16 = tmp_path / "fp32.onnx", tmp_path / "fp16.onnx"
+    export_onnx(model, fp32, fp16_weights=False)
+    export_onnx(model, fp16)
+    assert fp16.stat().st_size < 0.7 * fp32.stat().st_size  # the tiny model: graph and small tensors stay
+    past = np.random.default_rng(0).normal(0.0, 20.0, (7, 6, 2)).astype(np.float32)
+    a, var_a = OnnxPredictor(fp32).predict(past)
+    b, var_b = OnnxPredictor(fp16).predict(past)
+    assert np.abs(a - b).max() < FP16_TOL_M and np.allclose(var_a, var_b, rtol=0.02, atol=1e-4)
+    # Fine-tuning reads float16-stored weights back as float32.
+    back = load_onnx_weights(TrajectoryPredictor(onnx_config(fp16)), fp16)
+    assert all(p.dtype == torch.float32 for p in back.parameters())

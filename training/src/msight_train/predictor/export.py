@@ -5,6 +5,11 @@ inputs ``past_enu_m`` float32 (B, N, n_past, 2) site-ENU metres, oldest first, a
 bool (B, N), True for padding rows; outputs ``mean_enu_m`` float32 (B, N, n_future, 2) and
 ``var_enu_m2`` (B, N, n_future, 2). B and N are dynamic. Metadata keys ``n_past``, ``n_future``,
 ``dt_s`` and ``config`` (JSON) travel inside the file.
+
+Weights are stored as float16 and cast to float32 when the session loads (``store_weights_fp16``):
+the file is half the size (8.8 -> 4.4 MB) and the arithmetic stays float32.
+
+    python -m msight_train.predictor.export --store-fp16 models/predictor.onnx   # convert in place
 """
 
 from __future__ import annotations
@@ -25,7 +30,12 @@ INPUT_NAMES = ["past_enu_m", "pad_mask"]
 OUTPUT_NAMES = ["mean_enu_m", "var_enu_m2"]
 
 
-def export_onnx(model: TrajectoryPredictor, path: Path, *, extra_metadata: dict[str, str] | None = None) -> None:
+FP16_SUFFIX = "::fp16"  # the stored initializer of a weight whose float32 value a Cast node makes
+FP16_TOL_M = 0.01  # float16 weights move the means by millimetres (measured: see the model card)
+
+
+def export_onnx(model: TrajectoryPredictor, path: Path, *, extra_metadata: dict[str, str] | None = None,
+                fp16_weights: bool = True) -> None:  # fmt: skip
     """Write ``model`` as ONNX (opset 17, dynamic batch and object count) and verify it against torch.
 
     (Tried and not shipped: onnxruntime's dynamic int8 quantisation cut the 50-object call's CPU
@@ -61,6 +71,50 @@ def export_onnx(model: TrajectoryPredictor, path: Path, *, extra_metadata: dict[
     onnx.checker.check_model(proto)
     onnx.save(proto, str(path))
     verify_onnx(model, path)
+    if fp16_weights:
+        store_weights_fp16(path)
+        verify_onnx(model, path, tol_m=FP16_TOL_M, var_rel_tol=0.02)
+
+
+def store_weights_fp16(path: Path, min_elements: int = 256) -> int:
+    """Store the float32 initializers of ``path`` (those of at least ``min_elements``) as float16,
+    each followed by a Cast back to float32 under its old name; inputs and outputs stay float32.
+    Rewrites the file; returns how many initializers were converted."""
+    import onnx
+    from onnx import TensorProto, helper, numpy_helper
+
+    proto = onnx.load(str(path))
+    graph = proto.graph
+    kept, casts = [], []
+    for init in graph.initializer:
+        value = numpy_helper.to_array(init)
+        if init.data_type != TensorProto.FLOAT or value.size < min_elements:
+            kept.append(init)
+            continue
+        if not np.all(np.abs(value) < 6.0e4):  # float16's range
+            raise ValueError(f"{path}: weight {init.name} does not fit float16")
+        kept.append(numpy_helper.from_array(value.astype(np.float16), init.name + FP16_SUFFIX))
+        casts.append(helper.make_node("Cast", [init.name + FP16_SUFFIX], [init.name], to=TensorProto.FLOAT,
+                                      name=f"{init.name}/fp16_to_fp32"))  # fmt: skip
+    del graph.initializer[:]
+    graph.initializer.extend(kept)
+    nodes = list(graph.node)
+    del graph.node[:]
+    graph.node.extend(casts + nodes)
+    onnx.checker.check_model(proto)
+    onnx.save(proto, str(path))
+    return len(casts)
+
+
+def _initializers(proto) -> dict[str, np.ndarray]:  # noqa: ANN001 - an onnx ModelProto
+    """Every initializer by the name the graph uses it under (float16-stored ones as float32)."""
+    from onnx import numpy_helper
+
+    init = {i.name: numpy_helper.to_array(i) for i in proto.graph.initializer}
+    for node in proto.graph.node:
+        if node.op_type == "Cast" and node.input[0].endswith(FP16_SUFFIX) and node.input[0] in init:
+            init[node.output[0]] = init.pop(node.input[0]).astype(np.float32)
+    return init
 
 
 def plausible_histories(rng: np.random.Generator, n: int, n_past: int, dt_s: float) -> np.ndarray:
@@ -125,10 +179,9 @@ def load_onnx_weights(model: TrajectoryPredictor, path: Path) -> TrajectoryPredi
     ``layers.0.mlp.0.weight``).
     """
     import onnx
-    from onnx import numpy_helper
 
     proto = onnx.load(str(path))
-    init = {i.name: numpy_helper.to_array(i) for i in proto.graph.initializer}
+    init = _initializers(proto)
     state = {}
     for node in proto.graph.node:
         if node.op_type == "MatMul" and node.input[1] in init and node.name.endswith("/MatMul"):
@@ -148,3 +201,37 @@ def load_onnx_weights(model: TrajectoryPredictor, path: Path) -> TrajectoryPredi
                          f"unexpected {sorted(set(state) - expected)[:4]}")  # fmt: skip
     model.load_state_dict(state)
     return model
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``--store-fp16 FILE``: convert a shipped predictor in place and report how far it moved."""
+    import argparse
+    import sys
+
+    import onnxruntime as ort
+
+    parser = argparse.ArgumentParser(prog="python -m msight_train.predictor.export")
+    parser.add_argument("--store-fp16", type=Path, required=True, metavar="FILE")
+    args = parser.parse_args(argv)
+    path: Path = args.store_fp16
+    cfg = onnx_config(path)
+    rng = np.random.default_rng(0)
+    scenes = [plausible_histories(rng, n, cfg.n_past, cfg.dt_s) for n in (1, 3, 50)]
+    before = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+    ref = [before.run(OUTPUT_NAMES, {"past_enu_m": p, "pad_mask": np.zeros(p.shape[:2], bool)}) for p in scenes]
+    size_before = path.stat().st_size
+    n = store_weights_fp16(path)
+    after = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+    worst = 0.0
+    for past, (mean_ref, _) in zip(scenes, ref, strict=True):
+        mean, _ = after.run(OUTPUT_NAMES, {"past_enu_m": past, "pad_mask": np.zeros(past.shape[:2], bool)})
+        worst = max(worst, float(np.abs(mean - mean_ref).max()))
+    sys.stdout.write(f"{path}: {n} weights as float16, {size_before / 1e6:.1f} -> {path.stat().st_size / 1e6:.1f} MB, "
+          f"means moved by at most {worst * 1000:.2f} mm on plausible scenes\n")
+    if worst > FP16_TOL_M:
+        raise SystemExit(f"means moved by {worst:.3f} m > {FP16_TOL_M} m")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
