@@ -4,8 +4,11 @@ Each seed's capture (render + detection, ~3 min on 2 cores) is cached like ``msi
 tracking`` caches it; then every setting is only a replay (~20 s). A setting is
 ``confidence:low_confidence:low_gate_m:low_max_run:fallback_clear_m[:fallback_continues]``
 (low_confidence 0: the low-score stage off; fallback_continues 0/1, default 1). Prints one JSON line per seed and setting, then the mean over seeds.
+``--kalman accel:meas[,accel:meas...]`` crosses the settings with the filter's white-acceleration
+std (m/s^2) and measurement position std (m) (``KalmanConfig``; default 3.0:0.6).
 
     .venv/bin/python bench/sweep_tracking.py --seeds 8,9 0.25:0:2.5:0:5 0.3:0.05:3.5:6:5
+    .venv/bin/python bench/sweep_tracking.py --seeds 8,9 --kalman 3:0.6,1.5:0.6 0.3:0.05:3.5:6:5:1
 """
 
 from __future__ import annotations
@@ -21,19 +24,25 @@ import msight_edge_perception.pipeline as pipeline_mod
 from msight_edge_perception.evaluation.capture import CAMERAS
 from msight_edge_perception.evaluation.cli import _cache_default
 from msight_edge_perception.evaluation.run import EvalSpec, capture_for
+from msight_edge_perception.tracking.kalman import KalmanConfig
 from msight_edge_perception.tracking.tracker import TrackerConfig
 
 KEYS = ("mota", "fn_rate", "fp_rate", "id_switches", "lat_error_m", "longest_track_pct", "fde_lat_m", "fde_lon_m")
 SITE = Path(__file__).resolve().parents[1] / "sites" / "state-ellsworth" / "site.yaml"
 
 
-def run_setting(cap, key: str, setting: str, association: str = "predictor") -> dict:  # noqa: ANN001
+def run_setting(cap, key: str, setting: str, association: str = "predictor", kalman: str = "") -> dict:  # noqa: ANN001
     values = [float(x) for x in setting.split(":")]
+    filter_cfg = KalmanConfig()
+    if kalman:
+        accel, meas = (float(x) for x in kalman.split(":"))
+        filter_cfg = KalmanConfig(accel_std_mps2=accel, meas_pos_std_m=meas)
     conf, low, gate, run, clear = values[:5]
     continues = bool(values[5]) if len(values) > 5 else True
     # The replay builds its tracker and pipeline itself: give them this setting's values.
     def config(**kw) -> TrackerConfig:  # noqa: ANN003 - build_tracker's own keywords, overridden here
-        return TrackerConfig(**{**kw, "association": association, "low_gate_m": gate, "low_max_run": int(run)})
+        return TrackerConfig(**{**kw, "association": association, "low_gate_m": gate, "low_max_run": int(run),
+                                "kalman": filter_cfg})  # fmt: skip
 
     pipeline_mod.TrackerConfig = config
     replay_mod.Pipeline = functools.partial(pipeline_mod.Pipeline, fallback_clear_m=clear, fallback_continues=continues)
@@ -48,13 +57,17 @@ def main() -> None:
     parser.add_argument("--cache-dir", type=Path, default=_cache_default())
     parser.add_argument("--association", choices=["predictor", "kalman"], default="predictor",
                         help="where the tracker expects a target: the predictor's position (the paper) or the Kalman filter's")
+    parser.add_argument("--kalman", default="", help="accel:meas pairs, comma-separated (default: the shipped filter)")
     parser.add_argument("settings", nargs="+")
     args = parser.parse_args()
-    rows: dict[str, list[dict]] = {s: [] for s in args.settings}
+    kalmans = [k for k in args.kalman.split(",") if k] or [""]
+    settings = [s if not k else f"{s}@{k}" for s in args.settings for k in kalmans]
+    rows: dict[str, list[dict]] = {s: [] for s in settings}
     for seed in (int(s) for s in args.seeds.split(",")):
         cap, key = capture_for(EvalSpec(site_yaml=SITE, seed=seed, cache_dir=args.cache_dir))
-        for setting in args.settings:
-            row = run_setting(cap, key, setting, args.association)
+        for setting in settings:
+            base, _, kalman = setting.partition("@")
+            row = run_setting(cap, key, base, args.association, kalman)
             rows[setting].append(row)
             print(json.dumps({"seed": seed, "setting": setting, "association": args.association, **row}), flush=True)
     for setting, per_seed in rows.items():
