@@ -226,3 +226,16 @@ def test_float16_weights_halve_the_file_and_keep_the_predictions(tmp_path):
     # Fine-tuning reads float16-stored weights back as float32.
     back = load_onnx_weights(TrajectoryPredictor(onnx_config(fp16)), fp16)
     assert all(p.dtype == torch.float32 for p in back.parameters())
+
+
+def test_offset_noise_moves_each_history_as_a_whole():
+    from msight_train.predictor.train import batch
+
+    scenes = build_scenes(simulate(60.0, seed=4))
+    idx = np.arange(min(4, scenes.n_scenes))
+    clean = batch(scenes, idx, np.random.default_rng(0), 0.0)
+    shifted = batch(scenes, idx, np.random.default_rng(0), 0.0, offset_noise_max_m=1.0)
+    real = ~clean["pad"].numpy()
+    delta = (shifted["past"] - clean["past"]).numpy()[real]  # (objects, T, 2)
+    assert np.abs(delta).max() > 0.01  # it moved ...
+    assert np.allclose(delta, delta[:, :1], atol=1e-5)  # ... by one offset per object

@@ -24,6 +24,8 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--minutes", type=float, default=12.0, help="training wall-time budget (default: 12)")
     parser.add_argument("--held-out", type=float, default=0.2, help="last fraction of the traffic held out for the test")
     parser.add_argument("--noise-max-m", type=float, default=0.3, help="history noise std upper bound in training")
+    parser.add_argument("--offset-noise-max-m", type=float, default=0.0,
+                        help="std upper bound of one offset per object over its whole history (a tracker's bias)")
     parser.add_argument("--d-ff", type=int, default=512, help="MLP width of each encoder layer")
     parser.add_argument("--n-freq", type=int, default=6, help="positional-mapping frequencies L")
     parser.add_argument("--tracked-seeds", type=int, default=0,
@@ -53,6 +55,7 @@ def run(args: argparse.Namespace) -> int:
         report = run_pipeline(PipelineOptions(
             recordings=args.recording or [], synthetic_minutes=args.synthetic_minutes, out=out,
             minutes=args.minutes, held_out=args.held_out, noise_max_m=args.noise_max_m, d_ff=args.d_ff,
+            offset_noise_max_m=args.offset_noise_max_m,
             n_freq=args.n_freq, threads=args.threads, seed=args.seed, batch_scenes=args.batch_scenes, tracked_seeds=args.tracked_seeds,
             tracked_phases=tuple(range(args.tracked_phases)), init_from=args.init_from, lr=args.lr))  # fmt: skip
     except (ValueError, FileNotFoundError) as exc:

@@ -37,6 +37,7 @@ class PipelineOptions:
     minutes: float = 12.0
     held_out: float = 0.2
     noise_max_m: float = 0.3
+    offset_noise_max_m: float = 0.0
     d_ff: int = 512
     n_freq: int = 6
     threads: int = 1
@@ -128,7 +129,7 @@ def run_pipeline(opts: PipelineOptions) -> dict:
     if opts.init_from is not None:
         init = load_onnx_weights(TrajectoryPredictor(onnx_config(opts.init_from)), opts.init_from)
         model_cfg = init.cfg
-    train_cfg = TrainConfig(max_minutes=opts.minutes, noise_max_m=opts.noise_max_m, threads=opts.threads, seed=opts.seed,
+    train_cfg = TrainConfig(max_minutes=opts.minutes, noise_max_m=opts.noise_max_m, offset_noise_max_m=opts.offset_noise_max_m, threads=opts.threads, seed=opts.seed,
                             batch_scenes=opts.batch_scenes, lr=opts.lr)
     model, log_ = train(train_set, val_set, model_cfg, train_cfg, init=init)
     export_onnx(model, opts.out, extra_metadata={"data": ",".join(info), "steps": str(log_["steps"])})

@@ -33,13 +33,17 @@ class TrainConfig:
     weight_decay: float = 1e-4
     warmup_steps: int = 150
     noise_max_m: float = 0.3  # history noise std upper bound (m); 0 trains on clean truth only
+    # Std upper bound (m) of one offset per object added to all its past positions: a tracker's
+    # error is mostly a slowly varying bias (calibration, box placement), not white noise.
+    offset_noise_max_m: float = 0.0
     eval_every: int = 250
     eval_scenes: int = 400  # validation scenes per evaluation (a fixed subset, for speed)
     seed: int = 0
     threads: int = 1  # torch threads: on a shared 2-core box, 2 threads thrash (10x slower per step)
 
 
-def batch(scenes: Scenes, idx: np.ndarray, rng: np.random.Generator, noise_max_m: float) -> dict[str, torch.Tensor]:
+def batch(scenes: Scenes, idx: np.ndarray, rng: np.random.Generator, noise_max_m: float,
+          offset_noise_max_m: float = 0.0) -> dict[str, torch.Tensor]:  # fmt: skip
     """Pad the chosen scenes into tensors: past (B, N, T, 2), future, valid (B, N, K), pad (B, N)."""
     sizes = scenes.start[idx + 1] - scenes.start[idx]
     n = int(sizes.max())
@@ -54,6 +58,8 @@ def batch(scenes: Scenes, idx: np.ndarray, rng: np.random.Generator, noise_max_m
         m = sizes[j]
         sigma = rng.uniform(0.0, noise_max_m) if noise_max_m > 0 else 0.0
         past[j, :m] = scenes.past[rows] + rng.normal(0.0, sigma, scenes.past[rows].shape)
+        if offset_noise_max_m > 0:
+            past[j, :m] += rng.normal(0.0, rng.uniform(0.0, offset_noise_max_m), (m, 1, 2))
         past[j, m:] = past[j, 0]  # finite filler, masked
         future[j, :m] = scenes.future[rows]
         valid[j, :m] = scenes.future_valid[rows]
@@ -102,7 +108,8 @@ def train(train_set: Scenes, val_set: Scenes, model_cfg: PredictorConfig | None 
         for group in opt.param_groups:
             group["lr"] = lr
         model.train()
-        bt = batch(train_set, rng.integers(0, train_set.n_scenes, cfg.batch_scenes), rng, cfg.noise_max_m)
+        bt = batch(train_set, rng.integers(0, train_set.n_scenes, cfg.batch_scenes), rng, cfg.noise_max_m,
+                   cfg.offset_noise_max_m)  # fmt: skip
         mean, var = model(bt["past"], bt["pad"])
         loss, l_mu, l_var = paper_loss(mean, var, bt["future"], bt["valid"])
         opt.zero_grad(set_to_none=True)
