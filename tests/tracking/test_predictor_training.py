@@ -208,7 +208,7 @@ def test_probe_trip_reader_converts_heading(tmp_path):
 
 
 def test_float16_weights_halve_the_file_and_keep_the_predictions(tmp_path):
-    from msight_train.predictor.export import FP16_TOL_M, load_onnx_weights, onnx_config
+    from msight_train.predictor.export import FP16_DRIFT_MAX_M, load_onnx_weights, onnx_config
 
     torch.manual_seed(0)
     model = TrajectoryPredictor(TINY).eval()
@@ -222,7 +222,7 @@ def test_float16_weights_halve_the_file_and_keep_the_predictions(tmp_path):
     past = np.random.default_rng(0).normal(0.0, 20.0, (7, 6, 2)).astype(np.float32)
     a, var_a = OnnxPredictor(fp32).predict(past)
     b, var_b = OnnxPredictor(fp16).predict(past)
-    assert np.abs(a - b).max() < FP16_TOL_M and np.allclose(var_a, var_b, rtol=0.02, atol=1e-4)
+    assert np.abs(a - b).max() < FP16_DRIFT_MAX_M and np.allclose(var_a, var_b, rtol=0.02, atol=1e-4)
     # Fine-tuning reads float16-stored weights back as float32.
     back = load_onnx_weights(TrajectoryPredictor(onnx_config(fp16)), fp16)
     assert all(p.dtype == torch.float32 for p in back.parameters())

@@ -31,7 +31,9 @@ OUTPUT_NAMES = ["mean_enu_m", "var_enu_m2"]
 
 
 FP16_SUFFIX = "::fp16"  # the stored initializer of a weight whose float32 value a Cast node makes
-FP16_TOL_M = 0.01  # float16 weights move the means by millimetres (measured: see the model card)
+FP16_MIN_ELEMENTS = 256  # smaller tensors (biases) stay float32: they are not worth a Cast
+# How far float16 weights may move the means from the float32 model (measured: 3-10 mm).
+FP16_DRIFT_MAX_M = 0.05
 
 
 def export_onnx(model: TrajectoryPredictor, path: Path, *, extra_metadata: dict[str, str] | None = None,
@@ -73,10 +75,26 @@ def export_onnx(model: TrajectoryPredictor, path: Path, *, extra_metadata: dict[
     verify_onnx(model, path)
     if fp16_weights:
         store_weights_fp16(path)
-        verify_onnx(model, path, tol_m=FP16_TOL_M, var_rel_tol=0.02)
+        # The file must be exactly the model with float16-rounded weights (tight), and those
+        # weights must stay close to the float32 model (loose: rounding, not a bug).
+        verify_onnx(rounded_to_fp16(model), path)
+        drift = verify_onnx(model, path, tol_m=FP16_DRIFT_MAX_M, var_rel_tol=0.05)
+        log.info("float16 weights move the means by at most %.1f mm", drift * 1000)
 
 
-def store_weights_fp16(path: Path, min_elements: int = 256) -> int:
+def rounded_to_fp16(model: TrajectoryPredictor) -> TrajectoryPredictor:
+    """A copy whose weights are what ``store_weights_fp16`` keeps (float16 values, as float32)."""
+    import copy
+
+    out = copy.deepcopy(model)
+    with torch.no_grad():
+        for p in out.parameters():
+            if p.numel() >= FP16_MIN_ELEMENTS:
+                p.copy_(p.half().float())
+    return out.eval()
+
+
+def store_weights_fp16(path: Path, min_elements: int = FP16_MIN_ELEMENTS) -> int:
     """Store the float32 initializers of ``path`` (those of at least ``min_elements``) as float16,
     each followed by a Cast back to float32 under its old name; inputs and outputs stay float32.
     Rewrites the file; returns how many initializers were converted."""
@@ -228,8 +246,8 @@ def main(argv: list[str] | None = None) -> int:
         worst = max(worst, float(np.abs(mean - mean_ref).max()))
     sys.stdout.write(f"{path}: {n} weights as float16, {size_before / 1e6:.1f} -> {path.stat().st_size / 1e6:.1f} MB, "
           f"means moved by at most {worst * 1000:.2f} mm on plausible scenes\n")
-    if worst > FP16_TOL_M:
-        raise SystemExit(f"means moved by {worst:.3f} m > {FP16_TOL_M} m")
+    if worst > FP16_DRIFT_MAX_M:
+        raise SystemExit(f"means moved by {worst:.3f} m > {FP16_DRIFT_MAX_M} m")
     return 0
 
 
