@@ -87,6 +87,31 @@ def test_a_killed_worker_costs_at_most_its_pending_bodies_and_is_replaced():
         os.kill(new, 0)
 
 
+def test_workers_outlive_a_group_sigterm_and_end_when_the_gateway_closes_them():
+    import os
+    import signal
+
+    body = ndjson([make_list(SITE_A, 2, n_objects=2)])
+
+    async def go():
+        v = Validator(1)
+        await v.start()
+        try:
+            (pid,) = v.pids()
+            os.kill(pid, signal.SIGTERM)  # what ``msight up`` sends to the gateway's process group
+            await asyncio.sleep(0.3)
+            assert v.pids() == [pid]  # not dead, not replaced
+            ((meta, _),) = await v.validate("ndjson", body, max_lists=10)
+            assert meta.seq == 2
+            return pid
+        finally:
+            await v.aclose()
+
+    pid = asyncio.run(go())
+    with pytest.raises(ProcessLookupError):  # stdin closed: it ended
+        os.kill(pid, 0)
+
+
 def test_a_slow_stream_client_loses_its_oldest_lists_only():
     from msight_cloud_gateway.fanout import StreamClient
 

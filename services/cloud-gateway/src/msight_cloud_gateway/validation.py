@@ -85,7 +85,11 @@ def _widen_pipe(fd: int, size: int = PIPE_BYTES) -> None:
 
 def serve(stdin=None, stdout=None) -> None:  # noqa: ANN001 - binary streams
     """The worker's loop: a request frame in, an answer frame out, until stdin closes."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # a terminal's Ctrl-C is for the gateway; we end on EOF
+    # A terminal's Ctrl-C and a supervisor's SIGTERM to the whole process group (``msight up``)
+    # are for the gateway: it stops us by closing our stdin once it has drained, and we end on EOF.
+    # Dying on them instead made the gateway log errors and start new workers while it stopped.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
     stdin = stdin or sys.stdin.buffer
     stdout = stdout or sys.stdout.buffer
     _widen_pipe(stdin.fileno())
