@@ -196,9 +196,6 @@ class PackedObjects:
     bits: np.ndarray  # (total,) uint8, one bit per element
     starts: np.ndarray  # (n + 1,) int64
 
-    def __len__(self) -> int:
-        return len(self.starts) - 1
-
     def span(self, first: int, stop: int) -> tuple[int, int]:
         """Objects ``first:stop`` as (an int of their bits, their bit count)."""
         chunk = self.bits[self.starts[first] : self.starts[stop]]
@@ -241,6 +238,10 @@ def _none_mask(values: Sequence[float | None]) -> np.ndarray | None:
     return None if None not in values else np.array([v is None for v in values])
 
 
+def _zero_for_none(values: Sequence[float | None]) -> Sequence[float]:
+    return values if None not in values else [0.0 if v is None else v for v in values]  # type: ignore[return-value]
+
+
 def pack_objects(
     objects: Sequence[DetectedObject], measurement_time_ms: int, time_confidence: str, clamps: ClampCounter
 ) -> PackedObjects:
@@ -263,11 +264,7 @@ def pack_objects(
     truck = np.array([c is ObjectClass.TRUCK_BUS_TRAILER for c in cls])
     speed_none, heading_none = _none_mask(speed), _none_mask(heading)
     length_none, width_none = _none_mask(length), _none_mask(width)
-    raw = np.array(
-        [cfd, x, y, *(v if m is None else [0.0 if e is None else e for e in v]
-                      for v, m in ((speed, speed_none), (width, width_none), (length, length_none), (heading, heading_none)))],
-        dtype=np.float64,
-    )  # fmt: skip
+    raw = np.array([cfd, x, y, *map(_zero_for_none, (speed, width, length, heading))], dtype=np.float64)
     # The same IEEE operations as the per-object path: confidence * 100.0, x / 0.1, ...
     scaled = np.empty((6, n))
     np.multiply(raw[0], 100.0, out=scaled[0])
