@@ -9,13 +9,14 @@ import pytest
 
 from msight_edge_perception.detection.detections import Detections
 from msight_edge_perception.detection.detector import FrameResult
-from msight_edge_perception.geometry.fusion import points_in_polygon
+from msight_edge_perception.geometry.fusion import CameraDetections, points_in_polygon
 from msight_edge_perception.pipeline import (
     STAGES,
     Pipeline,
     RegionPlanner,
     build_tracker,
     camera_model,
+    dedup_ground,
     nearest_camera_regions,
 )
 from msight_edge_perception.sources import Frame
@@ -247,3 +248,41 @@ def test_cycle_window_opens_after_the_largest_phase_gap(arrival_ms, expected_ms)
     base = 1_700_000_000 * S  # any multiple of the period
     phase = window_phase_ns([base + int(a * ms) for a in arrival_ms], 200 * ms, 20 * ms)
     assert phase == pytest.approx(expected_ms * ms, abs=1000)
+
+
+def _greedy_dedup_keep(enu: np.ndarray, class_id: np.ndarray, score: np.ndarray, valid: np.ndarray,
+                       vehicle_m: float, vru_m: float) -> np.ndarray:  # fmt: skip
+    """The rule written out pair by pair: best score first, a detection is dropped when a kept one
+    of its group (vehicle or VRU) lies closer than the group's radius; invalid rows stay."""
+    keep = np.ones(len(enu), dtype=bool)
+    kept: list[int] = []
+    for i in sorted(np.nonzero(valid)[0], key=lambda k: -score[k]):
+        vru = class_id[i] == 2
+        radius = vru_m if vru else vehicle_m
+        if any((class_id[j] == 2) == vru and np.hypot(*(enu[i] - enu[j])) < radius for j in kept):
+            keep[i] = False
+        else:
+            kept.append(i)
+    return keep
+
+
+def test_dedup_ground_is_greedy_ground_nms_per_group() -> None:
+    # Two cars 1 m apart (the weaker goes), a pedestrian next to them (other group: stays), two
+    # pedestrians 0.3 m apart (the weaker goes), an invalid row (stays, untouched).
+    enu = np.array([[0.0, 0.0], [1.0, 0.0], [0.5, 0.5], [10.0, 0.0], [10.3, 0.0], [np.nan, np.nan]])
+    dets = CameraDetections(enu, np.tile([0.1, 0.0, 0.1], (6, 1)), np.array([0, 1, 2, 2, 2, 0]),
+                            np.array([0.5, 0.9, 0.8, 0.7, 0.6, 0.4]), np.array([True] * 5 + [False]))  # fmt: skip
+    out = dedup_ground(dets, vehicle_m=2.0, vru_m=0.5)
+    np.testing.assert_array_equal(out.confidence, [0.9, 0.8, 0.7, 0.4])
+    rng = np.random.default_rng(5)
+    for _ in range(200):
+        n = int(rng.integers(0, 40))
+        enu = rng.uniform(-15, 15, (n, 2))
+        class_id, score = rng.integers(0, 3, n), rng.choice(np.linspace(0.05, 1.0, 8), n)  # ties included
+        valid = rng.random(n) > 0.1
+        enu[~valid] = np.nan
+        dets = CameraDetections(enu, np.tile([0.1, 0.0, 0.1], (n, 1)), class_id, score, valid)
+        keep = _greedy_dedup_keep(enu, class_id, score, valid, 2.5, 0.8)
+        out = dedup_ground(dets, vehicle_m=2.5, vru_m=0.8)
+        np.testing.assert_array_equal(out.enu_m, enu[keep])
+        np.testing.assert_array_equal(out.confidence, score[keep])

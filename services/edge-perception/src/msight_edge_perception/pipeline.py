@@ -402,21 +402,24 @@ def dedup_ground(dets: CameraDetections, vehicle_m: float, vru_m: float, vru_cla
         return dets
     idx = np.nonzero(ok)[0]
     order = idx[np.argsort(-dets.confidence[idx], kind="stable")]
-    vru = np.asarray(dets.class_id) == vru_class
-    keep = np.ones(len(dets), dtype=bool)
-    kept: list[int] = []
-    for i in order:
-        for j in kept:
-            if vru[i] != vru[j]:
-                continue
-            r = vru_m if vru[i] else vehicle_m
-            if np.hypot(*(dets.enu_m[i] - dets.enu_m[j])) < r:
-                keep[i] = False
-                break
-        if keep[i]:
-            kept.append(int(i))
-    if keep.all():
+    # The pairs that exclude each other, as one matrix over the score order; the greedy pass is
+    # then one row operation per kept detection (a pair loop in Python cost ~2 ms per camera for
+    # the weak boxes of a frame).
+    vru = np.asarray(dets.class_id)[order] == vru_class
+    pts = dets.enu_m[order]
+    dist = np.hypot(pts[:, None, 0] - pts[None, :, 0], pts[:, None, 1] - pts[None, :, 1])
+    conflict = (vru[:, None] == vru[None, :]) & (dist < np.where(vru, vru_m, vehicle_m)[:, None])
+    suppressed = np.zeros(len(order), dtype=bool)
+    dropped = []
+    for a in range(len(order)):
+        if suppressed[a]:
+            dropped.append(a)
+        else:
+            suppressed |= conflict[a]
+    if not dropped:
         return dets
+    keep = np.ones(len(dets), dtype=bool)
+    keep[order[dropped]] = False
     return CameraDetections(dets.enu_m[keep], dets.cov_enu_m2[keep], np.asarray(dets.class_id)[keep], dets.confidence[keep],
                             None if dets.valid is None else np.asarray(dets.valid)[keep])  # fmt: skip
 

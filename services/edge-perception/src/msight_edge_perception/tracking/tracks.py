@@ -10,6 +10,7 @@ detected in this frame), and, with a predictor, ``pred_mean_enu_m`` / ``pred_var
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -53,27 +54,38 @@ class TrackSet:
             return []
         lat, lon, _ = enu.to_wgs84(self.xy_enu_m)
         with_pred = self.pred_mean_enu_m.shape[1] == PREDICTION_STEPS and abs(self.pred_dt_s - PREDICTION_DT_S) < 1e-6
-        speed = self.speed_mps
+        # The clamps as whole columns (numpy on one scalar at a time was most of this loop).
+        cov = np.asarray(self.cov_enu_m2, dtype=np.float64)
+        bound = np.sqrt(cov[:, 0] * cov[:, 2])
+        cov_en = np.clip(cov[:, 1], -bound, bound).tolist()
+        var_e, var_n = np.maximum(cov[:, 0], 0.0).tolist(), np.maximum(cov[:, 2], 0.0).tolist()
+        class_conf = np.clip(self.class_confidence, 0.0, 1.0).tolist()
+        length = np.clip(self.length_m, 0.01, _MAX_LENGTH_M).tolist()
+        width = np.clip(self.width_m, 0.01, _MAX_WIDTH_M).tolist()
+        speed = np.minimum(self.speed_mps, _MAX_SPEED_MPS).tolist()
+        headings = np.asarray(self.heading_deg, dtype=np.float64).tolist()
+        ids = (np.asarray(self.track_id, dtype=np.int64) % 2**32).tolist()
+        classes = np.asarray(self.class_id).tolist()
+        lat, lon = lat.tolist(), lon.tolist()
+        xy = self.xy_enu_m.tolist()
         out = []
         for i in range(len(self)):
-            heading = float(self.heading_deg[i])
-            var_e, cov_en, var_n = (float(v) for v in self.cov_enu_m2[i])
-            cov_en = float(np.clip(cov_en, -np.sqrt(var_e * var_n), np.sqrt(var_e * var_n)))
+            heading = headings[i]
             pred = None
             if with_pred:
                 pred = Prediction(mean_enu_m=[tuple(p) for p in self.pred_mean_enu_m[i].tolist()],
                                   var_enu_m2=[tuple(v) for v in np.maximum(self.pred_var_enu_m2[i], 0.0).tolist()])  # fmt: skip
             out.append(DetectedObject(
-                track_id=int(self.track_id[i]) % 2**32,
-                object_class=CLASSES[int(self.class_id[i])],
-                class_confidence=float(np.clip(self.class_confidence[i], 0.0, 1.0)),
-                lat_deg=float(lat[i]), lon_deg=float(lon[i]),
-                x_m=float(self.xy_enu_m[i, 0]), y_m=float(self.xy_enu_m[i, 1]),
-                heading_deg=(heading % 360.0) if np.isfinite(heading) else None,
-                speed_mps=float(min(speed[i], _MAX_SPEED_MPS)),
-                length_m=float(np.clip(self.length_m[i], 0.01, _MAX_LENGTH_M)),
-                width_m=float(np.clip(self.width_m[i], 0.01, _MAX_WIDTH_M)),
-                cov_enu_m2=(max(var_e, 0.0), cov_en, max(var_n, 0.0)),
+                track_id=ids[i],
+                object_class=CLASSES[classes[i]],
+                class_confidence=class_conf[i],
+                lat_deg=lat[i], lon_deg=lon[i],
+                x_m=xy[i][0], y_m=xy[i][1],
+                heading_deg=(heading % 360.0) if math.isfinite(heading) else None,
+                speed_mps=speed[i],
+                length_m=length[i],
+                width_m=width[i],
+                cov_enu_m2=(var_e[i], cov_en[i], var_n[i]),
                 prediction=pred,
             ))  # fmt: skip
         return out
