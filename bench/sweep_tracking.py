@@ -6,6 +6,8 @@ tracking`` caches it; then every setting is only a replay (~20 s). A setting is
 (low_confidence 0: the low-score stage off; fallback_continues 0/1, default 1). Prints one JSON line per seed and setting, then the mean over seeds.
 ``--kalman accel:meas[,accel:meas...]`` crosses the settings with the filter's white-acceleration
 std (m/s^2) and measurement position std (m) (``KalmanConfig``; default 3.0:0.6).
+``--tracker 'name=value,...;...'`` crosses them with ``TrackerConfig`` variants (e.g.
+``max_misses=4;second_gate_m=5``).
 
     .venv/bin/python bench/sweep_tracking.py --seeds 8,9 0.25:0:2.5:0:5 0.3:0.05:3.5:6:5
     .venv/bin/python bench/sweep_tracking.py --seeds 8,9 --kalman 3:0.6,1.5:0.6 0.3:0.05:3.5:6:5:1
@@ -31,7 +33,17 @@ KEYS = ("mota", "fn_rate", "fp_rate", "id_switches", "lat_error_m", "longest_tra
 SITE = Path(__file__).resolve().parents[1] / "sites" / "state-ellsworth" / "site.yaml"
 
 
-def run_setting(cap, key: str, setting: str, association: str = "predictor", kalman: str = "") -> dict:  # noqa: ANN001
+def tracker_overrides(text: str) -> dict[str, float | int]:
+    """``name=value,name=value`` -> TrackerConfig keywords (ints stay ints)."""
+    out: dict[str, float | int] = {}
+    for item in filter(None, text.split(",")):
+        name, _, value = item.partition("=")
+        out[name.strip()] = int(value) if value.strip().lstrip("-").isdigit() else float(value)
+    return out
+
+
+def run_setting(cap, key: str, setting: str, association: str = "predictor", kalman: str = "",  # noqa: ANN001
+                tracker: str = "") -> dict:  # fmt: skip
     values = [float(x) for x in setting.split(":")]
     filter_cfg = KalmanConfig()
     if kalman:
@@ -42,7 +54,7 @@ def run_setting(cap, key: str, setting: str, association: str = "predictor", kal
     # The replay builds its tracker and pipeline itself: give them this setting's values.
     def config(**kw) -> TrackerConfig:  # noqa: ANN003 - build_tracker's own keywords, overridden here
         return TrackerConfig(**{**kw, "association": association, "low_gate_m": gate, "low_max_run": int(run),
-                                "kalman": filter_cfg})  # fmt: skip
+                                "kalman": filter_cfg, **tracker_overrides(tracker)})  # fmt: skip
 
     pipeline_mod.TrackerConfig = config
     replay_mod.Pipeline = functools.partial(pipeline_mod.Pipeline, fallback_clear_m=clear, fallback_continues=continues)
@@ -58,16 +70,18 @@ def main() -> None:
     parser.add_argument("--association", choices=["predictor", "kalman"], default="predictor",
                         help="where the tracker expects a target: the predictor's position (the paper) or the Kalman filter's")
     parser.add_argument("--kalman", default="", help="accel:meas pairs, comma-separated (default: the shipped filter)")
+    parser.add_argument("--tracker", default="", help="TrackerConfig variants 'name=value,...', separated by ';'")
     parser.add_argument("settings", nargs="+")
     args = parser.parse_args()
     kalmans = [k for k in args.kalman.split(",") if k] or [""]
-    settings = [s if not k else f"{s}@{k}" for s in args.settings for k in kalmans]
+    trackers = args.tracker.split(";") if args.tracker else [""]
+    settings = [f"{s}@{k}@{t}" for s in args.settings for k in kalmans for t in trackers]
     rows: dict[str, list[dict]] = {s: [] for s in settings}
     for seed in (int(s) for s in args.seeds.split(",")):
         cap, key = capture_for(EvalSpec(site_yaml=SITE, seed=seed, cache_dir=args.cache_dir))
         for setting in settings:
-            base, _, kalman = setting.partition("@")
-            row = run_setting(cap, key, base, args.association, kalman)
+            base, kalman, tracker = setting.split("@")
+            row = run_setting(cap, key, base, args.association, kalman, tracker)
             rows[setting].append(row)
             print(json.dumps({"seed": seed, "setting": setting, "association": args.association, **row}), flush=True)
     for setting, per_seed in rows.items():
