@@ -21,7 +21,7 @@ import logging
 import math
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Protocol
 
@@ -246,8 +246,7 @@ class Pipeline:
         """
         stages = {"detect": detect_ms}
         t = time.perf_counter()
-        high, low = self._split_by_confidence(results)
-        per_camera = self._localize(high, alignments or {})
+        per_camera, low = self._localize(results, alignments or {})
         t_loc = time.perf_counter()
         present = sorted(per_camera)
         regions = self.regions.regions(present)
@@ -257,7 +256,7 @@ class Pipeline:
             fused = add_fallbacks(fused, per_camera, regions, {c: self.cameras[c].position_enu_m for c in per_camera},
                                   self.fusion, self.fallback_range_m, self.fallback_clear_m,
                                   blocked=blocked if self.fallback_continues else None)  # fmt: skip
-        low_fused = self._low_candidates(low, alignments or {}, regions, fused, per_camera, blocked) if low or blocked else None
+        low_fused = self._low_candidates(low, regions, fused, per_camera, blocked) if low or blocked else None
         t_fuse = time.perf_counter()
         capture_ns = min((f.capture_ns for f in frames.values()), default=None)
         tracker_t = self._tracker_time(capture_ns)
@@ -276,23 +275,7 @@ class Pipeline:
 
     # -- stages ----------------------------------------------------------------------------------
 
-    def _split_by_confidence(self, results: Mapping[str, FrameResult]) -> tuple[dict[str, FrameResult], dict[str, FrameResult]]:
-        """Each camera's detections split at ``high_confidence``: (regular, low-score ones)."""
-        if self.high_confidence <= 0.0:
-            return dict(results), {}
-        high, low = {}, {}
-        for cam, res in results.items():
-            if res.detections is None:
-                high[cam] = res
-                continue
-            strong = res.detections.confidence >= self.high_confidence
-            high[cam] = replace(res, detections=res.detections[strong])
-            if not strong.all():
-                low[cam] = replace(res, detections=res.detections[~strong])
-        return high, low
-
-    def _low_candidates(self, low: Mapping[str, FrameResult], alignments: Mapping[str, object | None],
-                        regions: Mapping[str, FloatArray], fused: FusedDetections,
+    def _low_candidates(self, low: Mapping[str, CameraDetections], regions: Mapping[str, FloatArray], fused: FusedDetections,
                         regular: Mapping[str, CameraDetections] | None = None,
                         blocked: Sequence[tuple[str, int]] = ()) -> FusedDetections | None:  # fmt: skip
         """The weak boxes near a confirmed track, fused like the regular ones (own regions, no
@@ -307,11 +290,8 @@ class Pipeline:
             return np.linalg.norm(points[:, None, :] - anchors[None, :, :], axis=-1).min(axis=1) <= self.low_reach_m
 
         per_camera = {}
-        for cam, res in low.items():
-            if res.detections is None or cam not in self.cameras or cam not in regions:
-                continue
-            dets = localize_detections(self.cameras[cam].localizer, res.detections, alignments.get(cam))
-            if len(dets) == 0:
+        for cam, dets in low.items():
+            if cam not in regions or len(dets) == 0:
                 continue
             keep = np.nonzero(reachable(dets.enu_m) & dets.valid_mask())[0]
             if len(keep):
@@ -329,14 +309,23 @@ class Pipeline:
         gap = np.linalg.norm(cand.enu_m[:, None, :] - fused.enu_m[None, :, :], axis=-1).min(axis=1)
         return cand.take(np.nonzero(gap >= self.fusion.gate_m)[0])
 
-    def _localize(self, results: Mapping[str, FrameResult], alignments: Mapping[str, object | None]) -> dict[str, CameraDetections]:
-        out = {}
+    def _localize(self, results: Mapping[str, FrameResult],
+                  alignments: Mapping[str, object | None]) -> tuple[dict[str, CameraDetections], dict[str, CameraDetections]]:  # fmt: skip
+        """Each camera's boxes on the ground, split at ``high_confidence``: (the regular ones after
+        ground NMS, the low-score ones). One localization call per camera for both: most of its
+        cost is per call, not per point."""
+        regular, low = {}, {}
         for cam, res in results.items():
             if res.detections is None or cam not in self.cameras:
                 continue
             dets = localize_detections(self.cameras[cam].localizer, res.detections, alignments.get(cam))
-            out[cam] = dedup_ground(dets, self.dedup_vehicle_m, self.dedup_vru_m)
-        return out
+            if self.high_confidence > 0.0 and len(dets):
+                strong = res.detections.confidence >= self.high_confidence
+                if not strong.all():
+                    low[cam] = _rows(dets, np.nonzero(~strong)[0])
+                    dets = _rows(dets, np.nonzero(strong)[0])
+            regular[cam] = dedup_ground(dets, self.dedup_vehicle_m, self.dedup_vru_m)
+        return regular, low
 
     def _tracker_time(self, capture_ns: int | None) -> int:
         """The tracker's clock: the cycle's capture time, forced to increase; a long gap resets."""
@@ -394,6 +383,11 @@ def localize_detections(localizer: CameraLocalizer, dets: Detections, alignment:
     return CameraDetections(pts.enu_m, pts.cov_enu_m2, dets.class_id.astype(np.int64), dets.confidence.astype(np.float64), pts.valid)
 
 
+def _rows(dets: CameraDetections, idx: np.ndarray) -> CameraDetections:
+    return CameraDetections(dets.enu_m[idx], dets.cov_enu_m2[idx], np.asarray(dets.class_id)[idx], dets.confidence[idx],
+                            None if dets.valid is None else np.asarray(dets.valid)[idx])  # fmt: skip
+
+
 def dedup_ground(dets: CameraDetections, vehicle_m: float, vru_m: float, vru_class: int = 2) -> CameraDetections:
     """Ground-plane NMS within one camera: greedily, best score first, drop any detection closer
     than the radius to a kept one (vehicles across car/truck, VRUs among VRUs)."""
@@ -420,8 +414,7 @@ def dedup_ground(dets: CameraDetections, vehicle_m: float, vru_m: float, vru_cla
         return dets
     keep = np.ones(len(dets), dtype=bool)
     keep[order[dropped]] = False
-    return CameraDetections(dets.enu_m[keep], dets.cov_enu_m2[keep], np.asarray(dets.class_id)[keep], dets.confidence[keep],
-                            None if dets.valid is None else np.asarray(dets.valid)[keep])  # fmt: skip
+    return _rows(dets, keep)
 
 
 def add_fallbacks(fused: FusedDetections, per_camera: Mapping[str, CameraDetections], regions: Mapping[str, FloatArray],

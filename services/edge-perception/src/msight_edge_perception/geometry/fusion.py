@@ -127,11 +127,16 @@ class FusionSettings:
     same_class: bool = True
 
 
+def _next_vertices(poly: Polygon) -> FloatArray:
+    return np.concatenate((poly[1:], poly[:1]))
+
+
 def points_in_polygon(pts: FloatArray, poly: Polygon) -> BoolArray:
     """Even-odd rule, vectorised over points (N, 2) and edges."""
     x, y = pts[:, 0:1], pts[:, 1:2]
     x0, y0 = poly[:, 0], poly[:, 1]
-    x1, y1 = np.roll(x0, -1), np.roll(y0, -1)
+    nxt = _next_vertices(poly)  # np.roll, at a fraction of its per-call cost
+    x1, y1 = nxt[:, 0], nxt[:, 1]
     crosses = (y0 > y) != (y1 > y)
     with np.errstate(invalid="ignore", divide="ignore"):
         xi = x0 + (y - y0) * (x1 - x0) / (y1 - y0)
@@ -141,7 +146,7 @@ def points_in_polygon(pts: FloatArray, poly: Polygon) -> BoolArray:
 def distance_to_polygon(pts: FloatArray, poly: Polygon) -> FloatArray:
     """Distance (m) from each point to the polygon's boundary."""
     a = poly[None, :, :]
-    b = np.roll(poly, -1, axis=0)[None, :, :]
+    b = _next_vertices(poly)[None, :, :]
     p = pts[:, None, :]
     ab = b - a
     t = np.clip(((p - a) * ab).sum(-1) / np.maximum((ab * ab).sum(-1), 1e-12), 0.0, 1.0)
