@@ -151,3 +151,21 @@ def test_detections_from_fusion_output():
     assert dets.xy_enu_m.tolist() == [[1.0, 2.0], [3.0, 4.0]]
     assert dets.camera.tolist() == ["NE", "SW"] and dets.class_id.tolist() == [0, 1]
     assert np.isnan(dets.length_m).all()
+
+
+def test_iou_of_rectangles_with_one_yaw_matches_the_polygon_clipping():
+    from msight_edge_perception.tracking.footprint import _polygon_iou
+
+    rng = np.random.default_rng(11)
+    n = 2000
+    a = np.column_stack([rng.uniform(-3, 3, (n, 2)), rng.uniform(0.5, 12, (n, 2)), rng.uniform(-360, 720, n)])
+    b = np.column_stack([a[:, 0:2] + rng.uniform(-6, 6, (n, 2)), rng.uniform(0.5, 12, (n, 2)), a[:, 4]])
+    b[::7, 0:4] = a[::7, 0:4]  # identical, and sharing an edge below
+    b[1::7, 0] = a[1::7, 0] + (a[1::7, 2] + b[1::7, 2]) / 2 * np.sin(np.radians(a[1::7, 4]))
+    b[1::7, 1] = a[1::7, 1] + (a[1::7, 2] + b[1::7, 2]) / 2 * np.cos(np.radians(a[1::7, 4]))
+    fast = paired_iou(a, b)
+    np.testing.assert_allclose(fast, _polygon_iou(a, b), atol=1e-9)
+    assert (fast > 0).mean() > 0.3 and (fast == 0).mean() > 0.1  # both regimes exercised
+    mixed = b.copy()
+    mixed[::2, 4] += 30.0  # half the pairs take the polygon path, in the same call
+    np.testing.assert_allclose(paired_iou(a, mixed), _polygon_iou(a, mixed), atol=1e-9)

@@ -85,6 +85,34 @@ def paired_iou(a: FloatArray, b: FloatArray) -> FloatArray:
         raise ValueError(f"paired_iou needs equal row counts, got {a.shape} and {b.shape}")
     if len(a) == 0:
         return np.zeros(0)
+    # Pairs with one yaw (every pair with an unknown yaw, i.e. every fused detection) are two
+    # aligned rectangles: closed form, ~5x cheaper than the polygon clipping.
+    same = a[:, 4] == b[:, 4]
+    if same.all():
+        return _aligned_iou(a, b)
+    out = np.empty(len(a))
+    out[same] = _aligned_iou(a[same], b[same])
+    out[~same] = _polygon_iou(a[~same], b[~same])
+    return out
+
+
+def _aligned_iou(a: FloatArray, b: FloatArray) -> FloatArray:
+    """IoU of rectangles that share their yaw: the overlaps along and across that direction."""
+    forward, right = heading_axes(a[:, 4])
+    d = b[:, 0:2] - a[:, 0:2]
+    along, across = (d * forward).sum(axis=1), (d * right).sum(axis=1)
+    ha_l, ha_w, hb_l, hb_w = a[:, 2] / 2.0, a[:, 3] / 2.0, b[:, 2] / 2.0, b[:, 3] / 2.0
+    over_l = np.minimum(ha_l, along + hb_l) - np.maximum(-ha_l, along - hb_l)
+    over_w = np.minimum(ha_w, across + hb_w) - np.maximum(-ha_w, across - hb_w)
+    inter = np.maximum(over_l, 0.0) * np.maximum(over_w, 0.0)
+    union = a[:, 2] * a[:, 3] + b[:, 2] * b[:, 3] - inter
+    return np.clip(inter / np.maximum(union, _EPS_M), 0.0, 1.0)
+
+
+def _polygon_iou(a: FloatArray, b: FloatArray) -> FloatArray:
+    """IoU of any two oriented rectangles: the convex polygon of their intersection."""
+    if len(a) == 0:
+        return np.zeros(0)
     ca, cb = corners_enu_m(a), corners_enu_m(b)
     crossings, crossing_ok = _edge_crossings(ca, cb)
     points = np.concatenate([ca, cb, crossings], axis=1)
