@@ -11,7 +11,11 @@ subscriber in this process reads each ``VehicleList``'s ``stages_ms``:
 * ``detect`` (letterbox + model + decode/NMS, four cameras batched), ``localize``, ``fuse``,
   ``track``, ``predict``, ``encode``; and the wire time publish -> received.
 
-Each run starts a fresh service and drops its first lists (model warm-up); the result is the
+Each run starts a fresh service and drops its first lists (model warm-up) and, by default, every
+list until each camera has made its first alignment update: that one-time cold start (SIFT + ECC
+pyramid, ~1 s of CPU per camera) would otherwise land in the window and slow the detector of the
+cycles beside it. The later updates (every ``interval_s``, 30 s per camera by default; ~0.1 s
+each) are steady state and stay in when a run is long enough to meet one. The result is the
 median over runs of each run's p50. Also timed in-process: tracker + predictor for 50 objects.
 The box is shared: the load average before and after is reported with the numbers.
 """
@@ -43,6 +47,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--runs", type=int, default=3, help="service runs (median of their p50s)")
     parser.add_argument("--seconds", type=float, default=20.0, help="lists collected per run, in seconds")
     parser.add_argument("--warmup-lists", type=int, default=5, help="lists dropped at the start of each run")
+    parser.add_argument("--align-warmup-s", type=float, default=60.0,
+                        help="wait up to this long for every camera's first alignment update before measuring (0: do not wait)")  # fmt: skip
     parser.add_argument("--clip-seconds", type=float, default=12.0, help="length of the rendered clip (it loops)")
     parser.add_argument("--seed", type=int, default=7)
     parser.add_argument("--model", type=Path, action="append", default=None,
@@ -102,10 +108,16 @@ def prepare(args: argparse.Namespace, work: Path) -> Path:
     return write_twin_site(site_yaml, clip, work / "site", args.seed)
 
 
+# With the wait for the first alignment updates: start them early (the service's default waits 10 s).
+FIRST_ALIGNMENT_AFTER_S = 3.0
+
+
 def _config(work: Path, site_path: Path, model: Path, endpoint: str, threads: int, mode: str = "batched",
-            low: float | None = None) -> Path:  # fmt: skip
+            low: float | None = None, early_alignment: bool = False) -> Path:  # fmt: skip
     doc = {"site": str(site_path), "zenoh": {"mode": "client", "connect": [endpoint]},
            "detector": {"model_path": str(model), "num_threads": threads, "mode": mode}}  # fmt: skip
+    if early_alignment:
+        doc["alignment"] = {"first_update_after_s": FIRST_ALIGNMENT_AFTER_S}
     if low is not None:
         doc["detector"]["low_confidence_threshold"] = low
     path = work / "edge-perception.yaml"
@@ -124,8 +136,28 @@ class _Collector:
             self.lists.append((now, sample.payload.to_bytes()))
 
 
-def one_run(config: Path, endpoint: str, seconds: float, warmup: int, log_path: Path) -> dict:
-    """Start the service, collect its lists for ``seconds`` after ``warmup`` lists, stop it."""
+class _AlignmentWatch:
+    """The cameras whose status reports a first alignment update (converged or failed)."""
+
+    def __init__(self) -> None:
+        self.done: set[str] = set()
+
+    def __call__(self, sample) -> None:  # noqa: ANN001 - zenoh.Sample
+        from msight_shared.contracts import CameraStatus
+
+        try:
+            st = CameraStatus.from_wire(sample.payload.to_bytes())
+        except ValueError:
+            return
+        a = st.alignment
+        if a is not None and (a.last_update_ns is not None or a.failures > 0):
+            self.done.add(st.camera_id)
+
+
+def one_run(config: Path, endpoint: str, seconds: float, warmup: int, log_path: Path,
+            align_wait_s: float = 0.0, n_cameras: int = 4) -> dict:  # fmt: skip
+    """Start the service, collect its lists for ``seconds`` after ``warmup`` lists (and, with
+    ``align_wait_s``, after every camera's first alignment update), stop it."""
     from msight_shared.contracts import VehicleList
     from msight_shared.zenoh_config import ZenohSettings, open_session
 
@@ -133,11 +165,18 @@ def one_run(config: Path, endpoint: str, seconds: float, warmup: int, log_path: 
     collector = _Collector()
     with open_session(ZenohSettings(mode="client", connect=[endpoint])) as session, open(log_path, "wb") as logf:
         sub = session.declare_subscriber("msight/*/vehicles", collector)
+        watch = _AlignmentWatch()
+        status_sub = session.declare_subscriber("msight/*/cameras/*/status", watch)
         proc = subprocess.Popen([str(exe), "--config", str(config)], stdout=logf, stderr=subprocess.STDOUT)
         try:
-            deadline = time.monotonic() + 120.0
+            t_start = time.monotonic()
+            deadline = t_start + 120.0
             while len(collector.lists) < warmup and time.monotonic() < deadline and proc.poll() is None:
                 time.sleep(0.1)
+            align_deadline = time.monotonic() + align_wait_s
+            while len(watch.done) < n_cameras and time.monotonic() < align_deadline and proc.poll() is None:
+                time.sleep(0.1)
+            aligned, warmup_s = len(watch.done), time.monotonic() - t_start
             with collector.lock:
                 collector.lists.clear()
             time.sleep(seconds)
@@ -149,6 +188,7 @@ def one_run(config: Path, endpoint: str, seconds: float, warmup: int, log_path: 
                 proc.kill()
                 proc.wait(timeout=5)
             sub.undeclare()
+            status_sub.undeclare()
     rows = []
     for recv_ns, payload in collector.lists:
         vl = VehicleList.from_wire(payload)
@@ -157,7 +197,9 @@ def one_run(config: Path, endpoint: str, seconds: float, warmup: int, log_path: 
         st["objects"] = float(len(vl.objects))
         st["cameras"] = float(len(vl.cameras))
         rows.append(st)
-    return summarize(rows)
+    out = summarize(rows)
+    out.update(cameras_aligned_before=aligned, warmup_s=round(warmup_s, 1))
+    return out
 
 
 def summarize(rows: list[dict[str, float]]) -> dict:
@@ -218,8 +260,9 @@ def run_phase1(args: argparse.Namespace) -> dict:
             time.sleep(0.5)
             for i in range(args.runs):
                 for j, (model, label, mode, low) in enumerate(variants):
-                    config = _config(work, site_path, model, endpoint, args.threads, mode, low)
-                    runs[label].append(one_run(config, endpoint, args.seconds, args.warmup_lists, work / f"service-{i}-{j}.log"))
+                    config = _config(work, site_path, model, endpoint, args.threads, mode, low, early_alignment=args.align_warmup_s > 0)
+                    runs[label].append(one_run(config, endpoint, args.seconds, args.warmup_lists, work / f"service-{i}-{j}.log",
+                                               args.align_warmup_s))  # fmt: skip
         track = tracker_50_objects()
         result = {
             "what": "phase 1: frames in -> vehicle list published, four cameras, median over runs of per-run p50 (ms)",
