@@ -30,12 +30,15 @@ class OnnxPredictor:
     """A ``MotionPredictor`` backed by the exported transformer.
 
     ``intra_op_threads``: onnxruntime threads; 1 keeps a core free for the rest of the pipeline,
-    2 cut the 50-object call by about a quarter on the 2-core edge box.
+    2 cut the 50-object call by about a quarter on the 2-core edge box. ``pad_multiple``: rows the
+    scene is padded to a multiple of (masked out of the attention; the real rows' answer does not
+    depend on it). 1, no padding, is the cheapest: the cost is linear in the rows, and padding 9
+    objects to 16 made the call 1.5x slower for the same answer.
     """
 
     name = "transformer"
 
-    def __init__(self, path: Path = DEFAULT_MODEL, *, intra_op_threads: int = 1, pad_multiple: int = 8) -> None:
+    def __init__(self, path: Path = DEFAULT_MODEL, *, intra_op_threads: int = 1, pad_multiple: int = 1) -> None:
         import onnxruntime as ort
 
         if not Path(path).is_file():
