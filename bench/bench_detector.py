@@ -1,6 +1,7 @@
 """Detector speed on this CPU: bare ``session.run`` vs the whole per-image path, 4 cameras, fp32 vs INT8.
 
     .venv/bin/python bench/bench_detector.py [--model M.onnx] [--threads 2] [--runs 30] [--int8] [--json]
+    .venv/bin/python bench/bench_detector.py --decode-load 4   # one image, alone vs beside 4 JPEG-decoding threads
 
 The whole path is what the service runs per frame: letterbox, session.run, decode, class-aware NMS
 (``OnnxDetector.detect_frames``). Bare and whole-path runs are interleaved (A, B, A, B, ...) so that
@@ -88,6 +89,48 @@ def measure(det: OnnxDetector, frames: list[dict[str, np.ndarray]], runs: int, w
     return med
 
 
+def under_decode_load(det: OnnxDetector, frames: list[dict[str, np.ndarray]], n_threads: int, rounds: int = 3,
+                      calls: int = 40) -> dict[str, list[float]]:  # fmt: skip
+    """One-image whole path (ms, median of ``calls``), alone and while ``n_threads`` threads decode
+    real JPEGs at 5 fps each, as the service's camera threads do; ``rounds`` times in turn."""
+    import threading
+
+    files = sorted(REAL_SITE_FRAMES.glob("*/*.jpg"))[:80] if REAL_SITE_FRAMES.is_dir() else []
+    blobs = [p.read_bytes() for p in files] or [cv2.imencode(".jpg", frames[0]["NE"])[1].tobytes()]
+    imgs = [fs["NE"] for fs in frames]
+    stop = threading.Event()
+
+    def decode(offset: int) -> None:
+        k = offset
+        while not stop.is_set():
+            t0 = time.perf_counter()
+            cv2.imdecode(np.frombuffer(blobs[k % len(blobs)], np.uint8), cv2.IMREAD_COLOR)
+            k += 1
+            stop.wait(max(0.0, 0.2 - (time.perf_counter() - t0)))
+
+    def median_call() -> float:
+        ts = []
+        for i in range(calls):
+            t0 = time.perf_counter()
+            det.detect_frames({"NE": imgs[i % len(imgs)]})
+            ts.append((time.perf_counter() - t0) * 1e3)
+            time.sleep(0.02)  # the service's detector also idles between frames
+        return round(statistics.median(ts), 2)
+
+    out: dict[str, list[float]] = {"alone": [], f"beside_{n_threads}_decoders": []}
+    for _ in range(rounds):
+        out["alone"].append(median_call())
+        stop.clear()
+        threads = [threading.Thread(target=decode, args=(i * 7,), daemon=True) for i in range(n_threads)]
+        for t in threads:
+            t.start()
+        out[f"beside_{n_threads}_decoders"].append(median_call())
+        stop.set()
+        for t in threads:
+            t.join()
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--model", type=Path, default=None)
@@ -97,6 +140,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--warmup", type=int, default=5)
     p.add_argument("--int8", action="store_true", help="also quantize (static QDQ) and measure the INT8 model")
     p.add_argument("--int8-model", type=Path, default=None, help="measure this INT8 file instead of quantizing")
+    p.add_argument("--decode-load", type=int, default=0, metavar="THREADS",
+                   help="instead: one image alone vs beside THREADS threads decoding JPEGs at 5 fps")  # fmt: skip
     p.add_argument("--json", action="store_true")
     args = p.parse_args(argv)
     frames = load_frames(8)
@@ -105,6 +150,12 @@ def main(argv: list[str] | None = None) -> int:
         results = {"model": str(path), "weights": origin, "threads": args.threads, "runs": args.runs,
                    "input": "real-site 1280x960" if REAL_SITE_FRAMES.is_dir() else "noise 1280x960"}  # fmt: skip
         det = OnnxDetector(DetectorSettings(model_path=path, num_threads=args.threads))
+        if args.decode_load:
+            for _ in range(args.warmup):
+                det.detect_frames({"NE": frames[0]["NE"]})
+            results["one_image_ms"] = under_decode_load(det, frames, args.decode_load)
+            sys.stdout.write(json.dumps(results, indent=None if args.json else 2) + "\n")
+            return 0
         results["fp32"] = measure(det, frames, args.runs, args.warmup)
         results["fp32"]["file_mb"] = round(path.stat().st_size / 2**20, 2)
         int8 = args.int8_model
