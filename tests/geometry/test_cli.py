@@ -77,6 +77,8 @@ def test_eval_geometry_reports_all_three_parts(site_copy, capsys, tmp_path):
         assert row["without_rmse_m"] > 0.2  # the later view is turned
         for motion in ("homography", "affine"):
             assert row["with"][motion]["rmse_m"] < row["june_rmse_m"] + 0.1
+        fit = row["landmark_fit"]["rotation"]  # the view is a turn: the turn fitted to its landmarks explains it
+        assert fit["rmse_m"] < row["june_rmse_m"] + 0.1 and fit["loo_rmse_m"] >= fit["rmse_m"] and fit["turn_deg"] > 0.5
     pair = res["cross_camera"]["june_standard"]["pairs"][0]
     assert pair["tiles"] >= 5 and pair["median_m"] < 0.3
     assert "## Alignment" in md.read_text()

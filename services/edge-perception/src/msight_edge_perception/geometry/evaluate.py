@@ -74,6 +74,33 @@ def later_view_image(data_root: Path, rel: str, median_frames: int, sample_every
     return colour, temporal_median([read_image(p) for p in pick])
 
 
+def fit_ray_model(cam: FisheyeCamera, px: np.ndarray, enu: np.ndarray, with_centre: bool) -> dict[str, Any]:
+    """The run-time ray model (turn, optionally + principal-point shift) fitted straight to a later
+    view's landmarks: what a perfect image alignment of that model could reach, in-sample and
+    leave-one-out (few landmarks over-fit 5 parameters)."""
+    from scipy.optimize import least_squares
+
+    from msight_edge_perception.geometry.align import Alignment
+
+    n = 5 if with_centre else 3
+
+    def residuals(p: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        a = Alignment(np.eye(3), "rotation+centre" if with_centre else "rotation", None, True, None,
+                      tuple(float(v) for v in p[:3]), (float(p[3]), float(p[4])) if with_centre else (0.0, 0.0))  # fmt: skip
+        pos, _, _ = CameraLocalizer(a.aligned_camera(cam)).pixels_to_enu(px[rows])
+        return np.nan_to_num(pos - enu[rows], nan=50.0).ravel()  # off the ground: a large, finite miss
+
+    everyone = np.arange(len(px))
+    fit = least_squares(residuals, np.zeros(n), args=(everyone,))
+    loo = []
+    for k in everyone:
+        rest = least_squares(residuals, fit.x, args=(everyone[everyone != k],))
+        loo.append(float(np.hypot(*residuals(rest.x, np.array([k])))))
+    return {"rmse_m": _rmse(np.hypot(*fit.fun.reshape(-1, 2).T)), "loo_rmse_m": _rmse(np.array(loo)),
+            "turn_deg": round(math.degrees(float(np.linalg.norm(fit.x[:3]))), 2),
+            "principal_shift_px": [round(float(v), 1) for v in fit.x[3:]]}  # fmt: skip
+
+
 def evaluate_alignment(
     model: CalibrationModel, lms: LandmarkSet, files: CameraFiles, motions: tuple[str, ...]
 ) -> list[dict[str, Any]]:
@@ -101,6 +128,7 @@ def evaluate_alignment(
             "june_loo_rmse_m": _rmse(june_loo),
             "without_rmse_m": _rmse(np.hypot(*(without - enu).T)),
             "with": {},
+            "landmark_fit": {m: fit_ray_model(cam, px, enu, m == "rotation+centre") for m in ("rotation", "rotation+centre")},
         }
         _, gray = later_view_image(files.data_root, rel, base_cfg.median_frames, base_cfg.sample_every)
         for motion in motions:
@@ -296,13 +324,18 @@ def to_markdown(result: dict[str, Any]) -> str:
         lines.append(f"| {r['camera']} | {r.get('landmarks')} | {r.get('rmse_m')} | {r.get('loo_rmse_m')} | {r.get('max_m')} | {r.get('variant')} | {', '.join(r.get('outliers') or []) or '-'} |")
     lines += ["", "## Alignment (June calibration applied to later views)", ""]
     motions = sorted({m for r in result["alignment"] for m in r["with"]})
-    head = "| Camera | View | n | June RMSE (m) | June LOO (m) | w/o align (m) | " + " | ".join(f"w/ {m} (m)" for m in motions) + " |"
-    lines += [head, "|" + "---|" * (6 + len(motions))]
+    fits = ("rotation", "rotation+centre")
+    head = ("| Camera | View | n | June RMSE (m) | June LOO (m) | w/o align (m) | " + " | ".join(f"w/ {m} (m)" for m in motions)
+            + " | " + " | ".join(f"{m} fitted to the landmarks, fit / LOO (m)" for m in fits) + " |")  # fmt: skip
+    lines += [head, "|" + "---|" * (6 + len(motions) + len(fits))]
     for r in result["alignment"]:
         cells = []
         for m in motions:
             e = r["with"].get(m, {})
             cells.append(str(e.get("rmse_m")) if "rmse_m" in e else f"failed ({e.get('message', '')[:40]})")
+        for m in fits:
+            f = r.get("landmark_fit", {}).get(m, {})
+            cells.append(f"{f.get('rmse_m')} / {f.get('loo_rmse_m')}")
         lines.append(f"| {r['camera']} | {r['view']} | {r['landmarks']} | {r['june_rmse_m']} | {r['june_loo_rmse_m']} | {r['without_rmse_m']} | " + " | ".join(cells) + " |")
     cc = result["cross_camera"]
     lines += ["", "## Cross-camera consistency", "", "Ground-image tiles (8 m, lane paint by white top-hat, ECC translation both ways) seen by two cameras: how far apart the two cameras put the same paint.", ""]
