@@ -75,12 +75,12 @@ def main() -> None:
     args = parser.parse_args()
     kalmans = [k for k in args.kalman.split(",") if k] or [""]
     trackers = args.tracker.split(";") if args.tracker else [""]
-    settings = [f"{s}@{k}@{t}" for s in args.settings for k in kalmans for t in trackers]
+    settings = [f"{s}@{k}@{t}".rstrip("@") for s in args.settings for k in kalmans for t in trackers]
     rows: dict[str, list[dict]] = {s: [] for s in settings}
     for seed in (int(s) for s in args.seeds.split(",")):
         cap, key = capture_for(EvalSpec(site_yaml=SITE, seed=seed, cache_dir=args.cache_dir))
         for setting in settings:
-            base, kalman, tracker = setting.split("@")
+            base, kalman, tracker = (setting.split("@") + ["", ""])[:3]
             row = run_setting(cap, key, base, args.association, kalman, tracker)
             rows[setting].append(row)
             print(json.dumps({"seed": seed, "setting": setting, "association": args.association, **row}), flush=True)

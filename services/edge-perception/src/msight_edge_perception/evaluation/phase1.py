@@ -137,10 +137,15 @@ class _Collector:
 
 
 class _AlignmentWatch:
-    """The cameras whose status reports a first alignment update (converged or failed)."""
+    """Per camera from its status: seen at all, has an aligner, made its first update."""
 
     def __init__(self) -> None:
-        self.done: set[str] = set()
+        self.seen: set[str] = set()
+        self.aligned: set[str] = set()  # cameras with an aligner
+        self.done: set[str] = set()  # ... whose first update ran (converged or failed)
+
+    def ready(self, n_cameras: int) -> bool:
+        return len(self.seen) >= n_cameras and self.aligned <= self.done
 
     def __call__(self, sample) -> None:  # noqa: ANN001 - zenoh.Sample
         from msight_shared.contracts import CameraStatus
@@ -149,9 +154,12 @@ class _AlignmentWatch:
             st = CameraStatus.from_wire(sample.payload.to_bytes())
         except ValueError:
             return
+        self.seen.add(st.camera_id)
         a = st.alignment
-        if a is not None and (a.last_update_ns is not None or a.failures > 0):
-            self.done.add(st.camera_id)
+        if a is not None:
+            self.aligned.add(st.camera_id)
+            if a.last_update_ns is not None or a.failures > 0:
+                self.done.add(st.camera_id)
 
 
 def one_run(config: Path, endpoint: str, seconds: float, warmup: int, log_path: Path,
@@ -174,8 +182,11 @@ def one_run(config: Path, endpoint: str, seconds: float, warmup: int, log_path: 
             while len(collector.lists) < warmup and time.monotonic() < deadline and proc.poll() is None:
                 time.sleep(0.1)
             align_deadline = time.monotonic() + align_wait_s
-            while len(watch.done) < n_cameras and time.monotonic() < align_deadline and proc.poll() is None:
+            while align_wait_s > 0 and not watch.ready(n_cameras) and time.monotonic() < align_deadline and proc.poll() is None:
                 time.sleep(0.1)
+            if align_wait_s > 0 and not watch.ready(n_cameras):
+                log.warning("measuring before every camera's first alignment update (updated: %s of %s)",
+                            sorted(watch.done), sorted(watch.aligned))  # fmt: skip
             aligned, warmup_s = len(watch.done), time.monotonic() - t_start
             with collector.lock:
                 collector.lists.clear()
@@ -250,6 +261,9 @@ def run_phase1(args: argparse.Namespace) -> dict:
     try:
         load_before = os.getloadavg()
         site_path = prepare(args, work)
+        from msight_shared.site import load_site
+
+        n_cameras = len(load_site(site_path).cameras)
         models = [detector_model(m, work) for m in (args.model or [None])]
         lows = args.low_confidence or [None]
         variants = [(m, f"{label}, {mode}" + ("" if low is None else f", low {low}"), mode, low)
@@ -262,7 +276,7 @@ def run_phase1(args: argparse.Namespace) -> dict:
                 for j, (model, label, mode, low) in enumerate(variants):
                     config = _config(work, site_path, model, endpoint, args.threads, mode, low, early_alignment=args.align_warmup_s > 0)
                     runs[label].append(one_run(config, endpoint, args.seconds, args.warmup_lists, work / f"service-{i}-{j}.log",
-                                               args.align_warmup_s))  # fmt: skip
+                                               args.align_warmup_s, n_cameras))  # fmt: skip
         track = tracker_50_objects()
         result = {
             "what": "phase 1: frames in -> vehicle list published, four cameras, median over runs of per-run p50 (ms)",

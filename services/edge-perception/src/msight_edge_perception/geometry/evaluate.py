@@ -77,7 +77,8 @@ def later_view_image(data_root: Path, rel: str, median_frames: int, sample_every
 def fit_ray_model(cam: FisheyeCamera, px: np.ndarray, enu: np.ndarray, with_centre: bool) -> dict[str, Any]:
     """The run-time ray model (turn, optionally + principal-point shift) fitted straight to a later
     view's landmarks: what a perfect image alignment of that model could reach, in-sample and
-    leave-one-out (few landmarks over-fit 5 parameters)."""
+    leave-one-out (few landmarks over-fit 5 parameters). Local least squares from no turn: the
+    turns of these cameras are a few degrees to ~13, well inside its basin."""
     from scipy.optimize import least_squares
 
     from msight_edge_perception.geometry.align import Alignment

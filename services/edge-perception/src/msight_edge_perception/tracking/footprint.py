@@ -97,7 +97,7 @@ def paired_iou(a: FloatArray, b: FloatArray) -> FloatArray:
 
 
 def _aligned_iou(a: FloatArray, b: FloatArray) -> FloatArray:
-    """IoU of rectangles that share their yaw: the overlaps along and across that direction."""
+    """IoU of rectangles that share their yaw (sizes >= 0): the overlaps along and across it."""
     forward, right = heading_axes(a[:, 4])
     d = b[:, 0:2] - a[:, 0:2]
     along, across = (d * forward).sum(axis=1), (d * right).sum(axis=1)

@@ -3,9 +3,9 @@
 The file's contract is written by ``msight_train.predictor.export``: inputs ``past_enu_m``
 float32 (1, N, n_past, 2) in site ENU metres and ``pad_mask`` bool (1, N), True = padding;
 outputs ``mean_enu_m`` and ``var_enu_m2`` (1, N, n_future, 2). The model attends across all the
-objects of a scene, so it is called once per frame with every track. The scene is padded up to a
-multiple of ``pad_multiple`` rows so onnxruntime sees few distinct shapes; the mask keeps the
-padding out of the attention, so the answer for the real rows does not depend on it.
+objects of a scene, so it is called once per frame with every track. With ``pad_multiple`` > 1
+the scene is padded to a multiple of that many rows; the mask keeps the padding out of the
+attention, so the real rows' answer depends on it only through float32 rounding (~1e-7 m).
 """
 
 from __future__ import annotations
@@ -31,8 +31,8 @@ class OnnxPredictor:
 
     ``intra_op_threads``: onnxruntime threads; 1 keeps a core free for the rest of the pipeline,
     2 cut the 50-object call by about a quarter on the 2-core edge box. ``pad_multiple``: rows the
-    scene is padded to a multiple of (masked out of the attention; the real rows' answer does not
-    depend on it). 1, no padding, is the cheapest: the cost is linear in the rows, and padding 9
+    scene is padded to a multiple of (masked out of the attention; the real rows' answer moves by
+    float32 rounding only). 1, no padding, is the cheapest: the cost is linear in the rows, and padding 9
     objects to 16 made the call 1.5x slower for the same answer.
     """
 

@@ -62,7 +62,7 @@ class TrackSet:
         class_conf = np.clip(self.class_confidence, 0.0, 1.0).tolist()
         length = np.clip(self.length_m, 0.01, _MAX_LENGTH_M).tolist()
         width = np.clip(self.width_m, 0.01, _MAX_WIDTH_M).tolist()
-        speed = np.minimum(self.speed_mps, _MAX_SPEED_MPS).tolist()
+        speed = np.minimum(np.asarray(self.speed_mps, dtype=np.float64), _MAX_SPEED_MPS).tolist()
         headings = np.asarray(self.heading_deg, dtype=np.float64).tolist()
         ids = (np.asarray(self.track_id, dtype=np.int64) % 2**32).tolist()
         classes = np.asarray(self.class_id).tolist()
