@@ -135,6 +135,7 @@ def test_service_publishes_lists_reports_faults_and_stops_cleanly(service_setup,
             for vl in lists:
                 assert vl.site_id == "state-ellsworth"
                 assert vl.capture_time_ns <= vl.perception_done_ns <= vl.publish_time_ns
+                assert vl.publish_time_ns - vl.capture_time_ns < 5 * 10**9, "a recorded clip replays on today's clock"
                 assert {"detect", "localize", "fuse", "track", "predict", "encode"} <= set(vl.stages_ms or {})
             assert any(len(vl.cameras) == 4 for vl in lists)
             # The same lists reach the cloud through the gateway (store-and-forward uplink).

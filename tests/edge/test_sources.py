@@ -217,3 +217,15 @@ def test_recorded_time_replay_keeps_the_cameras_phases(tmp_path: Path) -> None:
     phase = np.median([(fb.arrival_ns - fa.arrival_ns) / 1e6 for fa, fb in zip(got["A"], got["B"], strict=True)])
     assert 20 < phase < 60, f"B should arrive ~40 ms after A, got {phase:.1f} ms"
     assert np.allclose(np.diff([f.arrival_ns for f in got["A"]]) / 1e6, 100, atol=40)
+
+
+def test_shifted_stamps_move_every_capture_time_by_one_offset(tmp_path: Path) -> None:
+    src = FolderSource("A", _stamped_folder(tmp_path, "a", 0, n=3), fps=10.0, loop=True)
+    before = [src.capture_ns(i, 0) for i in range(7)]  # across two loops
+    first = src.first_stamp_ns
+    offset = 3 * 365 * 86_400 * 10**9 + 123
+    src.shift_stamps(offset)
+    assert [src.capture_ns(i, 0) for i in range(7)] == [t + offset for t in before]
+    assert src.first_stamp_ns == first + offset
+    src.shift_stamps(0)
+    assert [src.capture_ns(i, 0) for i in range(7)] == before

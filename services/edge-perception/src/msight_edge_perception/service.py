@@ -401,14 +401,22 @@ class EdgeService:
         self._notify()
 
     def _replay_origin(self) -> None:
-        """Recorded folders replay on one shared clock, so the cameras keep their recorded phases."""
+        """Recorded folders replay on one shared clock, so the cameras keep their recorded phases;
+        with ``replay_clock: wall`` their stamps move by one offset so that the replay starts now.
+        (Only when paced by the stamps: at each source's fps a stamp could run ahead of now.)"""
         if self.settings.replay != "recorded":
             return
         folders = [w.source for w in self.workers.values() if isinstance(w.source, FolderSource) and w.source.first_stamp_ns is not None]
         if not folders:
             return
+        lead_s = 0.2
         origin = min(f.first_stamp_ns for f in folders)  # type: ignore[type-var]
-        start = time.monotonic() + 0.2
+        if self.settings.replay_clock == "wall":
+            offset = time.time_ns() + int(lead_s * NS_PER_S) - origin
+            for f in folders:
+                f.shift_stamps(offset)
+            origin += offset
+        start = time.monotonic() + lead_s
         for f in folders:
             f.replay_at_recorded_times(origin, start)
 

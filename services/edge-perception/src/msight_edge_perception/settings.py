@@ -114,6 +114,11 @@ class EdgeSettings(BaseModel):
     # Folder sources whose file names carry capture times: replay them at their recorded times
     # (keeping the cameras' relative phases, as live unsynchronised cameras), or at each source's fps.
     replay: Literal["recorded", "fps"] = "recorded"
+    # Capture times of a recorded-time replay: "wall" moves the whole recording (one offset for
+    # every camera, so their phases stay) to start now, as a live site would stamp it, so SDSM
+    # times, archive partitions and trajectory queries refer to today; "recorded" keeps the names'
+    # own times (reprocessing a recording next to other data of its day).
+    replay_clock: Literal["wall", "recorded"] = "wall"
     # Real-footage folder the calibration files' reference images are relative to (default ../shared/real-site).
     data_root: Path | None = None
     detector: DetectorBlock = Field(default_factory=DetectorBlock)

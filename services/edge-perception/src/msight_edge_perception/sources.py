@@ -155,6 +155,7 @@ class FolderSource:
             raise FileNotFoundError(f"camera {camera_id}: no frames in {folder}")
         self.counters = SourceCounters()
         self._origin: tuple[int, float] | None = None
+        self._shift_ns = 0  # added to every recorded stamp (``shift_stamps``)
         stamps = [capture_time_from_name(p.name) for p in self.files]
         self._stamps = stamps if all(s is not None for s in stamps) else None
         # One loop of the replay lasts from the first stamp to one recorded period past the last.
@@ -165,11 +166,17 @@ class FolderSource:
             self._loop_ns = int(self._stamps[-1] - self._stamps[0]) + period
 
     def capture_ns(self, index: int, now_ns: int) -> int:
-        """The name's stamp, continued across loops; the arrival time when names carry none."""
+        """The name's stamp (plus ``shift_stamps``), continued across loops; the arrival time when
+        names carry none."""
         if self._stamps is None:
             return now_ns
         n = len(self.files)
-        return int(self._stamps[index % n]) + (index // n) * self._loop_ns
+        return int(self._stamps[index % n]) + (index // n) * self._loop_ns + self._shift_ns
+
+    def shift_stamps(self, offset_ns: int) -> None:
+        """Move every recorded capture time by ``offset_ns`` (sources sharing one offset keep
+        their recorded phases). Used to replay a recording on today's clock."""
+        self._shift_ns = int(offset_ns)
 
     def replay_at_recorded_times(self, origin_stamp_ns: int, origin_monotonic_s: float) -> bool:
         """Pace by the names' stamps instead of ``fps``: frame k is due at ``origin_monotonic_s +
@@ -183,7 +190,7 @@ class FolderSource:
 
     @property
     def first_stamp_ns(self) -> int | None:
-        return None if self._stamps is None else int(self._stamps[0])
+        return None if self._stamps is None else int(self._stamps[0]) + self._shift_ns
 
     def _due(self, index: int) -> tuple[int, float]:
         """Recorded-time pacing: (index to read, monotonic time it is due). A replay that fell behind
