@@ -295,9 +295,7 @@ class Pipeline:
                 continue
             keep = np.nonzero(reachable(dets.enu_m) & dets.valid_mask())[0]
             if len(keep):
-                sub = CameraDetections(dets.enu_m[keep], dets.cov_enu_m2[keep], np.asarray(dets.class_id)[keep],
-                                       dets.confidence[keep])  # fmt: skip
-                per_camera[cam] = dedup_ground(sub, self.dedup_vehicle_m, self.dedup_vru_m)
+                per_camera[cam] = dedup_ground(dets.take(keep), self.dedup_vehicle_m, self.dedup_vru_m)
         cand = fuse(per_camera, {c: regions[c] for c in per_camera}, self.fusion) if per_camera else FusedDetections.empty()
         if blocked and regular is not None:
             refused = FusedDetections.from_sources(regular, blocked)
@@ -322,8 +320,8 @@ class Pipeline:
             if self.high_confidence > 0.0 and len(dets):
                 strong = res.detections.confidence >= self.high_confidence
                 if not strong.all():
-                    low[cam] = _rows(dets, np.nonzero(~strong)[0])
-                    dets = _rows(dets, np.nonzero(strong)[0])
+                    low[cam] = dets.take(np.nonzero(~strong)[0])
+                    dets = dets.take(np.nonzero(strong)[0])
             regular[cam] = dedup_ground(dets, self.dedup_vehicle_m, self.dedup_vru_m)
         return regular, low
 
@@ -383,11 +381,6 @@ def localize_detections(localizer: CameraLocalizer, dets: Detections, alignment:
     return CameraDetections(pts.enu_m, pts.cov_enu_m2, dets.class_id.astype(np.int64), dets.confidence.astype(np.float64), pts.valid)
 
 
-def _rows(dets: CameraDetections, idx: np.ndarray) -> CameraDetections:
-    return CameraDetections(dets.enu_m[idx], dets.cov_enu_m2[idx], np.asarray(dets.class_id)[idx], dets.confidence[idx],
-                            None if dets.valid is None else np.asarray(dets.valid)[idx])  # fmt: skip
-
-
 def dedup_ground(dets: CameraDetections, vehicle_m: float, vru_m: float, vru_class: int = 2) -> CameraDetections:
     """Ground-plane NMS within one camera: greedily, best score first, drop any detection closer
     than the radius to a kept one (vehicles across car/truck, VRUs among VRUs)."""
@@ -414,7 +407,7 @@ def dedup_ground(dets: CameraDetections, vehicle_m: float, vru_m: float, vru_cla
         return dets
     keep = np.ones(len(dets), dtype=bool)
     keep[order[dropped]] = False
-    return _rows(dets, keep)
+    return dets.take(keep)
 
 
 def add_fallbacks(fused: FusedDetections, per_camera: Mapping[str, CameraDetections], regions: Mapping[str, FloatArray],

@@ -64,6 +64,11 @@ class CameraDetections:
         ok = np.isfinite(self.enu_m).all(axis=1) & np.isfinite(self.cov_enu_m2).all(axis=1)
         return ok if self.valid is None else ok & np.asarray(self.valid, dtype=bool)
 
+    def take(self, idx: np.ndarray) -> CameraDetections:
+        """The rows ``idx`` (indices or a boolean mask)."""
+        return CameraDetections(self.enu_m[idx], self.cov_enu_m2[idx], np.asarray(self.class_id)[idx], self.confidence[idx],
+                                None if self.valid is None else np.asarray(self.valid)[idx])  # fmt: skip
+
 
 @dataclass(frozen=True)
 class FusedDetections:
