@@ -88,3 +88,19 @@ def test_random_crop_keeps_boxes_on_their_pixels(seed: int) -> None:
     assert out.shape == (128, 128, 3)
     for box, k in zip(boxes, cls, strict=True):
         np.testing.assert_allclose(color_bbox(out, COLORS[int(k)]), box, atol=2.5)
+
+
+def test_random_crops_cover_the_content_border() -> None:
+    """A pixel on the content's border is inside a good share of the crops, not 1 in ch - crop + 1."""
+    from msight_train.detector.augment import crop_origin
+
+    rng = np.random.default_rng(0)
+    ch, cw, crop = 480, 640, 320
+    y0 = np.array([crop_origin(ch, crop, rng) for _ in range(4000)])
+    x0 = np.array([crop_origin(cw, crop, rng) for _ in range(4000)])
+    assert y0.min() == 0 and y0.max() == ch - crop and x0.min() == 0 and x0.max() == cw - crop
+    for origins, size in ((y0, ch), (x0, cw)):
+        covered = [np.mean((origins <= p) & (p < origins + crop)) for p in (0, size // 2, size - 1)]
+        assert covered[0] > 0.2 and covered[2] > 0.2  # was ~0.006 with a uniform corner
+        assert covered[1] > 0.5
+    assert crop_origin(200, 320, rng) == 0  # content smaller than the crop: padded, origin 0

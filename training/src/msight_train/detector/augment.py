@@ -118,16 +118,26 @@ def letterbox_sample(image_bgr: np.ndarray, xyxy: np.ndarray, input_hw: tuple[in
     return boxed, (xyxy * info.ratio).astype(np.float32), info.resized_hw
 
 
+def crop_origin(size: int, crop: int, rng: np.random.Generator) -> int:
+    """First row (or column) of a ``crop`` window centred at a uniform point of ``size``, kept inside."""
+    centre = rng.uniform(0.0, size)
+    return int(np.clip(round(centre - crop / 2), 0, max(0, size - crop)))
+
+
 def random_crop(image: np.ndarray, xyxy: np.ndarray, class_id: np.ndarray, crop: int, content_hw: tuple[int, int],
                 rng: np.random.Generator, cfg: AugmentConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
     """A ``crop`` x ``crop`` window inside the content region (padded with 114 where the content is smaller).
 
     The network is fully convolutional: training on crops at the inference scale keeps the objects'
     pixel size while costing a fraction of a full 640 x 640 step (the CPU budget's main lever).
+    The window's centre is drawn uniformly over the content and the window then pushed inside it.
+    A uniform top-left corner would cover a pixel at the border in 1 crop of ``ch - crop + 1``
+    (the fisheye rim, where far and near-field vehicles are, was almost never trained); this way
+    every pixel is covered by at least ~1/4 of the crops.
     """
     ch, cw = content_hw
-    y0 = int(rng.integers(0, max(0, ch - crop) + 1))
-    x0 = int(rng.integers(0, max(0, cw - crop) + 1))
+    y0 = crop_origin(ch, crop, rng)
+    x0 = crop_origin(cw, crop, rng)
     out = np.full((crop, crop, 3), FILL_VALUE, np.uint8)
     part = image[y0:y0 + crop, x0:x0 + crop]
     out[:part.shape[0], :part.shape[1]] = part
