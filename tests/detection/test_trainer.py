@@ -42,6 +42,8 @@ def test_resume_reproduces_an_uninterrupted_run(tiny_set: Path, tmp_path: Path) 
     assert straight["epochs_done"] == 2 and Path(straight["onnx"]).is_file()
     assert set(straight["val"]["ap50"]) == {"car", "truck_bus_trailer", "motorcyclist_cyclist_pedestrian"}
     assert json.loads((tmp_path / "a" / "summary.json").read_text())["images"] == 6
+    twice = train(config([tiny_set, tiny_set], tmp_path / "c", epochs=1))  # several sets are concatenated
+    assert json.loads((tmp_path / "c" / "summary.json").read_text())["images"] == 12 and twice["epochs_done"] == 1
     first = train(config(tiny_set, tmp_path / "b", max_minutes=0.0))  # budget spent: stops after epoch 1
     assert first["epochs_done"] == 1
     resumed = train(config(tiny_set, tmp_path / "b", resume=True))
@@ -61,6 +63,8 @@ def test_cli_arguments_and_errors(tiny_set: Path, tmp_path: Path, capsys: pytest
     assert cfg.img_size == 640 and cfg.epochs == 3 and cfg.batch_size == 8 and cfg.out_dir == tiny_set.parent / "detector-train"
     with pytest.raises(ValueError, match="multiple of 32"):
         cli.config_from_args(parser.parse_args(["--data", str(tiny_set), "--img-size", "100"]))
+    two = cli.config_from_args(parser.parse_args(["--data", str(tiny_set), str(tiny_set), "--img-size", "64"]))
+    assert two.data == [tiny_set, tiny_set]
     bad = parser.parse_args(["--data", str(tmp_path / "missing"), "--out", str(tmp_path / "o")])
     assert bad.handler(bad) == 2 and "data set not found" in capsys.readouterr().err
 

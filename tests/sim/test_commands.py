@@ -71,6 +71,27 @@ def test_dataset_is_balanced_and_repeatable(tmp_path):
     assert all(0 <= ann["visible_fraction"] <= 1 for ann in coco["annotations"])
 
 
+def test_dataset_can_leave_out_the_probe_trips(tmp_path):
+    """With --exclude-probe-trips no image is drawn from a probe trip (the tracking evaluation's traffic)."""
+    from msight_sim.dataset import plan, probe_spans
+    from msight_sim.recording import load_recording
+
+    rec = load_recording(Path(__file__).resolve().parents[2] / "sites/state-ellsworth/twin/traffic.npz")
+    spans = probe_spans(rec)
+    assert len(spans) == 8 and all(b - a > 10 for a, b in spans)
+    instants = [it["t_s"] for it in plan(400, 9, ["NE", "NW", "SE", "SW"], rec.duration_s, spans)]
+    assert not any(a <= t <= b for t in instants for a, b in spans)
+    everywhere = [it["t_s"] for it in plan(400, 9, ["NE", "NW", "SE", "SW"], rec.duration_s)]
+    assert any(a <= t <= b for t in everywhere for a, b in spans)  # the default draws from the whole recording
+    out = tmp_path / "d"
+    assert main(["sim", "dataset", "--images", "4", "--seed", "4", "--calibration", "plausible",
+                 "--exclude-probe-trips", "--out", str(out)]) == 0  # fmt: skip
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert len(manifest["excluded_recording_s"]) == 8
+    for im in json.loads((out / "annotations.json").read_text())["images"]:
+        assert not any(a <= im["recording_t_s"] <= b for a, b in manifest["excluded_recording_s"])
+
+
 @needs_basemap
 def test_preview_png(tmp_path):
     out = tmp_path / "p.png"

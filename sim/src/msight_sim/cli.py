@@ -158,6 +158,8 @@ def register_dataset(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--recording", type=Path, default=None)
     parser.add_argument("--calibration", choices=("auto", "plausible"), default="auto")
     parser.add_argument("--overwrite", action="store_true")
+    parser.add_argument("--exclude-probe-trips", action="store_true",
+                        help="draw no instant during a probe trip (keeps the tracking evaluation's traffic unseen)")  # fmt: skip
     parser.set_defaults(handler=_guard(_dataset))
 
 
@@ -165,6 +167,7 @@ def _dataset(args: argparse.Namespace) -> int:
     from msight_sim.dataset import make_dataset
 
     manifest = make_dataset(_resolve_site(args.site), args.images, args.seed, args.out, args.recording,
-                            args.calibration, overwrite=args.overwrite)  # fmt: skip
+                            args.calibration, overwrite=args.overwrite,
+                            exclude_probe_trips=args.exclude_probe_trips)  # fmt: skip
     log.info("dataset: %s", manifest)
     return 0

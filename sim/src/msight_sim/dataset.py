@@ -30,9 +30,36 @@ MAX_IMAGES = 200_000
 GROUP = 4
 
 
-def plan(n_images: int, seed: int, cams: list[str], duration_s: float) -> list[dict]:
-    """The (camera, time, drift, instant) of every image; deterministic in ``seed``."""
+PROBE_MARGIN_S = 5.0  # beyond each probe's track: covers the evaluation's 4 s pre-roll and 1.2 s post-roll
+
+
+def probe_spans(recording, margin_s: float = PROBE_MARGIN_S) -> list[tuple[float, float]]:  # noqa: ANN001
+    """The recording's probe trips as (start, end) seconds, widened by ``margin_s``."""
+    spans = []
+    for probe in recording.meta.get("probes", []):
+        t = recording.track(probe["name"])[0]
+        if len(t):
+            spans.append((float(t.min()) - margin_s, float(t.max()) + margin_s))
+    return spans
+
+
+def _instant(rng: np.random.Generator, duration_s: float, excluded: list[tuple[float, float]]) -> float:
+    for _ in range(10_000):
+        t = round(float(rng.uniform(0, duration_s)), 1)
+        if not any(a <= t <= b for a, b in excluded):
+            return t
+    raise ValueError("no instant of the recording lies outside the excluded probe trips")
+
+
+def plan(n_images: int, seed: int, cams: list[str], duration_s: float,
+         excluded: list[tuple[float, float]] | None = None) -> list[dict]:  # fmt: skip
+    """The (camera, time, drift, instant) of every image; deterministic in ``seed``.
+
+    ``excluded``: (start, end) seconds of the recording no instant is drawn from (the probe trips,
+    so that the twin's tracking evaluation runs on traffic moments the detector never saw).
+    """
     rng = np.random.default_rng([seed, 5])
+    excluded = excluded or []
     out = []
     n_groups = (n_images + GROUP - 1) // GROUP
     for g in range(n_groups):
@@ -51,12 +78,13 @@ def plan(n_images: int, seed: int, cams: list[str], duration_s: float) -> list[d
                 break
             out.append({"index": i0 + j, "camera": cam, "time_stratum": ts, "drift_stratum": ds, "group": g,
                         "when_utc": when, "drift_days": drift_days,
-                        "t_s": round(float(rng.uniform(0, duration_s)), 1)})  # fmt: skip
+                        "t_s": _instant(rng, duration_s, excluded)})  # fmt: skip
     return out
 
 
 def make_dataset(site_yaml: Path, n_images: int, seed: int, out: Path, recording: Path | None = None,
-                 calibration: str = "auto", jpeg_quality: tuple[int, int] = (75, 95), overwrite: bool = False) -> dict:  # fmt: skip
+                 calibration: str = "auto", jpeg_quality: tuple[int, int] = (75, 95), overwrite: bool = False,
+                 exclude_probe_trips: bool = False) -> dict:  # fmt: skip
     if not 1 <= n_images <= MAX_IMAGES:
         raise ValueError(f"images must be in 1..{MAX_IMAGES}, got {n_images}")
     if not 0 <= seed <= MAX_SEED:
@@ -65,7 +93,8 @@ def make_dataset(site_yaml: Path, n_images: int, seed: int, out: Path, recording
         raise OutputExists(f"{out} exists and is not empty (use --overwrite to replace it)")
     scene = Scene.open(site_yaml, seed, recording, None, calibration)
     cams = list(scene.rig)
-    items = plan(n_images, seed, cams, scene.recording.duration_s)
+    excluded = probe_spans(scene.recording) if exclude_probe_trips else []
+    items = plan(n_images, seed, cams, scene.recording.duration_s, excluded)
     with staged_dir(out, overwrite) as stage:
         (stage / "images").mkdir()
         coco = CocoWriter(f"MSight twin detection dataset, seed {seed}, {n_images} images")
@@ -91,6 +120,7 @@ def make_dataset(site_yaml: Path, n_images: int, seed: int, out: Path, recording
                                     separators=(",", ":")) + "\n")  # fmt: skip
         coco.write(stage / "annotations.json")
         manifest = {"kind": "msight-twin-dataset", "seed": seed, "images": n_images, "cameras": {c: scene.rig[c].source for c in cams},
-                    "annotations": len(coco.annotations), "site": scene.site_id}  # fmt: skip
+                    "annotations": len(coco.annotations), "site": scene.site_id,
+                    "excluded_recording_s": [[round(a, 1), round(b, 1)] for a, b in excluded]}  # fmt: skip
         (stage / "manifest.json").write_text(json.dumps(manifest, indent=1, sort_keys=True) + "\n", encoding="utf-8")
     return manifest

@@ -10,7 +10,8 @@ from pathlib import Path
 
 def register(parser: argparse.ArgumentParser) -> None:
     """Train the YOLOX-nano detector on a COCO data set (CPU or CUDA), resumable; exports ONNX."""
-    parser.add_argument("--data", type=Path, default=None, help="COCO training set (folder with one JSON, or the JSON)")
+    parser.add_argument("--data", type=Path, nargs="+", default=None,
+                        help="COCO training set(s) (folder with one JSON, or the JSON); several are concatenated")  # fmt: skip
     parser.add_argument("--val-data", type=Path, default=None, help="COCO set evaluated after training")
     parser.add_argument("--out", type=Path, default=None, help="run folder (default: DATA/../detector-train)")
     parser.add_argument("--img-size", type=int, default=640, help="square input size, a multiple of 32")
@@ -51,8 +52,9 @@ def config_from_args(args: argparse.Namespace):  # noqa: ANN201 - TrainConfig, i
         raise ValueError(f"--crop must be a multiple of 32 in 64..--img-size, got {args.crop}")
     if args.epochs < 1 or args.batch < 1:
         raise ValueError("--epochs and --batch must be >= 1")
-    out = args.out or Path(args.data).resolve().parent / "detector-train"
-    return TrainConfig(data=args.data, out_dir=out, val_data=args.val_data, img_size=args.img_size,
+    data = args.data[0] if args.data and len(args.data) == 1 else args.data
+    out = args.out or Path(args.data[0]).resolve().parent / "detector-train"
+    return TrainConfig(data=data, out_dir=out, val_data=args.val_data, img_size=args.img_size,
                        epochs=args.epochs, batch_size=args.batch, lr=args.lr, max_images=args.max_images,
                        seed=args.seed, device=args.device, threads=args.threads, cache=args.cache,
                        max_minutes=args.max_minutes, resume=args.resume, crop=args.crop,

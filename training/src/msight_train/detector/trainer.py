@@ -37,7 +37,7 @@ class TrainConfig:
     fine-tuned pretrained weights); from scratch we keep Adam, weight decay 5e-4, batch 8 and the drop
     at 2/3, and start higher (1e-3) with a short warm-up, since nothing pretrained can be downloaded."""
 
-    data: Path
+    data: Path | list[Path]  # one COCO set, or several (their images concatenated, in order)
     out_dir: Path
     val_data: Path | None = None
     img_size: int = 640
@@ -166,7 +166,8 @@ def train(cfg: TrainConfig) -> dict:
     torch.manual_seed(cfg.seed)
     device = pick_device(cfg.device)
     cfg.out_dir.mkdir(parents=True, exist_ok=True)
-    images = load_coco(cfg.data)[: cfg.max_images]
+    folders = cfg.data if isinstance(cfg.data, list) else [cfg.data]
+    images = [im for folder in folders for im in load_coco(folder)][: cfg.max_images]
     dataset = CocoDetection(images, (cfg.img_size, cfg.img_size), cfg.augment, cfg.seed, cfg.cache, cfg.crop)
     model = YOLOX(ModelConfig())
     if cfg.init_onnx is not None and not (cfg.resume and (cfg.out_dir / "last.pt").is_file()):
@@ -214,7 +215,7 @@ def finish(cfg: TrainConfig, model: YOLOX, state: _State, n_images: int, device:
     meta = {"training": json.dumps({"images": n_images, "epochs_done": state.epoch, "epochs": cfg.epochs,
                                     "img_size": cfg.img_size, "crop": cfg.crop, "train_minutes": round(state.elapsed_s / 60, 1),
                                     "device": device, "machine": platform.processor() or platform.machine(),
-                                    "data": str(cfg.data)})}  # fmt: skip
+                                    "data": ",".join(map(str, cfg.data if isinstance(cfg.data, list) else [cfg.data]))})}  # fmt: skip
     onnx_path = export_onnx(model, cfg.out_dir / "model.onnx", (cfg.img_size, cfg.img_size), meta)
     summary = {"onnx": str(onnx_path), "epochs_done": state.epoch, "images": n_images,
                "train_minutes": round(state.elapsed_s / 60, 2), "history": state.history, "device": device}  # fmt: skip
