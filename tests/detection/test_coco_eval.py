@@ -120,3 +120,20 @@ def test_agrees_with_pycocotools(seed: int) -> None:
     for k, name in enumerate(NAMES):
         assert ours["ap50"][name] == pytest.approx(ref50[k], abs=1e-6)
         assert ours["ap50_95"][name] == pytest.approx(ref[k], abs=1e-6)
+
+
+def test_recall_breakdown_by_row_and_size() -> None:
+    """Hand-made: one image 100 px tall, a found box at the top rim, a missed one in the middle."""
+    from msight_edge_perception.detection.coco_eval import recall_breakdown
+
+    gt = GroundTruth([[10, 0, 50, 4], [10, 40, 70, 70], [80, 90, 90, 99]], [0, 0, 1])
+    pr = Prediction([[10, 0, 50, 5], [12, 42, 70, 70], [80, 90, 90, 99]], [0, 0, 1], [0.9, 0.2, 0.5])
+    out = recall_breakdown([gt], [pr], [100], ["car", "truck"], confidence=0.3)
+    car = out["car"]
+    assert out["boxes"] == 3 and car["boxes"] == 2 and car["recall"] == 0.5
+    assert car["by_centre_row"]["0-0.0625"] == {"boxes": 1, "recall": 1.0}  # the rim box, found
+    assert car["by_centre_row"]["0.25-0.75"] == {"boxes": 1, "recall": 0.0}  # scored 0.2: below the point
+    assert car["by_area_px2"]["0-500"]["boxes"] == 1 and car["by_area_px2"]["1500-inf"]["recall"] == 0.0
+    assert out["truck"]["by_centre_row"]["0.9375-1"] == {"boxes": 1, "recall": 1.0}  # the bottom band is closed
+    wrong_class = recall_breakdown([gt], [Prediction(pr.xyxy, [1, 1, 0], pr.score)], [100], ["car", "truck"], confidence=0.3)
+    assert wrong_class["car"]["recall"] == 0.0 and wrong_class["truck"]["recall"] == 0.0

@@ -164,3 +164,49 @@ def evaluate(ground_truth: Sequence[GroundTruth], predictions: Sequence[Predicti
         "ground_truth_boxes": {name: int(sum(int(((g.class_id == k) & ~g.iscrowd).sum()) for g in ground_truth))
                                for k, name in enumerate(class_names)},  # fmt: skip
     }
+
+
+ROW_BANDS = (0.0, 1 / 16, 1 / 8, 1 / 4, 3 / 4, 7 / 8, 15 / 16, 1.0)  # of the image height, by box centre
+AREA_BANDS_PX2 = (0.0, 500.0, 1500.0, np.inf)  # box area in the original image, px^2
+
+
+def recall_breakdown(ground_truth: Sequence[GroundTruth], predictions: Sequence[Prediction],
+                     heights: Sequence[int], class_names: Sequence[str], *, confidence: float, iou: float = 0.5
+                     ) -> dict[str, object]:  # fmt: skip
+    """Recall at one operating point, by where a box is in the image and by its size.
+
+    A labelled box counts as found when a detection of its class scoring ``>= confidence``
+    overlaps it by ``>= iou`` (per box, not one-to-one: this asks "was it seen", not AP's question).
+    AP averages over every score and every place; this shows where the misses are, e.g. near the
+    fisheye rim, where the far and the closest road users are.
+    """
+    rows, areas, classes, found = [], [], [], []
+    for gt, pr, height in zip(ground_truth, predictions, heights, strict=True):
+        keep = ~gt.iscrowd
+        boxes, cls = gt.xyxy[keep], gt.class_id[keep]
+        if not len(boxes):
+            continue
+        strong = pr.score >= confidence
+        ious = box_iou_coco(pr.xyxy[strong], boxes, np.zeros(len(boxes), bool))
+        same = pr.class_id[strong][:, None] == cls[None, :]
+        found.append(((ious >= iou) & same).any(axis=0))
+        rows.append((boxes[:, 1] + boxes[:, 3]) / 2 / height)
+        areas.append((boxes[:, 2] - boxes[:, 0]) * (boxes[:, 3] - boxes[:, 1]))
+        classes.append(cls)
+    if not found:
+        return {"confidence": confidence, "iou": iou, "boxes": 0}
+    row, area, cls, hit = (np.concatenate(v) for v in (rows, areas, classes, found))
+
+    def cell(mask: np.ndarray) -> dict[str, float | int | None]:
+        n = int(mask.sum())
+        return {"boxes": n, "recall": round(float(hit[mask].mean()), 4) if n else None}
+
+    out: dict[str, object] = {"confidence": confidence, "iou": iou, "boxes": len(hit)}
+    for k, name in enumerate(class_names):
+        of_class = cls == k
+        by_row = {f"{lo:.4g}-{hi:.4g}": cell(of_class & (row >= lo) & ((row < hi) | (hi == 1.0)))
+                  for lo, hi in zip(ROW_BANDS[:-1], ROW_BANDS[1:], strict=True)}  # fmt: skip
+        by_area = {f"{lo:g}-{hi:g}": cell(of_class & (area >= lo) & (area < hi))
+                   for lo, hi in zip(AREA_BANDS_PX2[:-1], AREA_BANDS_PX2[1:], strict=True)}  # fmt: skip
+        out[name] = {**cell(of_class), "by_centre_row": by_row, "by_area_px2": by_area}
+    return out

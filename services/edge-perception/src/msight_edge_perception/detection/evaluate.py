@@ -16,11 +16,12 @@ import cv2
 import numpy as np
 
 from msight_edge_perception.detection.classes import CLASS_NAMES
-from msight_edge_perception.detection.coco_eval import Prediction, evaluate
+from msight_edge_perception.detection.coco_eval import Prediction, evaluate, recall_breakdown
 from msight_edge_perception.detection.dataset import CocoImage, load_coco
 from msight_edge_perception.detection.detections import Detections
 from msight_edge_perception.detection.detector import DetectorSettings, OnnxDetector
 from msight_edge_perception.detection.preview import draw_detections, tile
+from msight_edge_perception.settings import CONFIDENCE_THRESHOLD  # the service's operating point
 
 log = logging.getLogger(__name__)
 
@@ -68,7 +69,11 @@ def evaluate_model(model_path: Path, data: Path, *, max_images: int | None = Non
                                              num_threads=num_threads))  # fmt: skip
     dets, times_ms = predict_dataset(detector, images)
     preds = [Prediction(d.xyxy, d.class_id, d.confidence) for d in dets]
-    metrics = evaluate([im.ground_truth() for im in images], preds, CLASS_NAMES)
+    truth = [im.ground_truth() for im in images]
+    metrics = evaluate(truth, preds, CLASS_NAMES)
+    metrics["recall_at_operating_point"] = recall_breakdown(
+        truth, preds, [im.height for im in images], CLASS_NAMES, confidence=CONFIDENCE_THRESHOLD
+    )
     metrics.update(model=str(model_path), data=str(data), input_hw=list(detector.input_hw),
                    ms_per_image_batch4_median=round(statistics.median(times_ms), 2),
                    frames_skipped=sum(c.frames_skipped for c in detector.counters.values()))  # fmt: skip
