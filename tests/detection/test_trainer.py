@@ -44,6 +44,9 @@ def test_resume_reproduces_an_uninterrupted_run(tiny_set: Path, tmp_path: Path) 
     assert json.loads((tmp_path / "a" / "summary.json").read_text())["images"] == 6
     twice = train(config([tiny_set, tiny_set], tmp_path / "c", epochs=1))  # several sets are concatenated
     assert json.loads((tmp_path / "c" / "summary.json").read_text())["images"] == 12 and twice["epochs_done"] == 1
+    from msight_train.detector.export import export_checkpoint
+
+    assert export_checkpoint(tmp_path / "c" / "last.pt", tmp_path / "c.onnx", (64, 64)).is_file()  # list config
     first = train(config(tiny_set, tmp_path / "b", max_minutes=0.0))  # budget spent: stops after epoch 1
     assert first["epochs_done"] == 1
     resumed = train(config(tiny_set, tmp_path / "b", resume=True))

@@ -55,7 +55,7 @@ def export_checkpoint(checkpoint: Path, path: Path, input_hw: tuple[int, int], u
     state = ckpt["ema"] if use_ema and ckpt.get("ema") is not None else ckpt["model"]
     model = YOLOX(ModelConfig())
     model.load_state_dict(state)
-    training = dict(json.loads(json.dumps(ckpt.get("config", {}))))
+    training = dict(json.loads(json.dumps(ckpt.get("config", {}), default=str)))
     meta = {"training": json.dumps({"checkpoint": str(checkpoint), "epochs_done": ckpt.get("epoch"),
                                     "train_minutes": round(ckpt.get("elapsed_s", 0.0) / 60, 1),
                                     "data": training.get("data"), "img_size": training.get("img_size"),

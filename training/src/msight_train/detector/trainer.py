@@ -64,7 +64,10 @@ class TrainConfig:
 
     def to_json(self) -> dict:
         d = dataclasses.asdict(self)
-        return {k: (str(v) if isinstance(v, Path) else v) for k, v in d.items()}
+        def plain(v: object) -> object:
+            return str(v) if isinstance(v, Path) else [plain(x) for x in v] if isinstance(v, list) else v
+
+        return {k: plain(v) for k, v in d.items()}
 
 
 class ModelEMA:

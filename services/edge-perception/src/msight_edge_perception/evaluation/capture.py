@@ -48,7 +48,7 @@ class CaptureConfig:
 
     seed: int
     site_yaml: Path
-    calibration: str = "plausible"  # twin rig: "plausible" (what the detector was trained on) or "auto"
+    calibration: str = "plausible"  # twin rig: "plausible" stand-ins or "auto" (the site's calibrations); see docs/edge-perception.md
     drift_days: float = 0.0
     drift: bool = True  # False: cameras exactly as calibrated (tests; no alignment needed)
     rate_hz: float = 2.5

@@ -40,7 +40,7 @@ def _common(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--predictor", choices=("transformer", "ctrv", "cv"), default="transformer")
     parser.add_argument("--predictor-model", type=Path, default=None, help="predictor ONNX (default: the shipped model)")
     parser.add_argument("--calibration", choices=("plausible", "auto"), default="plausible",
-                        help="twin camera models: plausible stand-ins (what the detector was trained on) or the site's calibrations")  # fmt: skip
+                        help="twin camera models: plausible stand-ins or the site's calibrations (auto); the detector must have been trained on the rig")  # fmt: skip
     parser.add_argument("--drift-days", type=float, default=0.0, help="camera creep since calibration (days), on top of the daily sway")
     parser.add_argument("--trips", default=None, help="comma-separated trip names (default: all eight)")
     parser.add_argument("--no-align", action="store_true", help="skip run-time image alignment")
