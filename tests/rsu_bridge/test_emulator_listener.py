@@ -122,8 +122,10 @@ def test_listener_counts_malformed_payloads_and_keeps_going(frame) -> None:
         for data in junk:
             send(lst.address, data)
         send(lst.address, payload)
-        assert wait_for(lambda: lst.stats.received == len(junk) + 1)
-        assert lst.stats.sdsm >= 1 and lst.stats.malformed >= len(junk) - 5
+        # received is counted before a payload is decoded: wait for the decode as well (a busy box
+        # ran the assertions between the two)
+        assert wait_for(lambda: lst.stats.received == len(junk) + 1 and lst.stats.sdsm >= 1), lst.stats
+        assert lst.stats.malformed >= len(junk) - 5
 
 
 def test_latency_records_match_in_either_order() -> None:
