@@ -62,12 +62,12 @@ class TrainConfig:
     log_every: int = 20
     augment: AugmentConfig = field(default_factory=AugmentConfig)
 
-    def to_json(self) -> dict:
-        d = dataclasses.asdict(self)
-        def plain(v: object) -> object:
-            return str(v) if isinstance(v, Path) else [plain(x) for x in v] if isinstance(v, list) else v
+    @property
+    def data_folders(self) -> list[Path]:
+        return self.data if isinstance(self.data, list) else [self.data]
 
-        return {k: plain(v) for k, v in d.items()}
+    def to_json(self) -> dict:
+        return json.loads(json.dumps(dataclasses.asdict(self), default=str))  # paths, also in lists, as text
 
 
 class ModelEMA:
@@ -169,8 +169,7 @@ def train(cfg: TrainConfig) -> dict:
     torch.manual_seed(cfg.seed)
     device = pick_device(cfg.device)
     cfg.out_dir.mkdir(parents=True, exist_ok=True)
-    folders = cfg.data if isinstance(cfg.data, list) else [cfg.data]
-    images = [im for folder in folders for im in load_coco(folder)][: cfg.max_images]
+    images = [im for folder in cfg.data_folders for im in load_coco(folder)][: cfg.max_images]
     dataset = CocoDetection(images, (cfg.img_size, cfg.img_size), cfg.augment, cfg.seed, cfg.cache, cfg.crop)
     model = YOLOX(ModelConfig())
     if cfg.init_onnx is not None and not (cfg.resume and (cfg.out_dir / "last.pt").is_file()):
@@ -218,7 +217,7 @@ def finish(cfg: TrainConfig, model: YOLOX, state: _State, n_images: int, device:
     meta = {"training": json.dumps({"images": n_images, "epochs_done": state.epoch, "epochs": cfg.epochs,
                                     "img_size": cfg.img_size, "crop": cfg.crop, "train_minutes": round(state.elapsed_s / 60, 1),
                                     "device": device, "machine": platform.processor() or platform.machine(),
-                                    "data": ",".join(map(str, cfg.data if isinstance(cfg.data, list) else [cfg.data]))})}  # fmt: skip
+                                    "data": ",".join(map(str, cfg.data_folders))})}  # fmt: skip
     onnx_path = export_onnx(model, cfg.out_dir / "model.onnx", (cfg.img_size, cfg.img_size), meta)
     summary = {"onnx": str(onnx_path), "epochs_done": state.epoch, "images": n_images,
                "train_minutes": round(state.elapsed_s / 60, 2), "history": state.history, "device": device}  # fmt: skip
