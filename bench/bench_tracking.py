@@ -6,8 +6,9 @@
 5 % of detections dropped and one false alarm per frame. Timed per ``Tracker.update`` call,
 which includes the Kalman filters, the IoU + Hungarian association, births / deletions and one
 predictor call over all targets. Variants run interleaved frame by frame (so load from other
-processes hits them alike) and medians are reported: the ONNX transformer in the loop, CV and
-CTRV in the loop, and plain Kalman association; plus the ONNX predictor call alone. Besides wall
+processes hits them alike) and medians are reported: the ONNX transformer in the loop (the int8
+copy the edge runs, ``transformer_int8``, and the float file, ``transformer_onnx``), CV and CTRV
+in the loop, and plain Kalman association; plus each ONNX predictor call alone. Besides wall
 time, ``*_cpu_p50_ms`` is the process CPU time per call (onnxruntime runs in the calling thread
 with 1 intra-op thread): on a box shared with other work it is the cost the call would have on
 a core of its own; the 1-minute load average is printed with it.
@@ -27,6 +28,7 @@ import numpy as np
 
 from msight_edge_perception.tracking import (
     DEFAULT_MODEL,
+    INT8_MODEL,
     ConstantTurnRate,
     ConstantVelocity,
     GroundDetections,
@@ -70,7 +72,9 @@ def frame_detections(world, t_s: float, rng: np.random.Generator) -> GroundDetec
 def measure(n_objects: int, frames: int, threads: int) -> dict:
     world = scene(n_objects)
     onnx = OnnxPredictor(DEFAULT_MODEL, intra_op_threads=threads)
+    int8 = OnnxPredictor(INT8_MODEL, intra_op_threads=threads)
     variants = {
+        "transformer_int8": Tracker(TrackerConfig(association="predictor"), predictor=int8),
         "transformer_onnx": Tracker(TrackerConfig(association="predictor"), predictor=onnx),
         "ctrv": Tracker(TrackerConfig(association="predictor"), predictor=ConstantTurnRate()),
         "cv": Tracker(TrackerConfig(association="predictor"), predictor=ConstantVelocity()),
@@ -78,7 +82,7 @@ def measure(n_objects: int, frames: int, threads: int) -> dict:
     }
     times: dict[str, list[float]] = {k: [] for k in variants}
     cpu: dict[str, list[float]] = {k: [] for k in variants}
-    predict_only: list[float] = []
+    predict_only: dict[str, list[float]] = {"onnx": [], "int8": []}
     rng = np.random.default_rng(1)
     warmup = 10
     for f in range(frames + warmup):
@@ -93,16 +97,18 @@ def measure(n_objects: int, frames: int, threads: int) -> dict:
                 cpu[name].append(dc * 1e3)
         if f >= warmup:
             past = np.stack([positions(*world, t_s - 0.4 * k) for k in range(5, -1, -1)], axis=1)
-            t0 = time.perf_counter()
-            onnx.predict(past)
-            predict_only.append((time.perf_counter() - t0) * 1e3)
+            for name, predictor in (("onnx", onnx), ("int8", int8)):
+                t0 = time.perf_counter()
+                predictor.predict(past)
+                predict_only[name].append((time.perf_counter() - t0) * 1e3)
     result = {"objects": n_objects, "frames": frames, "onnx_threads": threads,
               "targets_last_frame": variants["transformer_onnx"].n_targets, "reported_last_frame": len(out)}  # fmt: skip
     for name, ts in times.items():
         result[f"{name}_p50_ms"] = statistics.median(ts)
         result[f"{name}_p90_ms"] = float(np.percentile(ts, 90))
         result[f"{name}_cpu_p50_ms"] = statistics.median(cpu[name])
-    result["onnx_predict_only_p50_ms"] = statistics.median(predict_only)
+    for name, ts in predict_only.items():
+        result[f"{name}_predict_only_p50_ms"] = statistics.median(ts)
     result["load_average_1min"] = os.getloadavg()[0]
     return result
 

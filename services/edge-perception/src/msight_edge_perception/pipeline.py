@@ -452,13 +452,13 @@ def add_fallbacks(fused: FusedDetections, per_camera: Mapping[str, CameraDetecti
 def build_predictor(kind: str, model_path: Path | None = None, num_threads: int = 1) -> tuple[object, str]:
     """The trajectory predictor by name, timed; falls back to CTRV (said in the second value) when
     the transformer's file is missing or unreadable."""
-    from msight_edge_perception.tracking import DEFAULT_MODEL, ConstantTurnRate, ConstantVelocity, OnnxPredictor
+    from msight_edge_perception.tracking import ConstantTurnRate, ConstantVelocity, OnnxPredictor, shipped_model
 
     if kind == "cv":
         return TimedPredictor(ConstantVelocity()), "cv"
     if kind == "ctrv":
         return TimedPredictor(ConstantTurnRate()), "ctrv"
-    path = model_path or DEFAULT_MODEL
+    path = model_path or shipped_model()
     try:
         return TimedPredictor(OnnxPredictor(path, intra_op_threads=num_threads)), f"transformer:{path.name}"
     except (FileNotFoundError, ValueError, RuntimeError) as exc:  # onnxruntime raises RuntimeError subclasses

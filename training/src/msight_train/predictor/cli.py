@@ -36,6 +36,8 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--batch-scenes", type=int, default=8, help="scenes per optimiser step")
     parser.add_argument("--threads", type=int, default=1, help="torch threads (1: the CPU is shared)")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--no-int8", action="store_true",
+                        help="do not write the int8 copy (<out>_int8.onnx) that the edge runs by default")
     parser.set_defaults(handler=run)
 
 
@@ -57,7 +59,7 @@ def run(args: argparse.Namespace) -> int:
             minutes=args.minutes, held_out=args.held_out, noise_max_m=args.noise_max_m, d_ff=args.d_ff,
             offset_noise_max_m=args.offset_noise_max_m,
             n_freq=args.n_freq, threads=args.threads, seed=args.seed, batch_scenes=args.batch_scenes, tracked_seeds=args.tracked_seeds,
-            tracked_phases=tuple(range(args.tracked_phases)), init_from=args.init_from, lr=args.lr))  # fmt: skip
+            tracked_phases=tuple(range(args.tracked_phases)), init_from=args.init_from, lr=args.lr, int8=not args.no_int8))  # fmt: skip
     except (ValueError, FileNotFoundError) as exc:
         log.error("%s", exc)
         return 2

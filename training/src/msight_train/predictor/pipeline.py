@@ -47,6 +47,7 @@ class PipelineOptions:
     tracked_phases: tuple[int, ...] = (0, 1, 2, 3)
     init_from: Path | None = None
     lr: float = 4e-4
+    int8: bool = True  # also write the int8 copy the edge runs (``quantize.write_int8_copy``)
 
 
 def load_scenes(opts: PipelineOptions) -> tuple[Scenes, Scenes, dict[str, Scenes], dict]:
@@ -135,4 +136,8 @@ def run_pipeline(opts: PipelineOptions) -> dict:
     export_onnx(model, opts.out, extra_metadata={"data": ",".join(info), "steps": str(log_["steps"])})
     report = {"data": info, "training": log_, "test": compare(tests, opts.out), "onnx": str(opts.out),
               "init_from": str(opts.init_from) if opts.init_from else None}
+    if opts.int8:
+        from msight_train.predictor.quantize import write_int8_copy
+
+        report["int8"] = write_int8_copy(opts.out, tests["truth"])
     return report

@@ -9,7 +9,7 @@ No torch here: the model arrives as an ONNX file.
 from msight_edge_perception.tracking.baselines import ConstantTurnRate, ConstantVelocity, MotionPredictor
 from msight_edge_perception.tracking.detections import CLASSES, DEFAULT_SIZE_M, GroundDetections
 from msight_edge_perception.tracking.factory import make_predictor, make_tracker
-from msight_edge_perception.tracking.predictor import DEFAULT_MODEL, OnnxPredictor
+from msight_edge_perception.tracking.predictor import DEFAULT_MODEL, INT8_MODEL, OnnxPredictor, shipped_model
 from msight_edge_perception.tracking.tracker import IdCounter, Tracker, TrackerConfig
 from msight_edge_perception.tracking.tracks import TrackSet
 
@@ -20,6 +20,7 @@ __all__ = [
     "ConstantTurnRate",
     "ConstantVelocity",
     "GroundDetections",
+    "INT8_MODEL",
     "IdCounter",
     "MotionPredictor",
     "OnnxPredictor",
@@ -28,4 +29,5 @@ __all__ = [
     "TrackSet",
     "make_predictor",
     "make_tracker",
+    "shipped_model",
 ]

@@ -16,9 +16,14 @@ Assignment = tuple[IntArray, IntArray, IntArray]
 
 def _split(n_det: int, n_trk: int, rows: IntArray, cols: IntArray, keep: NDArray[np.bool_]) -> Assignment:
     matches = np.column_stack([rows[keep], cols[keep]]).astype(np.int64).reshape(-1, 2)
-    unmatched_dets = np.setdiff1d(np.arange(n_det), matches[:, 0]).astype(np.int64)
-    unmatched_trks = np.setdiff1d(np.arange(n_trk), matches[:, 1]).astype(np.int64)
-    return matches, unmatched_dets, unmatched_trks
+    return matches, _unmatched(n_det, matches[:, 0]), _unmatched(n_trk, matches[:, 1])
+
+
+def _unmatched(n: int, matched: IntArray) -> IntArray:
+    """0..n-1 without ``matched``, ascending (a mask: np.setdiff1d sorts, and costs 3x more here)."""
+    free = np.ones(n, dtype=bool)
+    free[matched] = False
+    return np.flatnonzero(free).astype(np.int64)
 
 
 def associate_iou(iou: NDArray[np.float64], iou_min: float) -> Assignment:

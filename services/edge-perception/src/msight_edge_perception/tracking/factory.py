@@ -6,16 +6,16 @@ from pathlib import Path
 from typing import Literal
 
 from msight_edge_perception.tracking.baselines import ConstantTurnRate, ConstantVelocity, MotionPredictor
-from msight_edge_perception.tracking.predictor import DEFAULT_MODEL, OnnxPredictor
+from msight_edge_perception.tracking.predictor import OnnxPredictor
 from msight_edge_perception.tracking.tracker import IdCounter, Tracker, TrackerConfig
 
 PredictorName = Literal["transformer", "ctrv", "cv"]
 
 
 def make_predictor(name: PredictorName, model_path: Path | None = None, *, intra_op_threads: int = 1) -> MotionPredictor:
-    """``transformer`` (the shipped ONNX model unless ``model_path``), ``ctrv`` or ``cv``."""
+    """``transformer`` (the shipped ONNX model, ``shipped_model()``, unless ``model_path``), ``ctrv`` or ``cv``."""
     if name == "transformer":
-        return OnnxPredictor(model_path or DEFAULT_MODEL, intra_op_threads=intra_op_threads)
+        return OnnxPredictor(model_path, intra_op_threads=intra_op_threads)
     if name == "ctrv":
         return ConstantTurnRate()
     if name == "cv":

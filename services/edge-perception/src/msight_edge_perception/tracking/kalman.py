@@ -15,6 +15,7 @@ check that the batched step equals filterpy's, target by target.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -91,12 +92,20 @@ def predict(kf: KalmanFilter, dt_s: float, cfg: KalmanConfig) -> None:
         kf.predict(F=transition(dt_s), Q=process_noise(dt_s, cfg))
 
 
+@functools.lru_cache(maxsize=32)
+def _motion_model(dt_s: float, cfg: KalmanConfig) -> tuple[FloatArray, FloatArray]:
+    """(F, Q) for one dt, read-only: the cycle repeats a few dts, and rebuilding them each frame
+    (filterpy's Q included) cost ~0.1 ms."""
+    f, q = transition(dt_s), process_noise(dt_s, cfg)
+    f.flags.writeable = q.flags.writeable = False
+    return f, q
+
+
 def batch_predict(x: FloatArray, p: FloatArray, dt_s: float, cfg: KalmanConfig) -> tuple[FloatArray, FloatArray]:
     """filterpy's predict for T targets at once: x (T, 8), P (T, 8, 8) -> x = F x, P = F P F' + Q."""
     if dt_s <= 0.0 or len(x) == 0:
         return x, p
-    f = transition(dt_s)
-    q = process_noise(dt_s, cfg)
+    f, q = _motion_model(float(dt_s), cfg)
     return x @ f.T, f @ p @ f.T + q
 
 

@@ -23,7 +23,15 @@ FloatArray = NDArray[np.float64]
 
 INPUTS = ("past_enu_m", "pad_mask")
 OUTPUTS = ("mean_enu_m", "var_enu_m2")
-DEFAULT_MODEL = Path(__file__).resolve().parents[1] / "models" / "predictor.onnx"
+DEFAULT_MODEL = Path(__file__).resolve().parents[1] / "models" / "predictor.onnx"  # the trained float file
+# Its int8 copy (``msight_train.predictor.quantize``): ~30 % less time per call at 50 objects; it
+# moves the means at 1.2 s less than 1 cm of input noise moves the float file's (model card).
+INT8_MODEL = DEFAULT_MODEL.with_name("predictor_int8.onnx")
+
+
+def shipped_model() -> Path:
+    """The file the edge runs unless told otherwise: the int8 copy when present, else the float file."""
+    return INT8_MODEL if INT8_MODEL.is_file() else DEFAULT_MODEL
 
 
 class OnnxPredictor:
@@ -38,10 +46,11 @@ class OnnxPredictor:
 
     name = "transformer"
 
-    def __init__(self, path: Path = DEFAULT_MODEL, *, intra_op_threads: int = 1, pad_multiple: int = 1) -> None:
+    def __init__(self, path: Path | None = None, *, intra_op_threads: int = 1, pad_multiple: int = 1) -> None:
         import onnxruntime as ort
 
-        if not Path(path).is_file():
+        path = shipped_model() if path is None else Path(path)
+        if not path.is_file():
             raise FileNotFoundError(f"predictor model not found: {path}")
         if pad_multiple < 1:
             raise ValueError(f"pad_multiple must be >= 1, got {pad_multiple}")
@@ -62,6 +71,10 @@ class OnnxPredictor:
             raise ValueError(f"{path}: metadata n_past / n_future / dt_s missing or malformed") from exc
         self.pad_multiple = pad_multiple
         self.metadata = dict(meta)
+        self.path = path
+        # Dynamic int8 quantises each MatMul input with one scale over the whole scene, so there
+        # the rows also meet through rounding (~1 cm, far below the attention's own effect).
+        self.quantized = "quantization" in meta
         log.info("predictor %s: n_past=%d n_future=%d dt=%.2fs", path, self.n_past, self.n_future, self.dt_s)
 
     def predict(self, past_enu_m: FloatArray) -> tuple[FloatArray, FloatArray]:
