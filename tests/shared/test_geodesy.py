@@ -37,6 +37,21 @@ def test_ecef_round_trip_and_known_point():
     assert abs(lat - ORIGIN[0]) < 1e-11 and abs(lon - ORIGIN[1]) < 1e-11 and abs(h - ORIGIN[2]) < 1e-6
 
 
+def test_geodetic_from_ecef_is_exact_enough_without_iterating():
+    """Bowring's closed form against pyproj's inverse, which converges: nanometres near the ground."""
+    tr = Transformer.from_crs("EPSG:4978", "EPSG:4979", always_xy=True)
+    rng = np.random.default_rng(1)
+    lat = rng.uniform(-89.9, 89.9, 20000)
+    lon = rng.uniform(-180, 180, 20000)
+    for h_lo, h_hi, tol_deg, tol_h in ((-100, 3000, 1e-12, 1e-6), (3000, 9000, 1e-11, 1e-5)):
+        h = rng.uniform(h_lo, h_hi, lat.size)
+        ecef = geodetic_to_ecef(lat, lon, h)
+        got = ecef_to_geodetic(ecef)
+        ref_lon, ref_lat, ref_h = tr.transform(ecef[:, 0], ecef[:, 1], ecef[:, 2])
+        assert np.abs(got[0] - ref_lat).max() < tol_deg and np.abs(got[0] - lat).max() < tol_deg
+        assert np.abs(got[1] - ref_lon).max() < 1e-9 and np.abs(got[2] - ref_h).max() < tol_h
+
+
 def test_enu_axes_point_east_and_north():
     frame = EnuFrame(*ORIGIN[:2])
     e1, n1, _ = frame.to_enu(ORIGIN[0], ORIGIN[1] + 1e-4)  # 1e-4 deg east: ~8.2 m
