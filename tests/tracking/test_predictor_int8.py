@@ -7,25 +7,23 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from msight_edge_perception.tracking import DEFAULT_MODEL, INT8_MODEL, OnnxPredictor, make_predictor, shipped_model
+from msight_edge_perception.tracking import DEFAULT_MODEL, INT8_MODEL, OnnxPredictor
 
 quantize = pytest.importorskip("msight_train.predictor.quantize")
 onnx = pytest.importorskip("onnx")
 RECORDING = Path(__file__).resolve().parents[2] / "sites" / "state-ellsworth" / "twin" / "traffic.npz"
 
 
-def test_the_edge_runs_the_int8_copy_by_default():
-    assert shipped_model() == INT8_MODEL
-    default = make_predictor("transformer")
-    assert default.path == INT8_MODEL and default.quantized
-    assert not OnnxPredictor(DEFAULT_MODEL).quantized
-
-
 def test_shipped_int8_copy_is_made_from_the_shipped_float_file(tmp_path):
-    """A retrained float file with a stale int8 copy beside it fails here; re-making the copy
-    gives the same answers (the quantisation is deterministic)."""
+    """A retrained float file with a stale int8 copy beside it fails here. Re-making the copy
+    gives the same answers where the onnxruntime that made it is installed (another release may
+    fold or round differently, which is not a stale copy)."""
+    import onnxruntime
+
     meta = OnnxPredictor(INT8_MODEL).metadata
     assert meta["source_sha256"] == quantize.sha256_of(DEFAULT_MODEL)
+    if meta.get("onnxruntime_version") != onnxruntime.__version__:
+        pytest.skip(f"copy made with onnxruntime {meta.get('onnxruntime_version')}, {onnxruntime.__version__} installed")
     again = quantize.quantize_predictor(DEFAULT_MODEL, tmp_path / "predictor_int8.onnx")
     past = np.random.default_rng(3).normal(0.0, 20.0, (1, 6, 2)).cumsum(axis=1).repeat(9, axis=0)
     past += np.arange(9)[:, None, None] * 4.0
@@ -59,24 +57,37 @@ def test_int8_moves_the_means_less_than_a_centimetre_of_input_noise(held_out_sce
     assert 0.0 < report["int8"]["p50_m"] < 0.05  # it is a different model, slightly
 
 
-def test_scene_attention_survives_quantisation():
+def test_int8_copy_is_close_to_the_float_file_on_a_ring_scene():
     rng = np.random.default_rng(4)
     r, a0 = rng.choice([16.0, 20.0], 6), rng.uniform(0, 2 * np.pi, 6)
     a = a0[:, None] + (6.0 / r)[:, None] * (np.arange(-5, 1) * 0.4)[None]
     past = np.stack([r[:, None] * np.cos(a), r[:, None] * np.sin(a)], axis=-1)
     int8, fp32 = OnnxPredictor(INT8_MODEL), OnnxPredictor(DEFAULT_MODEL)
-    together, var = int8.predict(past)
-    assert np.isfinite(together).all() and (var > 0).all()
-    perm = np.array([3, 0, 5, 1, 4, 2])
-    assert np.allclose(int8.predict(past[perm])[0], together[perm], atol=1e-4)  # one scale per scene: order-free
-    assert np.abs(together - fp32.predict(past)[0]).max() < 0.5
+    assert np.abs(int8.predict(past)[0] - fp32.predict(past)[0]).max() < 0.5
 
 
-def test_a_copy_that_drifts_too_far_is_not_left_behind(tmp_path, held_out_scenes, monkeypatch):
+def test_a_copy_that_drifts_too_far_is_not_written(tmp_path, held_out_scenes, monkeypatch):
     fp32 = tmp_path / "predictor.onnx"
     fp32.write_bytes(DEFAULT_MODEL.read_bytes())
+    copy = quantize.int8_path_for(fp32)
     few = held_out_scenes.subset(np.arange(0, held_out_scenes.n_scenes, 60))
-    assert quantize.write_int8_copy(fp32, few)["written"] and quantize.int8_path_for(fp32).is_file()
+    assert quantize.write_int8_copy(fp32, few)["written"] and copy.is_file()
+    good = copy.read_bytes()
     monkeypatch.setattr(quantize, "BUDGET_FACTOR", 0.0)  # no drift allowed at all
-    report = quantize.write_int8_copy(fp32, few)
-    assert not report["written"] and not quantize.int8_path_for(fp32).exists()
+    assert not quantize.write_int8_copy(fp32, few)["written"]
+    assert copy.read_bytes() == good  # the copy already there was made from this file: kept
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["predictor.onnx", "predictor_int8.onnx"]  # no leftovers
+    retrained = onnx.load(str(DEFAULT_MODEL))  # another valid file, another hash: the copy is now stale
+    retrained.metadata_props.add(key="retrained", value="yes")
+    onnx.save(retrained, str(fp32))
+    assert not quantize.write_int8_copy(fp32, few)["written"] and not copy.exists()
+
+
+def test_no_int8_run_removes_only_a_stale_copy(tmp_path):
+    fp32 = tmp_path / "predictor.onnx"
+    fp32.write_bytes(DEFAULT_MODEL.read_bytes())
+    copy = quantize.int8_path_for(fp32)
+    copy.write_bytes(INT8_MODEL.read_bytes())
+    assert not quantize.remove_stale_copy(fp32) and copy.is_file()  # made from this file
+    fp32.write_bytes(DEFAULT_MODEL.read_bytes() + b"\n")
+    assert quantize.remove_stale_copy(fp32) and not copy.exists()

@@ -1,4 +1,5 @@
-"""The shipped predictor.onnx through onnxruntime: contract, padding mask, scene attention, no torch."""
+"""The shipped predictor files (float and its int8 copy) through onnxruntime: contract, padding mask,
+scene attention, no torch; which file the edge runs."""
 
 from __future__ import annotations
 
@@ -9,12 +10,21 @@ import textwrap
 import numpy as np
 import pytest
 
-from msight_edge_perception.tracking import DEFAULT_MODEL, ConstantTurnRate, ConstantVelocity, OnnxPredictor
+from msight_edge_perception.tracking import (
+    DEFAULT_MODEL,
+    INT8_MODEL,
+    ConstantTurnRate,
+    ConstantVelocity,
+    OnnxPredictor,
+    make_predictor,
+    shipped_model,
+)
+from msight_edge_perception.tracking import predictor as predictor_module
 
 
-@pytest.fixture(scope="module")
-def predictor() -> OnnxPredictor:
-    return OnnxPredictor(DEFAULT_MODEL)
+@pytest.fixture(scope="module", params=[DEFAULT_MODEL, INT8_MODEL], ids=["float", "int8"])
+def predictor(request) -> OnnxPredictor:
+    return OnnxPredictor(request.param)
 
 
 def ring_histories(n: int, seed: int = 0) -> np.ndarray:
@@ -41,7 +51,7 @@ def test_model_contract(predictor):
 def test_padding_does_not_change_real_rows(predictor, pad_multiple):
     past = ring_histories(5, seed=1)
     ref, _ = predictor.predict(past)
-    padded = OnnxPredictor(DEFAULT_MODEL, pad_multiple=pad_multiple)
+    padded = OnnxPredictor(predictor.path, pad_multiple=pad_multiple)
     got, _ = padded.predict(past)
     assert np.allclose(got, ref, atol=1e-4)
 
@@ -72,6 +82,9 @@ def test_non_finite_history_is_refused(predictor):
 def test_missing_model_file(tmp_path):
     with pytest.raises(FileNotFoundError):
         OnnxPredictor(tmp_path / "nope.onnx")
+    (tmp_path / "bad.onnx").write_bytes(b"\x08\x07garbage")
+    with pytest.raises(ValueError, match="could not be loaded"):  # onnxruntime's InvalidProtobuf, as a ValueError
+        OnnxPredictor(tmp_path / "bad.onnx")
 
 
 def test_beats_constant_velocity_on_a_circle(predictor):
@@ -124,3 +137,38 @@ def test_factory(name, cls):
     assert isinstance(tracker.predictor, cls) and tracker.config.association == "predictor"
     with pytest.raises(ValueError, match="unknown predictor"):
         make_tracker("oracle")  # type: ignore[arg-type]
+
+
+def test_the_edge_runs_the_int8_copy_made_from_the_float_file():
+    assert shipped_model() == INT8_MODEL
+    default = make_predictor("transformer")
+    assert default.path == INT8_MODEL and default.quantized and not OnnxPredictor(DEFAULT_MODEL).quantized
+    assert default.metadata["source_sha256"] == predictor_module.sha256_of(DEFAULT_MODEL)
+
+
+def test_a_stale_or_broken_int8_copy_is_not_run(tmp_path, monkeypatch):
+    """After a retrain the copy beside the new float file is of the old one: the float file runs."""
+    float_file, copy = tmp_path / "predictor.onnx", tmp_path / "predictor_int8.onnx"
+    float_file.write_bytes(DEFAULT_MODEL.read_bytes() + b"\n")  # another file: another hash
+    copy.write_bytes(INT8_MODEL.read_bytes())
+    monkeypatch.setattr(predictor_module, "DEFAULT_MODEL", float_file)
+    monkeypatch.setattr(predictor_module, "INT8_MODEL", copy)
+    assert predictor_module.shipped_model() == float_file
+    copy.write_bytes(b"not an onnx file")
+    assert predictor_module.shipped_model() == float_file
+    copy.unlink()
+    assert predictor_module.shipped_model() == float_file
+
+
+def test_service_falls_back_to_the_float_file_then_to_ctrv(tmp_path, monkeypatch):
+    import msight_edge_perception.tracking as tracking
+    from msight_edge_perception.pipeline import build_predictor
+
+    broken = tmp_path / "predictor_int8.onnx"
+    broken.write_bytes(b"truncated")
+    monkeypatch.setattr(tracking, "shipped_model", lambda: broken)
+    _, name = build_predictor("transformer")
+    assert name == f"transformer:{DEFAULT_MODEL.name}"
+    monkeypatch.setattr(tracking, "DEFAULT_MODEL", tmp_path / "missing.onnx")
+    predictor, name = build_predictor("transformer")
+    assert name.startswith("ctrv (transformer unusable") and "predictor_int8.onnx" in name

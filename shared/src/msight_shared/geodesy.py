@@ -1,8 +1,8 @@
 """WGS84 geodesy: geodetic <-> ECEF <-> local ENU at a site origin, and basemap georeferencing.
 
-All functions are vectorised over numpy arrays and closed-form (no iteration except the
-Bowring-seeded latitude refinement in ``ecef_to_geodetic``), exact to well below a millimetre
-within tens of kilometres of the origin.
+All functions are vectorised over numpy arrays and closed-form (``ecef_to_geodetic`` is
+Bowring's formula, not iterated; the basemap's inverse is the one Newton iteration), exact to well
+below a millimetre within tens of kilometres of the origin.
 """
 
 from __future__ import annotations

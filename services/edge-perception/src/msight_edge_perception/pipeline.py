@@ -452,18 +452,29 @@ def add_fallbacks(fused: FusedDetections, per_camera: Mapping[str, CameraDetecti
 def build_predictor(kind: str, model_path: Path | None = None, num_threads: int = 1) -> tuple[object, str]:
     """The trajectory predictor by name, timed; falls back to CTRV (said in the second value) when
     the transformer's file is missing or unreadable."""
-    from msight_edge_perception.tracking import ConstantTurnRate, ConstantVelocity, OnnxPredictor, shipped_model
+    from msight_edge_perception.tracking import (
+        DEFAULT_MODEL,
+        ConstantTurnRate,
+        ConstantVelocity,
+        OnnxPredictor,
+        shipped_model,
+    )
 
     if kind == "cv":
         return TimedPredictor(ConstantVelocity()), "cv"
     if kind == "ctrv":
         return TimedPredictor(ConstantTurnRate()), "ctrv"
-    path = model_path or shipped_model()
-    try:
-        return TimedPredictor(OnnxPredictor(path, intra_op_threads=num_threads)), f"transformer:{path.name}"
-    except (FileNotFoundError, ValueError, RuntimeError) as exc:  # onnxruntime raises RuntimeError subclasses
-        log.error("predictor %s unusable (%s): falling back to constant turn rate", path, exc)
-        return TimedPredictor(ConstantTurnRate()), f"ctrv (transformer unusable: {exc})"
+    # The shipped int8 copy falls back to the float file it was made from, then to CTRV.
+    candidates = [model_path] if model_path else list(dict.fromkeys([shipped_model(), DEFAULT_MODEL]))
+    errors = []
+    for path in candidates:
+        try:
+            return TimedPredictor(OnnxPredictor(path, intra_op_threads=num_threads)), f"transformer:{path.name}"
+        except (FileNotFoundError, ValueError) as exc:  # OnnxPredictor turns load errors into ValueError
+            log.error("predictor %s unusable (%s)", path, exc)
+            errors.append(f"{path.name}: {exc}")
+    log.error("no usable transformer file: falling back to constant turn rate")
+    return TimedPredictor(ConstantTurnRate()), f"ctrv (transformer unusable: {'; '.join(errors)})"
 
 
 def build_tracker(kind: str = "transformer", model_path: Path | None = None, num_threads: int = 1,

@@ -40,9 +40,7 @@ def export_onnx(model: TrajectoryPredictor, path: Path, *, extra_metadata: dict[
                 fp16_weights: bool = True) -> None:  # fmt: skip
     """Write ``model`` as ONNX (opset 17, dynamic batch and object count) and verify it against torch.
 
-    (Tried and not shipped: onnxruntime's dynamic int8 quantisation cut the 50-object call's CPU
-    time from 3.3 to 2.0 ms with the held-out FDE unchanged at 1 mm, but moved single predictions
-    by up to 0.6 m on synthetic ring scenes.)
+    The edge runs an int8 copy of this file, written and checked by ``quantize.write_int8_copy``.
     """
     import onnx
 

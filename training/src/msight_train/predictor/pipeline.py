@@ -136,8 +136,10 @@ def run_pipeline(opts: PipelineOptions) -> dict:
     export_onnx(model, opts.out, extra_metadata={"data": ",".join(info), "steps": str(log_["steps"])})
     report = {"data": info, "training": log_, "test": compare(tests, opts.out), "onnx": str(opts.out),
               "init_from": str(opts.init_from) if opts.init_from else None}
-    if opts.int8:
-        from msight_train.predictor.quantize import write_int8_copy
+    from msight_train.predictor.quantize import remove_stale_copy, write_int8_copy
 
+    if opts.int8:
         report["int8"] = write_int8_copy(opts.out, tests["truth"])
+    else:
+        report["int8"] = {"written": False, "removed_stale_copy": remove_stale_copy(opts.out)}
     return report

@@ -6,7 +6,8 @@ dynamic quantisation stores those weights as int8 per output channel and quantis
 the fly; the file needs nothing but onnxruntime at run time.
 
 Kept float: the first weight MatMul (the embedding) and the last ones (the mean and variance
-heads); on the held-out scenes that cut the p99 drift at 1.2 s by a quarter for 2 % more time.
+heads); on the held-out scenes that cut the p99 drift over the five steps by a quarter (171 ->
+128 mm) for 2 % more time.
 ``reduce_range`` (7-bit weights): this CPU has AVX2 without VNNI, where onnxruntime's u8 x s8
 kernel can saturate.
 
@@ -18,14 +19,15 @@ is no larger than the 1 cm reference changes nothing a user can see. ``acceptabl
 
 from __future__ import annotations
 
-import hashlib
 import logging
+import os
 import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from msight_edge_perception.tracking import OnnxPredictor
+from msight_edge_perception.tracking.predictor import sha256_of
 from msight_train.predictor.dataset import Scenes
 
 log = logging.getLogger(__name__)
@@ -37,10 +39,6 @@ BUDGET_FACTOR = 1.5  # int8 drift p99 may be this many times the reference p99
 def int8_path_for(fp32_path: Path) -> Path:
     """``predictor.onnx`` -> ``predictor_int8.onnx`` beside it."""
     return fp32_path.with_name(f"{fp32_path.stem}_int8{fp32_path.suffix}")
-
-
-def sha256_of(path: Path) -> str:
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
 def weight_matmuls(model) -> tuple[list[str], list[str]]:  # noqa: ANN001 - onnx.ModelProto
@@ -95,8 +93,14 @@ def quantize_predictor(src: Path, dst: Path) -> Path:
         quantize_dynamic(str(folded), str(out), op_types_to_quantize=["MatMul"], nodes_to_quantize=encoder,
                          per_channel=True, reduce_range=True, weight_type=QuantType.QInt8)  # fmt: skip
         proto = onnx.load(str(out))
+    # Saving the optimised graph declares every domain onnxruntime knows; keep the ones used.
+    used = {n.domain for n in proto.graph.node}
+    kept = [o for o in proto.opset_import if o.domain in used or o.domain in ("", "ai.onnx")]
+    del proto.opset_import[:]
+    proto.opset_import.extend(kept)
     meta = {p.key: p.value for p in proto.metadata_props}
-    meta |= {"quantization": QUANTIZATION, "source": src.name, "source_sha256": sha256_of(src)}
+    meta |= {"quantization": QUANTIZATION, "source": src.name, "source_sha256": sha256_of(src),
+             "onnxruntime_version": ort.__version__}  # fmt: skip
     del proto.metadata_props[:]
     for key, value in meta.items():
         entry = proto.metadata_props.add()
@@ -136,22 +140,43 @@ def drift(fp32_path: Path, int8_path: Path, scenes: Scenes, *, step: int = 3, ev
 
 
 def write_int8_copy(fp32_path: Path, scenes: Scenes) -> dict:
-    """Quantise ``fp32_path`` to ``int8_path_for`` it and check the drift on ``scenes``. A copy
-    that fails the check is deleted (the edge then runs the float file), never left stale."""
+    """Quantise ``fp32_path`` and check the drift on ``scenes``; only a copy that passes replaces
+    ``int8_path_for`` it. One that fails is not written, and an existing copy stays only if it was
+    made from this very float file (the edge checks that too, and runs the float file otherwise)."""
     fp32_path = Path(fp32_path)
-    dst = quantize_predictor(fp32_path, int8_path_for(fp32_path))
-    report = drift(fp32_path, dst, scenes) | {"path": str(dst), "written": True}
-    if not report["acceptable"]:
-        dst.unlink()
-        report["written"] = False
-        log.warning("int8 copy moves the means at 1.2 s by %.3f m (p99), more than %.1f x the float file's "
-                    "%.3f m under %.0f cm input noise: not written; the edge will run %s",
-                    report["int8"]["p99_m"], BUDGET_FACTOR, report["reference"]["p99_m"],
-                    100 * REFERENCE_NOISE_M, fp32_path.name)  # fmt: skip
-    else:
-        log.info("wrote %s: means at 1.2 s move %.3f m p99 (float file under %.0f cm noise: %.3f m)", dst,
-                 report["int8"]["p99_m"], 100 * REFERENCE_NOISE_M, report["reference"]["p99_m"])  # fmt: skip
+    dst = int8_path_for(fp32_path)
+    candidate = quantize_predictor(fp32_path, dst.with_name(f".{dst.name}.candidate"))
+    try:
+        report = drift(fp32_path, candidate, scenes) | {"path": str(dst), "written": False}
+        if report["acceptable"]:
+            os.replace(candidate, dst)
+            report["written"] = True
+            log.info("wrote %s: means at 1.2 s move %.3f m p99 (float file under %.0f cm noise: %.3f m)", dst,
+                     report["int8"]["p99_m"], 100 * REFERENCE_NOISE_M, report["reference"]["p99_m"])  # fmt: skip
+            return report
+    finally:
+        candidate.unlink(missing_ok=True)
+    log.warning("int8 copy moves the means at 1.2 s by %.3f m (p99), more than %.1f x the float file's "
+                "%.3f m under %.0f cm input noise: not written; the edge will run %s",
+                report["int8"]["p99_m"], BUDGET_FACTOR, report["reference"]["p99_m"],
+                100 * REFERENCE_NOISE_M, fp32_path.name)  # fmt: skip
+    remove_stale_copy(fp32_path)
     return report
+
+
+def remove_stale_copy(fp32_path: Path) -> bool:
+    """Delete the int8 copy beside ``fp32_path`` unless it was made from it; True if deleted."""
+    dst = int8_path_for(Path(fp32_path))
+    if not dst.is_file():
+        return False
+    try:
+        fresh = OnnxPredictor(dst).metadata.get("source_sha256") == sha256_of(fp32_path)
+    except (ValueError, RuntimeError):
+        fresh = False
+    if not fresh:
+        dst.unlink()
+        log.warning("removed %s: it was not made from %s", dst, Path(fp32_path).name)
+    return not fresh
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -10,6 +10,7 @@ attention, so the real rows' answer depends on it only through float32 rounding 
 
 from __future__ import annotations
 
+import hashlib
 import logging
 from pathlib import Path
 
@@ -24,14 +25,34 @@ FloatArray = NDArray[np.float64]
 INPUTS = ("past_enu_m", "pad_mask")
 OUTPUTS = ("mean_enu_m", "var_enu_m2")
 DEFAULT_MODEL = Path(__file__).resolve().parents[1] / "models" / "predictor.onnx"  # the trained float file
-# Its int8 copy (``msight_train.predictor.quantize``): ~30 % less time per call at 50 objects; it
-# moves the means at 1.2 s less than 1 cm of input noise moves the float file's (model card).
+# Its int8 copy (``msight_train.predictor.quantize``): about a quarter less time per call at 50
+# objects; it moves the means at 1.2 s less than 1 cm of input noise moves the float file's.
 INT8_MODEL = DEFAULT_MODEL.with_name("predictor_int8.onnx")
 
 
+def sha256_of(path: Path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
 def shipped_model() -> Path:
-    """The file the edge runs unless told otherwise: the int8 copy when present, else the float file."""
-    return INT8_MODEL if INT8_MODEL.is_file() else DEFAULT_MODEL
+    """The file the edge runs unless told otherwise: the int8 copy when it is there and was made
+    from the float file beside it (its ``source_sha256``), else the float file. So a retrained
+    float file never runs as a stale copy of the one before."""
+    if not INT8_MODEL.is_file():
+        return DEFAULT_MODEL
+    import onnxruntime as ort
+
+    try:
+        meta = ort.InferenceSession(str(INT8_MODEL), providers=["CPUExecutionProvider"]).get_modelmeta()
+        source = meta.custom_metadata_map.get("source_sha256")
+    except Exception as exc:  # noqa: BLE001 - onnxruntime raises its own types; any failure means: do not use it
+        log.warning("%s unreadable (%s): running %s", INT8_MODEL.name, exc, DEFAULT_MODEL.name)
+        return DEFAULT_MODEL
+    if DEFAULT_MODEL.is_file() and source != sha256_of(DEFAULT_MODEL):
+        log.warning("%s was not made from this %s (retrained since?): running the float file; "
+                    "`python -m msight_train.predictor.quantize` makes a new copy", INT8_MODEL.name, DEFAULT_MODEL.name)  # fmt: skip
+        return DEFAULT_MODEL
+    return INT8_MODEL
 
 
 class OnnxPredictor:
@@ -57,7 +78,10 @@ class OnnxPredictor:
         options = ort.SessionOptions()
         options.intra_op_num_threads = intra_op_threads
         options.inter_op_num_threads = 1
-        self._session = ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
+        try:
+            self._session = ort.InferenceSession(str(path), options, providers=["CPUExecutionProvider"])
+        except Exception as exc:  # onnxruntime's own exception types (InvalidProtobuf, ...) are not RuntimeErrors
+            raise ValueError(f"predictor model {path} could not be loaded: {exc}") from exc
         names_in = tuple(i.name for i in self._session.get_inputs())
         names_out = tuple(o.name for o in self._session.get_outputs())
         if names_in != INPUTS or names_out != OUTPUTS:
