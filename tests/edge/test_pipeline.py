@@ -123,32 +123,6 @@ def test_pipeline_tracks_vehicles_seen_by_four_cameras_and_times_each_stage() ->
     assert all(o.prediction is not None for o in last.objects)
 
 
-def test_cameras_localized_on_arrival_give_the_same_lists() -> None:
-    """On-arrival detection localizes each camera in its worker (``localize_camera``); the cycle
-    then skips those cameras. The lists must be the ones the cycle would make on its own."""
-    models = _models()
-    world = {"now": _ring(0.0)}
-    det = ProjectingDetector(models, world, score=0.6)
-    pipes = [Pipeline("state-ellsworth", ENU, models, None, build_tracker("cv")[0], all_camera_ids=list(QUARTERS),
-                      high_confidence=0.5) for _ in range(2)]  # fmt: skip
-    for k in range(8):
-        world["now"] = _ring(k * 0.4)
-        frames = _frames(models, int((1_700_000_000 + k * 0.4) * S))
-        results = det.detect_frames(frames)
-        results["SE"] = FrameResult("SE", None, "refused")  # a camera without detections this cycle
-        own = pipes[0].step_detections(frames, results, seq=k)
-        done = {c: pipes[1].localize_camera(c, r, None) for c, r in results.items() if c != "SW"}  # SW: left to the cycle
-        assert done["SE"] is None
-        early = pipes[1].step_detections(frames, results, seq=k, localized=done)
-        assert early.vehicle_list.objects == own.vehicle_list.objects
-        assert early.per_camera.keys() == own.per_camera.keys() == {"NE", "NW", "SW"}
-    assert len(own.vehicle_list.objects) >= 4
-    # What was localized early is what the cycle uses (here: NE's boxes taken away).
-    third = Pipeline("state-ellsworth", ENU, models, None, build_tracker("cv")[0], all_camera_ids=list(QUARTERS))
-    out = third.step_detections(frames, results, seq=0, localized={"NE": (CameraDetections.empty(), None)})
-    assert len(out.per_camera["NE"]) == 0 and len(own.per_camera["NE"]) > 0
-
-
 def test_weak_detections_continue_tracks_but_start_none() -> None:
     models = _models()
     world = {"now": _ring(0.0)}

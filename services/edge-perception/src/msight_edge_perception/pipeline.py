@@ -44,8 +44,6 @@ log = logging.getLogger(__name__)
 FloatArray = NDArray[np.float64]
 NS_PER_MS = 1_000_000
 STAGES = ("detect", "localize", "fuse", "track", "predict", "encode")
-# A camera's detections on the ground: (regular ones after ground NMS, low-score ones or None).
-Localized = tuple[CameraDetections, "CameraDetections | None"]
 
 
 class FrameDetector(Protocol):
@@ -240,18 +238,15 @@ class Pipeline:
         return self.step_detections(usable, results, seq, detect_ms=detect_ms, alignments=alignments)
 
     def step_detections(self, frames: Mapping[str, Frame], results: Mapping[str, FrameResult], seq: int,
-                        detect_ms: float = 0.0, alignments: Mapping[str, object | None] | None = None,
-                        localized: Mapping[str, Localized | None] | None = None) -> CycleOutput:  # fmt: skip
+                        detect_ms: float = 0.0, alignments: Mapping[str, object | None] | None = None) -> CycleOutput:  # fmt: skip
         """The rest of the cycle from per-camera detections (the evaluation replays cached ones).
 
         ``frames`` give each camera's capture and arrival times; ``alignments`` each camera's
-        frame -> standard-image alignment (None or absent: none); ``localized`` cameras already
-        put on the ground by ``localize_camera`` (on-arrival detection does it right after each
-        camera's detection, off the critical path).
+        frame -> standard-image alignment (None or absent: none).
         """
         stages = {"detect": detect_ms}
         t = time.perf_counter()
-        per_camera, low = self._localize(results, alignments or {}, localized or {})
+        per_camera, low = self._localize(results, alignments or {})
         t_loc = time.perf_counter()
         present = sorted(per_camera)
         regions = self.regions.regions(present)
@@ -312,32 +307,22 @@ class Pipeline:
         gap = np.linalg.norm(cand.enu_m[:, None, :] - fused.enu_m[None, :, :], axis=-1).min(axis=1)
         return cand.take(np.nonzero(gap >= self.fusion.gate_m)[0])
 
-    def localize_camera(self, cam: str, res: FrameResult, alignment: object | None) -> Localized | None:
-        """One camera's boxes on the ground, split at ``high_confidence``: (the regular ones after
-        ground NMS, the low-score ones or None); None for a camera without detections or calibration.
-        One localization call for both: most of its cost is per call, not per point."""
-        if res.detections is None or cam not in self.cameras:
-            return None
-        dets = localize_detections(self.cameras[cam].localizer, res.detections, alignment)
-        low = None
-        if self.high_confidence > 0.0 and len(dets):
-            strong = res.detections.confidence >= self.high_confidence
-            if not strong.all():
-                low = dets.take(np.nonzero(~strong)[0])
-                dets = dets.take(np.nonzero(strong)[0])
-        return dedup_ground(dets, self.dedup_vehicle_m, self.dedup_vru_m), low
-
-    def _localize(self, results: Mapping[str, FrameResult], alignments: Mapping[str, object | None],
-                  localized: Mapping[str, Localized | None]) -> tuple[dict[str, CameraDetections], dict[str, CameraDetections]]:  # fmt: skip
-        """Every camera's ``localize_camera``, unless given: (regular per camera, low-score per camera)."""
+    def _localize(self, results: Mapping[str, FrameResult],
+                  alignments: Mapping[str, object | None]) -> tuple[dict[str, CameraDetections], dict[str, CameraDetections]]:  # fmt: skip
+        """Each camera's boxes on the ground, split at ``high_confidence``: (the regular ones after
+        ground NMS, the low-score ones). One localization call per camera for both: most of its
+        cost is per call, not per point."""
         regular, low = {}, {}
         for cam, res in results.items():
-            done = localized[cam] if cam in localized else self.localize_camera(cam, res, alignments.get(cam))
-            if done is None:
+            if res.detections is None or cam not in self.cameras:
                 continue
-            regular[cam] = done[0]
-            if done[1] is not None:
-                low[cam] = done[1]
+            dets = localize_detections(self.cameras[cam].localizer, res.detections, alignments.get(cam))
+            if self.high_confidence > 0.0 and len(dets):
+                strong = res.detections.confidence >= self.high_confidence
+                if not strong.all():
+                    low[cam] = dets.take(np.nonzero(~strong)[0])
+                    dets = dets.take(np.nonzero(strong)[0])
+            regular[cam] = dedup_ground(dets, self.dedup_vehicle_m, self.dedup_vru_m)
         return regular, low
 
     def _tracker_time(self, capture_ns: int | None) -> int:

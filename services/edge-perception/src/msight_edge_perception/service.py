@@ -163,31 +163,27 @@ class CameraWorker:
             return AlignmentStatus(converged=False, message=f"status failed: {exc}"[:500])
 
 
-_NOT_LOCALIZED = object()  # ArrivalDetector: the cycle must localize this camera itself
-
-
 class ArrivalDetector:
     """``detector.mode: on_arrival``: detects each camera's first frame of the open cycle as soon as
-    it arrives, on one worker thread, and puts its boxes on the ground right away (``localize``),
-    so the early cameras are done while the cycle waits for the late ones."""
+    it arrives, on one worker thread, so the detections of the early cameras are done while the
+    cycle waits for the late ones."""
 
-    def __init__(self, detector, cameras: set[str], notify: Callable[[], None],  # noqa: ANN001
-                 localize: Callable[[str, FrameResult], object] | None = None) -> None:  # fmt: skip
+    def __init__(self, detector, cameras: set[str], notify: Callable[[], None]) -> None:  # noqa: ANN001
         import queue
 
-        self.detector, self.cameras, self.notify, self.localize = detector, cameras, notify, localize
+        self.detector, self.cameras, self.notify = detector, cameras, notify
         self._queue: queue.Queue = queue.Queue()
         self._lock = threading.Lock()
         self._cycle = -1
         self.picked: dict[str, Frame] = {}
-        self.results: dict[str, tuple[FrameResult, float, object]] = {}  # result, model ms, localized
+        self.results: dict[str, tuple[FrameResult, float]] = {}
 
     def open(self, cycle: int) -> None:
         with self._lock:
             self._cycle = cycle
             self.picked, self.results = {}, {}
 
-    def close(self) -> tuple[dict[str, Frame], dict[str, tuple[FrameResult, float, object]]]:
+    def close(self) -> tuple[dict[str, Frame], dict[str, tuple[FrameResult, float]]]:
         with self._lock:
             self._cycle = -1
             return dict(self.picked), dict(self.results)
@@ -219,16 +215,9 @@ class ArrivalDetector:
             except Exception as exc:  # a failing model call is that camera's problem this cycle
                 log.exception("camera %s: detection failed", frame.camera_id)
                 res = FrameResult(frame.camera_id, None, f"detection failed: {exc}")
-            ms = (time.perf_counter() - t0) * 1e3
-            localized = _NOT_LOCALIZED
-            if self.localize is not None and cycle == self._cycle:  # not for a cycle that closed without it
-                try:
-                    localized = self.localize(frame.camera_id, res)
-                except Exception:  # the cycle localizes this camera again, and reports what fails
-                    log.exception("camera %s: localization on arrival failed", frame.camera_id)
             with self._lock:
                 if cycle == self._cycle:
-                    self.results[frame.camera_id] = (res, ms, localized)
+                    self.results[frame.camera_id] = (res, (time.perf_counter() - t0) * 1e3)
             self.notify()
 
 
@@ -332,9 +321,8 @@ class EdgeService:
         self._cond = threading.Condition()
         self._seq = 0
         self.arrival: ArrivalDetector | None = None
-        self._localized: dict[str, object] = {}  # the open cycle's cameras localized on arrival
         if self.detector is not None and settings.detector.mode == "on_arrival":
-            self.arrival = ArrivalDetector(self.detector, set(cams), self._notify, self._localize_on_arrival)
+            self.arrival = ArrivalDetector(self.detector, set(cams), self._notify)
         log.info("edge-perception for site %s: cameras %s, localized %s, detector %s, predictor %s",
                  self.site.id, list(self.workers), list(cams), self.detector_name, self.predictor_name)  # fmt: skip
 
@@ -483,8 +471,7 @@ class EdgeService:
         if self.arrival is not None:
             frames, results, detect_ms = self.gather_detected(stop)
             alignments = {c: self.workers[c].aligner.current() for c in frames if self.workers[c].aligner is not None}
-            out = self.pipeline.step_detections(frames, results, self._seq, detect_ms=detect_ms, alignments=alignments,
-                                                localized=self._localized)  # fmt: skip
+            out = self.pipeline.step_detections(frames, results, self._seq, detect_ms=detect_ms, alignments=alignments)
         else:
             frames = self.gather(self.clock_ns(), stop)
             alignments = {c: self.workers[c].aligner.current() for c in frames if self.workers[c].aligner is not None}
@@ -550,14 +537,7 @@ class EdgeService:
                 self._cond.wait(min(0.05, max(0.001, (pick_deadline if now < pick_deadline else hard_deadline) - now)))
         frames, done = arrival.close()
         frames = {c: f for c, f in frames.items() if c in done}
-        self._localized = {c: loc for c, (_, _, loc) in done.items() if loc is not _NOT_LOCALIZED}
-        return frames, {c: r for c, (r, _, _) in done.items()}, sum(ms for _, ms, _ in done.values())
-
-    def _localize_on_arrival(self, cam: str, res: FrameResult) -> object:
-        """The cycle's localization of one camera, run by the on-arrival worker after its detection
-        (with the alignment of that moment: it changes every ``interval_s``, not per frame)."""
-        aligner = self.workers[cam].aligner
-        return self.pipeline.localize_camera(cam, res, aligner.current() if aligner is not None else None)
+        return frames, {c: r for c, (r, _) in done.items()}, sum(ms for _, ms in done.values())
 
     def _status_loop(self, stop: threading.Event, pubs: dict) -> None:
         recent_s = max(10.0, 5 * self.settings.status_period_s)
