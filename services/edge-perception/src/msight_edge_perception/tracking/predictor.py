@@ -40,19 +40,32 @@ def shipped_model() -> Path:
     float file never runs as a stale copy of the one before."""
     if not INT8_MODEL.is_file():
         return DEFAULT_MODEL
+    key = tuple((str(p), p.stat().st_mtime_ns, p.stat().st_size) if p.is_file() else (str(p),)
+                for p in (INT8_MODEL, DEFAULT_MODEL))  # fmt: skip
+    if key not in _SHIPPED:  # decided once per pair of files: it loads the copy and hashes the float file
+        _SHIPPED[key] = _int8_is_fresh()
+    return INT8_MODEL if _SHIPPED[key] else DEFAULT_MODEL
+
+
+_SHIPPED: dict[tuple, bool] = {}
+
+
+def _int8_is_fresh() -> bool:
     import onnxruntime as ort
 
+    options = ort.SessionOptions()
+    options.graph_optimization_level = ort.GraphOptimizationLevel.ORT_DISABLE_ALL  # only its metadata is read
     try:
-        meta = ort.InferenceSession(str(INT8_MODEL), providers=["CPUExecutionProvider"]).get_modelmeta()
+        meta = ort.InferenceSession(str(INT8_MODEL), options, providers=["CPUExecutionProvider"]).get_modelmeta()
         source = meta.custom_metadata_map.get("source_sha256")
     except Exception as exc:  # noqa: BLE001 - onnxruntime raises its own types; any failure means: do not use it
         log.warning("%s unreadable (%s): running %s", INT8_MODEL.name, exc, DEFAULT_MODEL.name)
-        return DEFAULT_MODEL
+        return False
     if DEFAULT_MODEL.is_file() and source != sha256_of(DEFAULT_MODEL):
         log.warning("%s was not made from this %s (retrained since?): running the float file; "
                     "`python -m msight_train.predictor.quantize` makes a new copy", INT8_MODEL.name, DEFAULT_MODEL.name)  # fmt: skip
-        return DEFAULT_MODEL
-    return INT8_MODEL
+        return False
+    return True
 
 
 class OnnxPredictor:
