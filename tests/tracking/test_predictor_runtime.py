@@ -10,6 +10,7 @@ import textwrap
 import numpy as np
 import pytest
 
+from msight_edge_perception.geometry.workflow import sha256_of
 from msight_edge_perception.tracking import (
     DEFAULT_MODEL,
     INT8_MODEL,
@@ -143,7 +144,7 @@ def test_the_edge_runs_the_int8_copy_made_from_the_float_file():
     assert shipped_model() == INT8_MODEL
     default = make_predictor("transformer")
     assert default.path == INT8_MODEL and default.quantized and not OnnxPredictor(DEFAULT_MODEL).quantized
-    assert default.metadata["source_sha256"] == predictor_module.sha256_of(DEFAULT_MODEL)
+    assert default.metadata["source_sha256"] == sha256_of(DEFAULT_MODEL)
 
 
 def test_a_stale_or_broken_int8_copy_is_not_run(tmp_path, monkeypatch):

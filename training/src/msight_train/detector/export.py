@@ -83,9 +83,7 @@ def resize_input(src: Path, dst: Path, input_hw: tuple[int, int]) -> Path:
     del proto.graph.value_info[:]  # shapes inferred for the old size
     meta = {p.key: p.value for p in proto.metadata_props}
     meta["input_hw"] = json.dumps(list(input_hw))
-    del proto.metadata_props[:]
-    for key, value in meta.items():
-        proto.metadata_props.add(key=key, value=value)
+    onnx.helper.set_model_props(proto, meta)
     onnx.checker.check_model(proto)
     onnx.save(proto, str(dst))
     return dst

@@ -26,8 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
+from msight_edge_perception.geometry.workflow import sha256_of
 from msight_edge_perception.tracking import OnnxPredictor
-from msight_edge_perception.tracking.predictor import sha256_of
 from msight_train.predictor.dataset import Scenes
 
 log = logging.getLogger(__name__)
@@ -101,10 +101,7 @@ def quantize_predictor(src: Path, dst: Path) -> Path:
     meta = {p.key: p.value for p in proto.metadata_props}
     meta |= {"quantization": QUANTIZATION, "source": src.name, "source_sha256": sha256_of(src),
              "onnxruntime_version": ort.__version__}  # fmt: skip
-    del proto.metadata_props[:]
-    for key, value in meta.items():
-        entry = proto.metadata_props.add()
-        entry.key, entry.value = key, value
+    onnx.helper.set_model_props(proto, meta)
     dst.parent.mkdir(parents=True, exist_ok=True)
     onnx.save(proto, str(dst))
     return dst

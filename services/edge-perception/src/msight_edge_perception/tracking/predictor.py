@@ -10,7 +10,6 @@ attention, so the real rows' answer depends on it only through float32 rounding 
 
 from __future__ import annotations
 
-import hashlib
 import logging
 from pathlib import Path
 
@@ -28,10 +27,6 @@ DEFAULT_MODEL = Path(__file__).resolve().parents[1] / "models" / "predictor.onnx
 # Its int8 copy (``msight_train.predictor.quantize``): about a quarter less time per call at 50
 # objects; it moves the means at 1.2 s less than 1 cm of input noise moves the float file's.
 INT8_MODEL = DEFAULT_MODEL.with_name("predictor_int8.onnx")
-
-
-def sha256_of(path: Path) -> str:
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
 def shipped_model() -> Path:
@@ -52,6 +47,8 @@ _SHIPPED: dict[tuple, bool] = {}
 
 def _int8_is_fresh() -> bool:
     import onnxruntime as ort
+
+    from msight_edge_perception.geometry.workflow import sha256_of
 
     options = ort.SessionOptions()
     options.graph_optimization_level = ort.GraphOptimizationLevel.ORT_DISABLE_ALL  # only its metadata is read
