@@ -1,4 +1,5 @@
-"""Detector speed on this CPU: bare ``session.run`` vs the whole per-image path, 4 cameras, fp32 vs INT8.
+"""Detector speed on this CPU: bare ``session.run`` vs the whole per-image path, 4 cameras, fp32 vs INT8,
+whole frames vs the service's detection windows.
 
     .venv/bin/python bench/bench_detector.py [--model M.onnx] [--threads 2] [--runs 30] [--int8] [--json]
     .venv/bin/python bench/bench_detector.py --decode-load 4   # one image, alone vs beside 4 JPEG-decoding threads
@@ -7,7 +8,9 @@ The whole path is what the service runs per frame: letterbox, session.run, decod
 (``OnnxDetector.detect_frames``). Bare and whole-path runs are interleaved (A, B, A, B, ...) so that
 load from other processes on the shared cores hits both alike; medians are reported. Without
 ``--model`` it uses the shipped model, else exports a random-weight YOLOX-nano (needs torch).
-The order of the four measurements is shuffled every round. Inputs are real 1280x960 fisheye frames from ../shared/real-site when present, noise otherwise.
+The order of the measurements is shuffled every round. With the real frames and a model of free
+input size, ``win_1`` / ``win_4`` are the whole path through the detection windows the service
+plans for the real site's calibrations (``pipeline.WindowPlanner``), beside the whole frames. Inputs are real 1280x960 fisheye frames from ../shared/real-site when present, noise otherwise.
 """
 
 from __future__ import annotations
@@ -50,15 +53,37 @@ def model_path(arg: Path | None, img_size: int, tmp: Path) -> tuple[Path, str]:
     return export_onnx(YOLOX().eval(), tmp / "random.onnx", (img_size, img_size)), "random weights"
 
 
+def site_windows(det: OnnxDetector) -> dict:
+    """The detection windows of the real site's four calibrated cameras, keyed by frame folder
+    (the site file maps cameras to folders: NE's frames are in frames/NW and NW's in frames/NE)."""
+    from msight_edge_perception.geometry.fusion import FusionSettings
+    from msight_edge_perception.geometry.paths import resolve_site
+    from msight_edge_perception.pipeline import Pipeline, RegionPlanner, WindowPlanner, camera_model
+    from msight_edge_perception.service import resolve_calibration
+    from msight_shared.camera import load_calibration
+
+    if not REAL_SITE_FRAMES.is_dir() or not det.resizable:
+        return {}
+    site = resolve_site("state-ellsworth")
+    models = {c.id: camera_model(c.id, load_calibration(resolve_calibration(site, c)), c.roi_enu_m, site.enu) for c in site.cameras}
+    planner = WindowPlanner(models, RegionPlanner(models, list(models)), det, FusionSettings().margin_m, Pipeline.fallback_range_m)
+    windows = planner.windows(list(models))
+    return {Path(str(c.source.uri)).name: windows[c.id] for c in site.cameras if c.id in windows}
+
+
 def measure(det: OnnxDetector, frames: list[dict[str, np.ndarray]], runs: int, warmup: int) -> dict[str, float]:
-    """Interleaved medians (ms): bare run (1 image), whole path (1 image), bare run (4), whole path (4 cameras)."""
+    """Interleaved medians (ms): bare run (1 image), whole path (1 image), bare run (4), whole path (4 cameras),
+    and the whole path through the detection windows (1 image, 4 cameras) when there are any."""
     one = {"NE": frames[0]["NE"]}
     bare1 = np.empty((1, 3, *det.input_hw), np.float32)
     letterbox_into(frames[0]["NE"], bare1[0])
     bare4 = np.empty((4, 3, *det.input_hw), np.float32)
     for i, c in enumerate(CAMERAS):
         letterbox_into(frames[0][c], bare4[i])
+    wins = site_windows(det)
     times: dict[str, list[float]] = {"bare_1": [], "full_1": [], "bare_4": [], "full_4": []}
+    if wins:
+        times.update(win_1=[], win_4=[])
     post: list[float] = []
     order_rng = np.random.default_rng(0)
     for r in range(warmup + runs):
@@ -66,6 +91,8 @@ def measure(det: OnnxDetector, frames: list[dict[str, np.ndarray]], runs: int, w
         one = {"NE": fs["NE"]}
         steps = (("bare_1", lambda: det.run_raw(bare1)), ("full_1", lambda one=one: det.detect_frames(one)),
                  ("bare_4", lambda: det.run_raw(bare4)), ("full_4", lambda fs=fs: det.detect_frames(fs)))  # fmt: skip
+        if wins:
+            steps += (("win_1", lambda one=one: det.detect_frames(one, wins)), ("win_4", lambda fs=fs: det.detect_frames(fs, wins)))
         for j in order_rng.permutation(len(steps)):  # shuffled: the first step of a round pays thread wake-up
             name, fn = steps[j]
             t0 = time.perf_counter()
@@ -85,6 +112,9 @@ def measure(det: OnnxDetector, frames: list[dict[str, np.ndarray]], runs: int, w
     med["decode_nms_1"] = round(statistics.median(post), 3)
     med["ratio_full_over_bare_1"] = round(med["full_1"] / med["bare_1"], 3)
     med["ratio_full_over_bare_4"] = round(med["full_4"] / med["bare_4"], 3)
+    if wins:
+        med["ratio_win_over_full_4"] = round(med["win_4"] / med["full_4"], 3)
+        med["window_input_hw"] = list(next(iter(wins.values())).input_hw)
     med["detections_frame0"] = len(det.detect_frames(one)["NE"].detections)
     return med
 

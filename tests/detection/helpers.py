@@ -13,12 +13,13 @@ STRIDES = (8, 16, 32)
 
 def build_synthetic_model(path: Path, input_hw: tuple[int, int] = (64, 64), num_classes: int = 3,
                           batch: int | str = "batch", class_names: list[str] | None = None,
-                          out_channels: int | None = None) -> Path:  # fmt: skip
+                          out_channels: int | None = None, free_size_of: tuple[int, int] | None = None) -> Path:  # fmt: skip
     """A YOLOX-shaped ONNX model (images -> (N, anchors, 5 + C)) whose output depends on the pixels.
 
     Per stride: average-pool the image to the grid, a 1x1 conv gives per cell dx = dy = 0, log_wh = 0
     (a stride-sized box at the cell), objectness logit = (B + G + R - 450) / 15 (bright cells fire),
     class logits from the colour (bluish (255, 200, 200) -> class 0, greenish -> 1, reddish -> 2).
+    ``free_size_of``: declare the input's H and W free, with this whole-frame size as metadata.
     """
     import onnx
     from onnx import TensorProto, helper, numpy_helper
@@ -48,12 +49,15 @@ def build_synthetic_model(path: Path, input_hw: tuple[int, int] = (64, 64), num_
               helper.make_node("Sigmoid", ["logits"], ["probs"]),
               helper.make_node("Concat", ["reg", "probs"], ["output"], axis=2)]  # fmt: skip
     graph = helper.make_graph(nodes, "synthetic_yolox",
-                              [helper.make_tensor_value_info("images", TensorProto.FLOAT, [batch, 3, *input_hw])],
+                              [helper.make_tensor_value_info("images", TensorProto.FLOAT,
+                                                             [batch, 3, *(("height", "width") if free_size_of else input_hw)])],
                               [helper.make_tensor_value_info("output", TensorProto.FLOAT, [batch, None, c])], inits)  # fmt: skip
     model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)])
     model.ir_version = 8
     names = class_names if class_names is not None else ["car", "truck_bus_trailer", "motorcyclist_cyclist_pedestrian"]
     model.metadata_props.add(key="class_names", value=json.dumps(names))
+    if free_size_of:
+        model.metadata_props.add(key="input_hw", value=json.dumps(list(free_size_of)))
     onnx.checker.check_model(model)
     onnx.save(model, str(path))
     return path

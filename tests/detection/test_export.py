@@ -15,7 +15,7 @@ import onnxruntime as ort  # noqa: E402
 
 from msight_edge_perception.detection.decode import anchor_grid, decode_boxes_xyxy  # noqa: E402
 from msight_edge_perception.detection.detector import DetectorSettings, OnnxDetector  # noqa: E402
-from msight_train.detector.export import export_onnx, resize_input  # noqa: E402
+from msight_train.detector.export import export_onnx, free_input_size, resize_input  # noqa: E402
 from msight_train.detector.losses import decode_levels  # noqa: E402
 from msight_train.detector.model import YOLOX, ExportModel  # noqa: E402
 
@@ -118,3 +118,29 @@ def test_a_resized_export_equals_a_fresh_export_at_that_size(trained_like: tuple
     assert json.loads(det.session.get_modelmeta().custom_metadata_map["input_hw"]) == [64, 128]
     with pytest.raises(ValueError, match="multiples of 32"):
         resize_input(path, tmp_path / "bad.onnx", (60, 128))
+
+
+def test_a_free_size_file_runs_any_size_as_a_fresh_export_and_keeps_its_whole_frame_size(trained_like: tuple[YOLOX, Path],
+                                                                                         tmp_path: Path) -> None:  # fmt: skip
+    model, path = trained_like  # exported at 96 x 128
+    free = free_input_size(path, tmp_path / "free.onnx")
+    fixed_sess = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+    free_sess = ort.InferenceSession(str(free), providers=["CPUExecutionProvider"])
+    x = (np.random.default_rng(1).random((1, 3, 96, 128)) * 255).astype(np.float32)
+    assert np.array_equal(free_sess.run(None, {"images": x})[0], fixed_sess.run(None, {"images": x})[0])
+    small = (np.random.default_rng(2).random((2, 3, 64, 96)) * 255).astype(np.float32)
+    fresh = export_onnx(model, tmp_path / "f.onnx", (64, 96))
+    out_free = free_sess.run(None, {"images": small})[0]
+    out_fresh = ort.InferenceSession(str(fresh), providers=["CPUExecutionProvider"]).run(None, {"images": small})[0]
+    assert out_free.shape == out_fresh.shape and float(np.abs(out_free - out_fresh).max()) < 1e-4
+    det = OnnxDetector(DetectorSettings(model_path=free))
+    assert det.resizable and det.input_hw == (96, 128), "the whole-frame size from the metadata"
+    meta = free_sess.get_modelmeta().custom_metadata_map
+    assert json.loads(meta["input_hw"]) == [96, 128] and "class_names" in meta
+
+
+def test_the_shipped_detector_has_a_free_input_size() -> None:
+    from msight_edge_perception.detection.evaluate import default_model_path
+
+    det = OnnxDetector(DetectorSettings(model_path=default_model_path()))
+    assert det.resizable and det.input_hw == (480, 640)

@@ -13,6 +13,11 @@ site file (the paper's quarters). When some are missing (a camera down, or an ev
 such as NE + SW), the remaining cameras split the plane by nearest camera (a Voronoi partition of
 their ground positions, clipped to the site's extent), so a dead camera's quarter is covered by
 its neighbours as far as they can see, instead of being dropped.
+
+Detection windows: the detector looks only at the part of each frame that holds the ground this
+cycle can use from that camera (its region and fusion band, the fallback range: ``WindowPlanner``),
+planned for the cameras present, when the model's input size is free. ``detection_windows=False``
+looks at whole frames.
 """
 
 from __future__ import annotations
@@ -29,9 +34,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from msight_edge_perception.detection.detections import Detections
-from msight_edge_perception.detection.detector import FrameResult
+from msight_edge_perception.detection.detector import FrameResult, ModelError
+from msight_edge_perception.detection.letterbox import DetectionWindow, fit_windows
 from msight_edge_perception.geometry.fusion import CameraDetections, FusedDetections, FusionSettings, fuse
 from msight_edge_perception.geometry.localize import CameraLocalizer
+from msight_edge_perception.geometry.windows import frame_bounds_px, ground_samples
 from msight_edge_perception.sources import Frame
 from msight_edge_perception.tracking.detections import GroundDetections
 from msight_edge_perception.tracking.tracker import IdCounter, Tracker, TrackerConfig
@@ -47,9 +54,11 @@ STAGES = ("detect", "localize", "fuse", "track", "predict", "encode")
 
 
 class FrameDetector(Protocol):
-    """What the pipeline needs of a detector (``OnnxDetector`` has it): one batched call per cycle."""
+    """What the pipeline needs of a detector (``OnnxDetector`` has it): one batched call per cycle.
+    ``windows`` is passed only to a detector with ``resizable`` true (``check_windows``, ``input_hw``)."""
 
-    def detect_frames(self, frames: Mapping[str, object]) -> dict[str, FrameResult]: ...
+    def detect_frames(self, frames: Mapping[str, object],
+                      windows: Mapping[str, DetectionWindow] | None = None) -> dict[str, FrameResult]: ...
 
 
 @dataclass(frozen=True)
@@ -126,6 +135,81 @@ class RegionPlanner:
                 hit = nearest_camera_regions({c: self.cameras[c].position_enu_m for c in key}, self.extent_m)
             self._cache[key] = hit
         return hit
+
+
+# Bumped when window planning changes what is detected (the twin evaluation's cached detections).
+WINDOW_PLAN_VERSION = 2
+
+
+class WindowPlanner:
+    """Detection windows for the cameras present and their current alignments.
+
+    A camera's window holds, seen at vehicle heights, the ground of its region for that subset of
+    cameras grown by the fusion band, and the ground within the fallback range of it: every place
+    a detection of it can be kept (``geometry/windows.py``). The ground is sampled once per subset;
+    a new alignment (the camera moved against its calibration) only re-projects it. Empty when the
+    detector cannot run windows (a fixed input size) or when they would not be smaller than whole
+    frames.
+    """
+
+    def __init__(self, cameras: Mapping[str, CameraModel], regions: RegionPlanner, detector: object | None,
+                 margin_m: float, fallback_range_m: float, pad_px: float = 16.0) -> None:  # fmt: skip
+        self.cameras, self.regions, self.detector = dict(cameras), regions, detector
+        self.margin_m, self.fallback_range_m, self.pad_px = margin_m, fallback_range_m, pad_px
+        self.enabled = bool(getattr(detector, "resizable", False))
+        self._samples: dict[tuple[frozenset[str], str], FloatArray] = {}
+        self._last: tuple[frozenset[str], dict[str, object | None], dict[str, DetectionWindow]] | None = None
+
+    def windows(self, present: Sequence[str], alignments: Mapping[str, object | None] | None = None) -> dict[str, DetectionWindow]:
+        key = frozenset(c for c in present if c in self.cameras)
+        if not self.enabled or not key:
+            return {}
+        align = {c: (alignments or {}).get(c) for c in key}
+        last = self._last
+        if last is not None and last[0] == key and all(last[1][c] is align[c] for c in key):
+            return last[2]
+        windows = self._plan(key, align)
+        self._last = (key, align, windows)
+        return windows
+
+    def _plan(self, present: frozenset[str], alignments: Mapping[str, object | None]) -> dict[str, DetectionWindow]:
+        regions = self.regions.regions(sorted(present))
+        bounds = {}
+        for c in present:
+            samples = self._samples.get((present, c))
+            if samples is None:
+                samples = ground_samples(self.cameras[c].localizer.camera, regions[c], grow_m=self.margin_m,
+                                         disk_radius_m=self.fallback_range_m)  # fmt: skip
+                self._samples[(present, c)] = samples
+            bounds[c] = self._bounds(c, samples, alignments.get(c))
+        windows = fit_windows(bounds, {c: self.cameras[c].frame_hw for c in present},
+                              tuple(self.detector.input_hw), self.pad_px)  # type: ignore[union-attr]
+        try:
+            self.detector.check_windows(windows)  # type: ignore[union-attr]
+        except ModelError as exc:
+            log.warning("detection windows off, whole frames are detected: %s", exc)
+            self.enabled = False
+            return {}
+        if windows:
+            hw = next(iter(windows.values())).input_hw
+            log.info("detection windows for %s: %d x %d network pixels of %d x %d (%s)", sorted(present), hw[1], hw[0],
+                     self.detector.input_hw[1], self.detector.input_hw[0],  # type: ignore[union-attr]
+                     ", ".join(f"{c} from ({w.x0}, {w.y0})" for c, w in sorted(windows.items())))  # fmt: skip
+        return windows
+
+    def _bounds(self, cam: str, samples: FloatArray, alignment: object | None) -> tuple[float, float, float, float] | None:
+        """The samples' pixel box in the live frame: through the turned camera of a ray-model
+        alignment, or the inverse of a homography alignment (frame -> standard image)."""
+        camera = self.cameras[cam].localizer.camera
+        if alignment is None:
+            return frame_bounds_px(camera, samples)
+        if getattr(alignment, "is_ray_model", False):
+            return frame_bounds_px(alignment.aligned_camera(camera), samples)  # type: ignore[attr-defined]
+        h = np.asarray(getattr(alignment, "frame_to_standard", alignment), dtype=np.float64)
+        try:
+            return frame_bounds_px(camera, samples, np.linalg.inv(h))
+        except np.linalg.LinAlgError:
+            return None  # a broken transform: that camera is detected whole
 
 
 # -- the cycle -------------------------------------------------------------------------------------
@@ -220,9 +304,13 @@ class Pipeline:
     # user's move in one cycle, 20 m/s * 0.4 s), and a real frame has many weak boxes.
     low_reach_m: float = 12.0
     clock_ns: Callable[[], int] = time.time_ns
+    # Detect only the part of each frame that holds usable ground (module docstring); False: whole frames.
+    detection_windows: bool = True
 
     def __post_init__(self) -> None:
         self.regions = RegionPlanner(self.cameras, self.all_camera_ids or list(self.cameras))
+        self.windows = WindowPlanner(self.cameras, self.regions, self.detector if self.detection_windows else None,
+                                     self.fusion.margin_m, self.fallback_range_m)  # fmt: skip
         self.counters = PipelineCounters()
         self._last_t_ns: int | None = None
         self._timed = self.tracker.predictor if isinstance(self.tracker.predictor, TimedPredictor) else None
@@ -233,7 +321,9 @@ class Pipeline:
         t0 = time.perf_counter()
         results: dict[str, FrameResult] = {}
         if self.detector is not None and usable:
-            results = self.detector.detect_frames({c: f.image_bgr for c, f in usable.items()})
+            images = {c: f.image_bgr for c, f in usable.items()}
+            windows = self.windows.windows(list(usable), alignments)
+            results = self.detector.detect_frames(images, windows) if windows else self.detector.detect_frames(images)
         detect_ms = _ms(t0, time.perf_counter())
         return self.step_detections(usable, results, seq, detect_ms=detect_ms, alignments=alignments)
 

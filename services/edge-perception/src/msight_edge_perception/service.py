@@ -19,7 +19,7 @@ import logging
 import threading
 import time
 from collections import deque
-from collections.abc import Callable
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -27,6 +27,7 @@ import numpy as np
 
 from msight_edge_perception import __version__
 from msight_edge_perception.detection.detector import FrameResult
+from msight_edge_perception.detection.letterbox import DetectionWindow
 from msight_edge_perception.geometry.fusion import FusionSettings
 from msight_edge_perception.pipeline import (
     CameraModel,
@@ -177,11 +178,14 @@ class ArrivalDetector:
         self._cycle = -1
         self.picked: dict[str, Frame] = {}
         self.results: dict[str, tuple[FrameResult, float]] = {}
+        self.windows: Mapping[str, DetectionWindow] = {}
 
-    def open(self, cycle: int) -> None:
+    def open(self, cycle: int, windows: Mapping[str, DetectionWindow] | None = None) -> None:
+        """Start picking frames for ``cycle``; ``windows``: the detection windows of its cameras."""
         with self._lock:
             self._cycle = cycle
             self.picked, self.results = {}, {}
+            self.windows = windows or {}
 
     def close(self) -> tuple[dict[str, Frame], dict[str, tuple[FrameResult, float]]]:
         with self._lock:
@@ -210,8 +214,12 @@ class ArrivalDetector:
             if cycle != self._cycle:
                 continue  # the cycle closed without it (too late)
             t0 = time.perf_counter()
+            win = self.windows.get(frame.camera_id)
             try:
-                res = self.detector.detect_frames({frame.camera_id: frame.image_bgr})[frame.camera_id]
+                if win is None:
+                    res = self.detector.detect_frames({frame.camera_id: frame.image_bgr})[frame.camera_id]
+                else:
+                    res = self.detector.detect_frames({frame.camera_id: frame.image_bgr}, {frame.camera_id: win})[frame.camera_id]
             except Exception as exc:  # a failing model call is that camera's problem this cycle
                 log.exception("camera %s: detection failed", frame.camera_id)
                 res = FrameResult(frame.camera_id, None, f"detection failed: {exc}")
@@ -314,7 +322,7 @@ class EdgeService:
                                  all_camera_ids=[c.id for c in self.site.cameras],
                                  reset_gap_s=settings.clock.tracker_reset_gap_s, clock_ns=clock_ns,
                                  fallback_range_m=settings.fusion.fallback_range_m,
-                                 high_confidence=high)  # fmt: skip
+                                 high_confidence=high, detection_windows=d.windows)  # fmt: skip
         if self.detector is None:
             for cid in cams:
                 self.workers[cid].problems["detector"] = self.detector_name
@@ -470,12 +478,10 @@ class EdgeService:
         """One cycle: gather a frame set, run the pipeline, note per-camera detector faults."""
         if self.arrival is not None:
             frames, results, detect_ms = self.gather_detected(stop)
-            alignments = {c: self.workers[c].aligner.current() for c in frames if self.workers[c].aligner is not None}
-            out = self.pipeline.step_detections(frames, results, self._seq, detect_ms=detect_ms, alignments=alignments)
+            out = self.pipeline.step_detections(frames, results, self._seq, detect_ms=detect_ms, alignments=self._alignments(frames))
         else:
             frames = self.gather(self.clock_ns(), stop)
-            alignments = {c: self.workers[c].aligner.current() for c in frames if self.workers[c].aligner is not None}
-            out = self.pipeline.step(frames, self._seq, alignments)
+            out = self.pipeline.step(frames, self._seq, self._alignments(frames))
         self._seq += 1
         now = self.clock_ns()
         for cam, res in out.detections.items():
@@ -486,6 +492,9 @@ class EdgeService:
         for k, v in out.stages_ms.items():
             self.counters.stage_totals_ms[k] = self.counters.stage_totals_ms.get(k, 0.0) + v
         return out
+
+    def _alignments(self, cameras: Iterable[str]) -> dict[str, object | None]:
+        return {c: self.workers[c].aligner.current() for c in cameras if self.workers[c].aligner is not None}
 
     def gather(self, tick_ns: int, stop: threading.Event | None = None) -> dict[str, Frame]:
         """Each live camera's frame for this cycle: wait (bounded) for frames arriving after the tick,
@@ -522,7 +531,7 @@ class EdgeService:
             raise RuntimeError("gather_detected needs detector.mode on_arrival and a detector")
         tick = self.clock_ns()
         live = {c for c, w in self.workers.items() if c in arrival.cameras and w.is_live(tick, self.settings.camera_timeout_s)}
-        arrival.open(self._seq)
+        arrival.open(self._seq, self.pipeline.windows.windows(sorted(live), self._alignments(live)))
         t0 = time.monotonic()
         pick_deadline = t0 + self.settings.clock.max_set_wait_s
         hard_deadline = pick_deadline + 2.0  # a detection already running is waited for, within reason

@@ -49,6 +49,11 @@ class DetectorBlock(BaseModel):
     # unsynchronised cameras only the last one's detection is left when the set is complete
     # (lower latency); with cameras in lockstep both cost the same.
     mode: Literal["batched", "on_arrival"] = "batched"
+    # Detect only the part of each frame that holds ground a detection of that camera can be kept on
+    # (its region, the fusion band, the fallback range; planned from the calibration and the current
+    # alignment). Same lists, fewer pixels: the real site's cameras need 512 x 480 of 640 x 480.
+    # Needs a model with a free input size (the shipped one); false: whole frames.
+    windows: bool = True
 
     @model_validator(mode="after")
     def _low_below_regular(self) -> DetectorBlock:

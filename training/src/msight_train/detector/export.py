@@ -71,18 +71,43 @@ def resize_input(src: Path, dst: Path, input_hw: tuple[int, int]) -> Path:
     same weights at that size (test_export.py). Used to serve 1280 x 960 cameras at 480 x 640: the
     letterbox scale is the same 0.5 as at 640 x 640, without a quarter of the input spent on padding.
     """
-    import onnx
-
     if input_hw[0] % 32 or input_hw[1] % 32:
         raise ValueError(f"input size must be multiples of 32, got {input_hw}")
+    return _redeclare_input(src, dst, input_hw, {"input_hw": json.dumps(list(input_hw))})
+
+
+def free_input_size(src: Path, dst: Path) -> Path:
+    """Declare the input's height and width free (``height``, ``width``), weights untouched.
+
+    The ``input_hw`` metadata stays: it is the whole frame's input, the scale the model sees
+    objects at. The run-time detector then also runs windows of a frame at that scale (detection
+    windows, docs/detector.md); at ``input_hw`` it gives the fixed file's output (test_export.py).
+    """
+    import onnx
+
+    meta = {p.key: p.value for p in onnx.load(str(src), load_external_data=False).metadata_props}
+    if "input_hw" not in meta:
+        raise ValueError(f"{src} has no input_hw metadata: export it with msight_train.detector.export")
+    return _redeclare_input(src, dst, None, {})
+
+
+def _redeclare_input(src: Path, dst: Path, input_hw: tuple[int, int] | None, meta_update: dict[str, str]) -> Path:
+    import onnx
+
     proto = onnx.load(str(src))
     dims = proto.graph.input[0].type.tensor_type.shape.dim
-    for dim, size in zip(dims[2:], input_hw, strict=True):
+    for dim, size, name in zip(dims[2:], input_hw or (None, None), ("height", "width"), strict=True):
         dim.Clear()
-        dim.dim_value = size
+        if size is None:
+            dim.dim_param = name
+        else:
+            dim.dim_value = size
+    out_dims = proto.graph.output[0].type.tensor_type.shape.dim
+    out_dims[1].Clear()
+    out_dims[1].dim_param = "anchors"  # follows the input size
     del proto.graph.value_info[:]  # shapes inferred for the old size
     meta = {p.key: p.value for p in proto.metadata_props}
-    meta["input_hw"] = json.dumps(list(input_hw))
+    meta.update(meta_update)
     onnx.helper.set_model_props(proto, meta)
     onnx.checker.check_model(proto)
     onnx.save(proto, str(dst))

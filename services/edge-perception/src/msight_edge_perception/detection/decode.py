@@ -118,6 +118,8 @@ def postprocess(raw: np.ndarray, info: LetterboxInfo, input_hw: tuple[int, int],
         return Detections.empty()
     cand, sub, class_id, score = cand[ok], sub[ok], class_id[ok], score[ok]
     boxes = decode_boxes_xyxy(sub[:, :4], grid[cand], stride[cand]) / info.ratio
+    if info.offset_xy != (0, 0):
+        boxes += np.asarray(info.offset_xy * 2, np.float32)  # (x0, y0, x0, y0)
     h, w = info.original_hw
     boxes[:, 0::2] = np.clip(boxes[:, 0::2], 0, w)
     boxes[:, 1::2] = np.clip(boxes[:, 1::2], 0, h)

@@ -5,6 +5,11 @@ Contract: build one :class:`OnnxDetector` per process (it checks the model and r
 the expected inputs), then call :meth:`OnnxDetector.detect_frames` once per frame set from one
 thread. A bad frame (missing, empty, wrong dtype or size) never raises: it is skipped, counted in
 that camera's :class:`DetectorCounters`, and its result carries the reason.
+
+Detection windows: a model whose input height and width are declared free (the shipped file) can
+look at only part of each frame, at the scale it sees the whole frame (its ``input_hw`` metadata):
+``detect_frames(frames, windows)``, planned from the cameras' regions (``pipeline.WindowPlanner``).
+Fewer pixels, same objects: a 1280 x 960 camera's regions fit 512 x 480 network pixels of 640 x 480.
 """
 
 from __future__ import annotations
@@ -22,7 +27,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from msight_edge_perception.detection.classes import CLASS_NAMES, NUM_CLASSES
 from msight_edge_perception.detection.decode import Thresholds, num_anchors, postprocess
 from msight_edge_perception.detection.detections import Detections
-from msight_edge_perception.detection.letterbox import LetterboxInfo, letterbox_into
+from msight_edge_perception.detection.letterbox import DetectionWindow, LetterboxInfo, letterbox_into, window_into
 
 log = logging.getLogger(__name__)
 
@@ -94,6 +99,14 @@ def _static_dim(dim: object) -> int | None:
     return dim if isinstance(dim, int) and dim > 0 else None
 
 
+def _metadata_hw(meta: Mapping[str, str]) -> tuple[int, int] | None:
+    try:
+        hw = tuple(int(v) for v in json.loads(meta["input_hw"]))
+    except (KeyError, ValueError, TypeError):
+        return None
+    return hw if len(hw) == 2 and all(v > 0 and v % 32 == 0 for v in hw) else None  # type: ignore[return-value]
+
+
 class OnnxDetector:
     """YOLOX-nano through onnxruntime; see the module docstring for the contract."""
 
@@ -101,15 +114,17 @@ class OnnxDetector:
         self.settings = settings
         self.thresholds = settings.thresholds()
         self.session = _open_session(settings.model_path, settings.num_threads, settings.spin_wait)
-        self.input_name, self.input_hw, self.fixed_batch = self._check_input()
+        # input_hw: the full-frame input (the scale the model was trained at); resizable: a free H x W
+        self.input_name, self.input_hw, self.fixed_batch, self.resizable = self._check_input()
         self.output_name = self.session.get_outputs()[0].name
         self._check_metadata()
-        self._buffers: dict[int, np.ndarray] = {}
+        self._buffers: dict[tuple[int, tuple[int, int]], np.ndarray] = {}
+        self._sizes_ok: set[tuple[int, int]] = set()
         self.counters: dict[str, DetectorCounters] = {}
-        self._check_output()
+        self._check_output(self.input_hw)
 
     # -- model contract -------------------------------------------------------------------------
-    def _check_input(self) -> tuple[str, tuple[int, int], int | None]:
+    def _check_input(self) -> tuple[str, tuple[int, int], int | None, bool]:
         inputs = self.session.get_inputs()
         if len(inputs) != 1:
             raise ModelError(f"{self.settings.model_path}: expected 1 input, found {len(inputs)}")
@@ -118,9 +133,14 @@ class OnnxDetector:
         if inp.type != "tensor(float)" or len(shape) != 4 or shape[1] != 3:
             raise ModelError(f"{self.settings.model_path}: input must be float (N, 3, H, W), got {inp.type} {shape}")
         h, w = _static_dim(shape[2]), _static_dim(shape[3])
+        if h is None and w is None:  # free size: the full-frame size comes from the metadata
+            hw = _metadata_hw(self.session.get_modelmeta().custom_metadata_map)
+            if hw is None:
+                raise ModelError(f"{self.settings.model_path}: a free input size needs input_hw metadata (multiples of 32)")
+            return inp.name, hw, _static_dim(shape[0]), True
         if h is None or w is None or h % 32 or w % 32:
             raise ModelError(f"{self.settings.model_path}: input H and W must be fixed multiples of 32, got {shape}")
-        return inp.name, (h, w), _static_dim(shape[0])
+        return inp.name, (h, w), _static_dim(shape[0]), False
 
     def _check_metadata(self) -> None:
         meta = self.session.get_modelmeta().custom_metadata_map
@@ -132,19 +152,36 @@ class OnnxDetector:
             if names != CLASS_NAMES:
                 raise ModelError(f"{self.settings.model_path}: model classes {names} != expected {CLASS_NAMES}")
 
-    def _check_output(self) -> None:
+    def _check_output(self, input_hw: tuple[int, int]) -> None:
         """Run one blank image: the output must be (1, anchors, 5 + classes)."""
-        raw = self.session.run([self.output_name], {self.input_name: self._batch(1)})[0]
-        expected = (1, num_anchors(self.input_hw), 5 + NUM_CLASSES)
+        try:
+            raw = self.session.run([self.output_name], {self.input_name: self._batch(1, input_hw)})[0]
+        except Exception as exc:  # onnxruntime's own exception types
+            raise ModelError(f"{self.settings.model_path}: does not run at input {input_hw}: {exc}") from exc
+        expected = (1, num_anchors(input_hw), 5 + NUM_CLASSES)
         if raw.shape != expected:
-            raise ModelError(f"{self.settings.model_path}: output shape {raw.shape}, expected {expected}")
+            raise ModelError(f"{self.settings.model_path}: output shape {raw.shape} at input {input_hw}, expected {expected}")
 
-    def _batch(self, n: int) -> np.ndarray:
-        buf = self._buffers.get(n)
+    def _batch(self, n: int, input_hw: tuple[int, int]) -> np.ndarray:
+        buf = self._buffers.get((n, input_hw))
         if buf is None:
-            buf = np.full((n, 3, *self.input_hw), 114.0, np.float32)
-            self._buffers[n] = buf
+            buf = np.full((n, 3, *input_hw), 114.0, np.float32)
+            self._buffers[(n, input_hw)] = buf
         return buf
+
+    # -- windows --------------------------------------------------------------------------------
+    def check_windows(self, windows: Mapping[str, DetectionWindow]) -> None:
+        """Raise ModelError unless the model can run every window: the input size is free (or the
+        window's is the fixed one), a multiple of 32, and one blank run at it gives the right output."""
+        for cam, win in windows.items():
+            hw = tuple(win.input_hw)
+            if hw != self.input_hw and not self.resizable:
+                raise ModelError(f"{self.settings.model_path}: fixed input {self.input_hw}; camera {cam}'s window needs {hw}")
+            if hw[0] % 32 or hw[1] % 32:
+                raise ModelError(f"camera {cam}: window input {hw} is not a multiple of 32")
+            if hw not in self._sizes_ok and hw != self.input_hw:
+                self._check_output(hw)  # type: ignore[arg-type]
+                self._sizes_ok.add(hw)  # type: ignore[arg-type]
 
     # -- frames ---------------------------------------------------------------------------------
     def _frame_problem(self, image: object) -> str:
@@ -170,8 +207,14 @@ class OnnxDetector:
         return np.concatenate([self.session.run([self.output_name], {self.input_name: batch[i:i + 1]})[0]
                                for i in range(batch.shape[0])])  # fmt: skip
 
-    def detect_frames(self, frames: Mapping[str, object]) -> dict[str, FrameResult]:
-        """Detect on every camera's frame in one batched model call; bad frames are skipped and counted."""
+    def detect_frames(self, frames: Mapping[str, object],
+                      windows: Mapping[str, DetectionWindow] | None = None) -> dict[str, FrameResult]:  # fmt: skip
+        """Detect on every camera's frame in one batched model call; bad frames are skipped and counted.
+
+        ``windows``: the part of a camera's frame to look at (checked by :meth:`check_windows`);
+        a camera without one is looked at whole. Boxes come back in whole-frame pixels either way.
+        """
+        windows = windows or {}
         results: dict[str, FrameResult] = {}
         good: list[str] = []
         for cam, image in frames.items():
@@ -180,20 +223,37 @@ class OnnxDetector:
                 results[cam] = self._skip(cam, problem)
             else:
                 good.append(cam)
-        if not good:
-            return results
-        batch = self._batch(len(good))
-        infos = [letterbox_into(frames[cam], batch[i]) for i, cam in enumerate(good)]  # type: ignore[arg-type]
-        raw = self.run_raw(batch)
-        for i, cam in enumerate(good):
+        groups: dict[tuple[int, int], list[str]] = {}  # one model call per input size (all cameras alike: one)
+        for cam in good:
+            win = windows.get(cam)
+            groups.setdefault(self.input_hw if win is None else tuple(win.input_hw), []).append(cam)  # type: ignore[arg-type]
+        for input_hw, cams in groups.items():
+            self._detect_group(frames, windows, cams, input_hw, results)
+        return results
+
+    def _detect_group(self, frames: Mapping[str, object], windows: Mapping[str, DetectionWindow], cams: list[str],
+                      input_hw: tuple[int, int], results: dict[str, FrameResult]) -> None:  # fmt: skip
+        batch = self._batch(len(cams), input_hw)
+        infos: list[LetterboxInfo | None] = []
+        for i, cam in enumerate(cams):
+            win = windows.get(cam)
             try:
-                dets = postprocess(raw[i], infos[i], self.input_hw, self.thresholds)
+                infos.append(letterbox_into(frames[cam], batch[i]) if win is None else window_into(frames[cam], win, batch[i]))  # type: ignore[arg-type]
+            except ValueError as exc:  # a window that does not fit this frame (size changed): skip, do not crash
+                infos.append(None)
+                results[cam] = self._skip(cam, f"detection window: {exc}")
+        raw = self.run_raw(batch)
+        for i, cam in enumerate(cams):
+            info = infos[i]
+            if info is None:
+                continue
+            try:
+                dets = postprocess(raw[i], info, input_hw, self.thresholds)
             except ValueError as exc:  # non-finite model output and the like: skip, do not crash
                 results[cam] = self._skip(cam, f"post-processing failed: {exc}")
                 continue
             self.counters.setdefault(cam, DetectorCounters()).frames_detected += 1
-            results[cam] = FrameResult(cam, dets, "", infos[i])
-        return results
+            results[cam] = FrameResult(cam, dets, "", info)
 
     def detect(self, image_bgr: np.ndarray) -> Detections:
         """One image; raises ValueError (with the reason) when the frame is unusable."""

@@ -190,10 +190,15 @@ def _jpeg_roundtrip(img: np.ndarray, quality: int) -> np.ndarray:
 
 
 class CaptureBuilder:
-    """Renders (and detects) what ``CaptureConfig`` asks for; ``detector`` None = truth only."""
+    """Renders (and detects) what ``CaptureConfig`` asks for; ``detector`` None = truth only.
 
-    def __init__(self, cfg: CaptureConfig, detector: object | None = None, model_key: str = "") -> None:
-        self.cfg, self.detector, self.model_key = cfg, detector, model_key
+    ``window_cameras``: detect through the detection windows the service would use with these
+    cameras present (``pipeline.WindowPlanner``, after each clip's alignment); None: whole frames.
+    """
+
+    def __init__(self, cfg: CaptureConfig, detector: object | None = None, model_key: str = "",
+                 window_cameras: tuple[str, ...] | None = None) -> None:  # fmt: skip
+        self.cfg, self.detector, self.model_key, self.window_cameras = cfg, detector, model_key, window_cameras
 
     def build(self) -> Capture:
         from msight_edge_perception.sources import utc_ns
@@ -210,6 +215,7 @@ class CaptureBuilder:
                       truths, manoeuvres, [])  # fmt: skip
         timing = {"open_s": time.perf_counter() - t_open, "render_s": 0.0, "detect_s": 0.0, "align_s": 0.0}
         self._aligners = {c: _make_aligner(scene, c, cfg.seed, cfg.align_frames) for c in CAMERAS} if cfg.align else {}
+        self._planner = self._window_planner(cap) if self.detector is not None and self.window_cameras else None
         dets_by_window: list[dict[str, list[Detections]]] = []
         for w_i, (names, times) in enumerate(plan_windows(spans, cfg, scene.recording.duration_s)):
             log.info("window %d: trips %s, %d cycles from %.1f s", w_i, names, len(times), times[0])
@@ -221,6 +227,21 @@ class CaptureBuilder:
         cap.timing_s = timing
         return cap
 
+    def _window_planner(self, cap: Capture):  # noqa: ANN202 - pipeline.WindowPlanner
+        from msight_edge_perception.geometry.fusion import FusionSettings
+        from msight_edge_perception.pipeline import Pipeline, RegionPlanner, WindowPlanner, camera_model
+        from msight_shared.site import load_site
+
+        site = load_site(self.cfg.site_yaml)
+        rois = {c.id: c.roi_enu_m for c in site.cameras}
+        models = {c: camera_model(c, cap.geometry[c], rois[c], site.enu) for c in CAMERAS}
+        return WindowPlanner(models, RegionPlanner(models, list(CAMERAS)), self.detector, FusionSettings().margin_m,
+                             Pipeline.fallback_range_m)  # fmt: skip
+
+    def _detect(self, images: dict[str, np.ndarray], clips: dict[str, CameraClip]) -> dict:
+        windows = self._planner.windows(self.window_cameras, {c: clips[c].alignment for c in CAMERAS}) if self._planner else None  # type: ignore[union-attr]
+        return self.detector.detect_frames(images, windows)  # type: ignore[union-attr]
+
     def _window(self, scene, w_i: int, names: list[str], times: NDArray[np.float64], offsets: dict[str, float],
                 start_ns: int, timing: dict[str, float], cap: Capture) -> tuple[Window, dict[str, list[Detections]]]:  # noqa: ANN001  # fmt: skip
         cfg = self.cfg
@@ -229,6 +250,10 @@ class CaptureBuilder:
         clips = {c: CameraClip() for c in CAMERAS}
         dets: dict[str, list[Detections]] = {c: [] for c in CAMERAS}
         first: dict[str, list[np.ndarray]] = {c: [] for c in CAMERAS}
+        # The clip's alignment comes from its first frames; the frames before it wait for it, so that
+        # detection windows (planned from the alignment, as in the service) apply to every frame.
+        aligned = not cfg.align
+        pending: list[dict[str, np.ndarray]] = []
         for k, t in enumerate(times):
             st = scene.recording.state_at(float(t))
             images = {}
@@ -241,23 +266,29 @@ class CaptureBuilder:
                 clips[c].capture_ns.append(start_ns + int(round((float(t) + offsets.get(c, 0.0) / 1e3) * NS_PER_S)))
                 if cfg.align and len(first[c]) < cfg.align_frames:
                     first[c].append(img)
-            t1 = time.perf_counter()
-            timing["render_s"] += t1 - t0
-            if self.detector is not None:
-                res = self.detector.detect_frames(images)  # type: ignore[attr-defined]
+            timing["render_s"] += time.perf_counter() - t0
+            if not aligned and (k + 1 >= cfg.align_frames or k == len(times) - 1):
+                t0 = time.perf_counter()
                 for c in CAMERAS:
-                    dets[c].append(res[c].detections if res[c].detections is not None else Detections.empty())
-                timing["detect_s"] += time.perf_counter() - t1
-        if cfg.align:
-            t0 = time.perf_counter()
-            for c in CAMERAS:
-                clips[c].alignment, report = _align(self._aligners[c], first[c])
-                cap.alignment_report[f"window{w_i}:{c}"] = report
-            timing["align_s"] += time.perf_counter() - t0
+                    clips[c].alignment, report = _align(self._aligners[c], first[c])
+                    cap.alignment_report[f"window{w_i}:{c}"] = report
+                timing["align_s"] += time.perf_counter() - t0
+                aligned = True
+            if self.detector is not None:
+                pending.append(images)
+                if aligned:
+                    t1 = time.perf_counter()
+                    for imgs in pending:
+                        res = self._detect(imgs, clips)
+                        for c in CAMERAS:
+                            dets[c].append(res[c].detections if res[c].detections is not None else Detections.empty())
+                    pending = []
+                    timing["detect_s"] += time.perf_counter() - t1
         return Window(names, np.asarray(times, float), clips), dets
 
 
-def load_or_build(cfg: CaptureConfig, cache_dir: Path | None, detector: object | None, model_key: str) -> Capture:
+def load_or_build(cfg: CaptureConfig, cache_dir: Path | None, detector: object | None, model_key: str,
+                  window_cameras: tuple[str, ...] | None = None) -> Capture:  # fmt: skip
     """The cached capture when it holds what is asked (truth, and the model's detections), else a
     fresh render (which then replaces the cache file)."""
     path = cache_dir / f"twin-capture-{cfg.key()}.pkl" if cache_dir is not None else None
@@ -272,7 +303,7 @@ def load_or_build(cfg: CaptureConfig, cache_dir: Path | None, detector: object |
             old = cap
         except (OSError, pickle.UnpicklingError, EOFError, AttributeError) as exc:
             log.warning("cache %s unreadable (%s): rendering again", path, exc)
-    cap = CaptureBuilder(cfg, detector, model_key).build()
+    cap = CaptureBuilder(cfg, detector, model_key, window_cameras).build()
     if old is not None:  # keep the other models' detections of the same frames
         cap.detections = {**old.detections, **cap.detections}
     if path is not None:

@@ -44,6 +44,8 @@ def _common(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--drift-days", type=float, default=0.0, help="camera creep since calibration (days), on top of the daily sway")
     parser.add_argument("--trips", default=None, help="comma-separated trip names (default: all eight)")
     parser.add_argument("--no-align", action="store_true", help="skip run-time image alignment")
+    parser.add_argument("--full-frames", action="store_true",
+                        help="detect whole frames, not the service's detection windows (the regions' part of each frame)")  # fmt: skip
     parser.add_argument("--cache-dir", type=Path, default=_cache_default(), help="where rendered detections are cached")
     parser.add_argument("--no-cache", action="store_true")
     parser.add_argument("--out", type=Path, default=None, help="folder for the Markdown table and the trip figure")
@@ -85,7 +87,8 @@ def _spec(args: argparse.Namespace):  # noqa: ANN202 - EvalSpec
     return EvalSpec(site_yaml=site_yaml, seed=args.seed, detector=args.detector, model=args.model, predictor=args.predictor,
                     predictor_model=args.predictor_model, calibration=args.calibration, drift_days=args.drift_days,
                     trips=trips, align=not args.no_align, cache_dir=None if args.no_cache else args.cache_dir,
-                    confidence=args.confidence, low_confidence=args.low_confidence or None)  # fmt: skip
+                    confidence=args.confidence, low_confidence=args.low_confidence or None,
+                    windows=not args.full_frames)  # fmt: skip
 
 
 def _emit(result: dict, as_json: bool) -> None:

@@ -56,6 +56,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--threads", type=int, default=2, help="detector onnxruntime threads")
     parser.add_argument("--mode", action="append", choices=("batched", "on_arrival"), default=None,
                         help="detector mode (repeat to compare; default batched)")  # fmt: skip
+    parser.add_argument("--detect", action="append", choices=("windows", "full"), default=None,
+                        help="detection windows (the service default) or whole frames (repeat to compare)")  # fmt: skip
     parser.add_argument("--low-confidence", type=float, action="append", default=None,
                         help="detector.low_confidence_threshold (repeat to compare; 0: off; default: the service's)")  # fmt: skip
     parser.add_argument("--frames", choices=("twin", "real"), default="twin",
@@ -113,9 +115,9 @@ FIRST_ALIGNMENT_AFTER_S = 3.0
 
 
 def _config(work: Path, site_path: Path, model: Path, endpoint: str, threads: int, mode: str = "batched",
-            low: float | None = None, early_alignment: bool = False) -> Path:  # fmt: skip
+            low: float | None = None, early_alignment: bool = False, windows: bool = True) -> Path:  # fmt: skip
     doc = {"site": str(site_path), "zenoh": {"mode": "client", "connect": [endpoint]},
-           "detector": {"model_path": str(model), "num_threads": threads, "mode": mode}}  # fmt: skip
+           "detector": {"model_path": str(model), "num_threads": threads, "mode": mode, "windows": windows}}  # fmt: skip
     if early_alignment:
         doc["alignment"] = {"first_update_after_s": FIRST_ALIGNMENT_AFTER_S}
     if low is not None:
@@ -266,21 +268,24 @@ def run_phase1(args: argparse.Namespace) -> dict:
         n_cameras = len(load_site(site_path).cameras)
         models = [detector_model(m, work) for m in (args.model or [None])]
         lows = args.low_confidence or [None]
-        variants = [(m, f"{label}, {mode}" + ("" if low is None else f", low {low}"), mode, low)
-                    for m, label in models for mode in (args.mode or ["batched"]) for low in lows]  # fmt: skip
+        detects = args.detect or ["windows"]
+        variants = [(m, f"{label}, {mode}" + ("" if low is None else f", low {low}") + ("" if len(detects) == 1 else f", {det}"),
+                     mode, low, det == "windows")
+                    for m, label in models for mode in (args.mode or ["batched"]) for low in lows for det in detects]  # fmt: skip
         endpoint = f"tcp/127.0.0.1:{free_port()}"
-        runs: dict[str, list[dict]] = {label: [] for _, label, _, _ in variants}
+        runs: dict[str, list[dict]] = {label: [] for _, label, _, _, _ in variants}
         with open_session(ZenohSettings(mode="router", listen=[endpoint])):
             time.sleep(0.5)
             for i in range(args.runs):
-                for j, (model, label, mode, low) in enumerate(variants):
-                    config = _config(work, site_path, model, endpoint, args.threads, mode, low, early_alignment=args.align_warmup_s > 0)
+                for j, (model, label, mode, low, windows) in enumerate(variants):
+                    config = _config(work, site_path, model, endpoint, args.threads, mode, low,
+                                     early_alignment=args.align_warmup_s > 0, windows=windows)  # fmt: skip
                     runs[label].append(one_run(config, endpoint, args.seconds, args.warmup_lists, work / f"service-{i}-{j}.log",
                                                args.align_warmup_s, n_cameras))  # fmt: skip
         track = tracker_50_objects()
         result = {
             "what": "phase 1: frames in -> vehicle list published, four cameras, median over runs of per-run p50 (ms)",
-            "frames": args.frames, "detector_threads": args.threads, "cpus": os.cpu_count(), "runs": args.runs,
+            "frames": args.frames, "detect": detects, "detector_threads": args.threads, "cpus": os.cpu_count(), "runs": args.runs,
             "seconds_per_run": args.seconds,
             "load_avg_before": [round(x, 2) for x in load_before], "load_avg_after": [round(x, 2) for x in os.getloadavg()],
             "variants": {label: {"median_of_runs": _median_of_runs(rs), "per_run": rs} for label, rs in runs.items()},

@@ -47,6 +47,7 @@ class EvalSpec:
     noise: TruthNoise = TruthNoise()
     confidence: float = CONFIDENCE_THRESHOLD  # detector operating threshold (onnx), the service's
     low_confidence: float | None = LOW_CONFIDENCE_THRESHOLD  # the tracker's low-score stage up to ``confidence``; None: off
+    windows: bool = True  # detect through the service's detection windows (False: whole frames)
 
 
 def parse_cameras(text: str) -> list[str]:
@@ -57,9 +58,14 @@ def parse_cameras(text: str) -> list[str]:
     return cams
 
 
-def capture_for(spec: EvalSpec) -> tuple[Capture, str]:
-    """The cached or freshly rendered capture, and the detector key to replay with."""
+def capture_for(spec: EvalSpec, cameras: list[str] | None = None) -> tuple[Capture, str]:
+    """The cached or freshly rendered capture, and the detector key to replay with.
+
+    With ``spec.windows`` (and a model that runs them) the detections are those of the detection
+    windows the service plans for ``cameras`` present (default: all four), a key of their own.
+    """
     detector, key = None, "truth"
+    window_cameras = None
     if spec.detector == "onnx":
         from msight_edge_perception.detection.evaluate import default_model_path
         from msight_edge_perception.pipeline import build_detector
@@ -72,12 +78,17 @@ def capture_for(spec: EvalSpec) -> tuple[Capture, str]:
         if detector is None:
             raise EvalError(name)
         key = f"{path.name}:{file_sha256(path)}@{CAPTURE_CONFIDENCE}"
+        if spec.windows and getattr(detector, "resizable", False):
+            window_cameras = tuple(sorted(cameras or CAMERAS))
+            from msight_edge_perception.pipeline import WINDOW_PLAN_VERSION
+
+            key += f":windows{WINDOW_PLAN_VERSION}-" + "-".join(window_cameras)
     elif spec.detector != "truth":
         raise EvalError(f"--detector must be onnx or truth, got {spec.detector!r}")
     cfg = CaptureConfig(seed=spec.seed, site_yaml=spec.site_yaml.resolve(), calibration=spec.calibration,
                         drift_days=spec.drift_days, trips=spec.trips, align=spec.align, drift=spec.drift,
                         pre_roll_s=spec.pre_roll_s)  # fmt: skip
-    return load_or_build(cfg, spec.cache_dir, detector, key), key
+    return load_or_build(cfg, spec.cache_dir, detector, key, window_cameras), key
 
 
 def _detector_label(spec: EvalSpec, key: str) -> str:
@@ -99,7 +110,7 @@ def _meta(spec: EvalSpec, cap: Capture, key: str, predictor: str, cameras: list[
 def tracking_result(spec: EvalSpec, cameras: list[str], out_dir: Path | None = None) -> dict:
     """The main-result table's row for a camera setup (mean of trips), per trip, pooled."""
     t0 = time.perf_counter()
-    cap, key = capture_for(spec)
+    cap, key = capture_for(spec, cameras)
     run = replay(cap, cameras, key, predictor=spec.predictor, predictor_model=spec.predictor_model, noise=spec.noise,
                  confidence=spec.confidence, low_confidence=spec.low_confidence)  # fmt: skip
     metrics = score(cap, run)
