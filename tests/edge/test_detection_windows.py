@@ -49,7 +49,7 @@ class WindowedProjector:
             uv, ok = self.models[cam].localizer.camera.project_enu(self.world["now"])
             win = (windows or {}).get(cam)
             if win is not None:
-                fh, fw = win.frame_hw
+                fh, fw = win.span_hw
                 ok &= (uv[:, 0] >= win.x0) & (uv[:, 0] < win.x0 + fw) & (uv[:, 1] >= win.y0) & (uv[:, 1] < win.y0 + fh)
             uv = uv[ok]
             xyxy = np.column_stack([uv - 3.0, uv + 3.0]).astype(np.float32)
@@ -100,9 +100,13 @@ def test_the_planner_follows_the_cameras_present_and_their_alignment() -> None:
     planner = WindowPlanner(models, regions, det, margin_m=4.0, fallback_range_m=50.0)
     four = planner.windows(list(QUARTERS))
     assert planner.windows(list(QUARTERS)) is four, "cached while nothing changes"
-    alone = planner.windows(["NE"])
-    assert "NE" not in alone or alone["NE"].input_hw[0] * alone["NE"].input_hw[1] >= four["NE"].input_hw[0] * four["NE"].input_hw[1], \
-        "alone, NE covers the whole site: no smaller window"
+    alone = planner.windows(["NE"]).get("NE")
+    site = regions.regions(["NE"])["NE"]  # alone, NE's region is the whole site
+    need = frame_bounds_px(models["NE"].localizer.camera, ground_samples(models["NE"].localizer.camera, site, grow_m=4.0, disk_radius_m=50.0))
+    assert need is not None
+    if alone is not None:
+        fh, fw = alone.span_hw
+        assert alone.x0 <= need[0] and need[2] <= alone.x0 + fw and alone.y0 <= need[1] and need[3] <= alone.y0 + fh
     shift = np.array([[1.0, 0.0, 40.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])  # frame -> standard: the frame moved 40 px left
     moved = planner.windows(list(QUARTERS), {"NE": shift})
     assert moved is not four
@@ -110,6 +114,21 @@ def test_the_planner_follows_the_cameras_present_and_their_alignment() -> None:
     assert moved["NW"] == four["NW"]
     off = WindowPlanner(models, regions, object(), margin_m=4.0, fallback_range_m=50.0)
     assert off.windows(list(QUARTERS)) == {}, "a detector without free input size: whole frames"
+    singular = np.zeros((3, 3))
+    broken = planner.windows(list(QUARTERS), {"NE": singular})
+    assert "NE" not in broken and set(broken) == {"NW", "SE", "SW"}, "a broken transform: NE is detected whole, the others as planned"
+
+
+class BrokenGeometryPlanner(WindowPlanner):
+    def _plan(self, present, alignments):  # noqa: ANN001, ANN202
+        raise ValueError("region must be a polygon")
+
+
+def test_a_planning_failure_means_whole_frames_not_a_failed_cycle() -> None:
+    models = _models()
+    det = WindowedProjector(models, {"now": np.zeros((0, 2))})
+    planner = BrokenGeometryPlanner(models, RegionPlanner(models, list(QUARTERS)), det, margin_m=4.0, fallback_range_m=50.0)
+    assert planner.windows(list(QUARTERS)) == {}
 
 
 def test_ground_samples_cover_the_region_and_its_bounds_hold_them() -> None:

@@ -148,8 +148,12 @@ class WindowPlanner:
     cameras grown by the fusion band, and the ground within the fallback range of it: every place
     a detection of it can be kept (``geometry/windows.py``). The ground is sampled once per subset;
     a new alignment (the camera moved against its calibration) only re-projects it. Empty when the
-    detector cannot run windows (a fixed input size) or when they would not be smaller than whole
-    frames.
+    detector cannot run windows (a fixed input size), when they would not be smaller than whole
+    frames, or when planning fails (logged; whole frames are never wrong, only slower).
+
+    Plan for the cameras that will deliver: a camera that drops out after planning hands its
+    region to its neighbours (``RegionPlanner``), whose windows then hold only their own regions
+    and the fallback range for that cycle.
     """
 
     def __init__(self, cameras: Mapping[str, CameraModel], regions: RegionPlanner, detector: object | None,
@@ -158,18 +162,23 @@ class WindowPlanner:
         self.margin_m, self.fallback_range_m, self.pad_px = margin_m, fallback_range_m, pad_px
         self.enabled = bool(getattr(detector, "resizable", False))
         self._samples: dict[tuple[frozenset[str], str], FloatArray] = {}
-        self._last: tuple[frozenset[str], dict[str, object | None], dict[str, DetectionWindow]] | None = None
+        # per set of cameras: the alignments planned with (compared by identity) and the windows
+        self._plans: dict[frozenset[str], tuple[dict[str, object | None], dict[str, DetectionWindow]]] = {}
 
     def windows(self, present: Sequence[str], alignments: Mapping[str, object | None] | None = None) -> dict[str, DetectionWindow]:
         key = frozenset(c for c in present if c in self.cameras)
         if not self.enabled or not key:
             return {}
         align = {c: (alignments or {}).get(c) for c in key}
-        last = self._last
-        if last is not None and last[0] == key and all(last[1][c] is align[c] for c in key):
-            return last[2]
-        windows = self._plan(key, align)
-        self._last = (key, align, windows)
+        hit = self._plans.get(key)
+        if hit is not None and all(hit[0][c] is align[c] for c in key):
+            return hit[1]
+        try:
+            windows = self._plan(key, align)
+        except Exception as exc:  # a broken geometry or alignment must not fail the cycle: whole frames
+            log.warning("detection windows for %s could not be planned, whole frames are detected: %s", sorted(key), exc)
+            windows = {}
+        self._plans[key] = (align, windows)
         return windows
 
     def _plan(self, present: frozenset[str], alignments: Mapping[str, object | None]) -> dict[str, DetectionWindow]:

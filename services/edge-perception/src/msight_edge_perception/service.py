@@ -173,7 +173,7 @@ class ArrivalDetector:
         import queue
 
         self.detector, self.cameras, self.notify = detector, cameras, notify
-        self._queue: queue.Queue = queue.Queue()
+        self._queue: queue.Queue = queue.Queue()  # (cycle, frame, its detection window or None)
         self._lock = threading.Lock()
         self._cycle = -1
         self.picked: dict[str, Frame] = {}
@@ -197,7 +197,7 @@ class ArrivalDetector:
             if self._cycle < 0 or frame.camera_id not in self.cameras or frame.camera_id in self.picked:
                 return
             self.picked[frame.camera_id] = frame
-            self._queue.put((self._cycle, frame))
+            self._queue.put((self._cycle, frame, self.windows.get(frame.camera_id)))
 
     def pending(self) -> set[str]:
         with self._lock:
@@ -208,13 +208,12 @@ class ArrivalDetector:
 
         while not stop.is_set():
             try:
-                cycle, frame = self._queue.get(timeout=0.2)
+                cycle, frame, win = self._queue.get(timeout=0.2)
             except queue.Empty:
                 continue
             if cycle != self._cycle:
                 continue  # the cycle closed without it (too late)
             t0 = time.perf_counter()
-            win = self.windows.get(frame.camera_id)
             try:
                 if win is None:
                     res = self.detector.detect_frames({frame.camera_id: frame.image_bgr})[frame.camera_id]
@@ -329,6 +328,7 @@ class EdgeService:
         self._cond = threading.Condition()
         self._seq = 0
         self.arrival: ArrivalDetector | None = None
+        self._delivered: set[str] = set()  # cameras localized in the last cycle
         if self.detector is not None and settings.detector.mode == "on_arrival":
             self.arrival = ArrivalDetector(self.detector, set(cams), self._notify)
         log.info("edge-perception for site %s: cameras %s, localized %s, detector %s, predictor %s",
@@ -483,6 +483,7 @@ class EdgeService:
             frames = self.gather(self.clock_ns(), stop)
             out = self.pipeline.step(frames, self._seq, self._alignments(frames))
         self._seq += 1
+        self._delivered = set(out.per_camera)
         now = self.clock_ns()
         for cam, res in out.detections.items():
             self.workers[cam].note_detection(res.error, now)
@@ -531,7 +532,10 @@ class EdgeService:
             raise RuntimeError("gather_detected needs detector.mode on_arrival and a detector")
         tick = self.clock_ns()
         live = {c for c, w in self.workers.items() if c in arrival.cameras and w.is_live(tick, self.settings.camera_timeout_s)}
-        arrival.open(self._seq, self.pipeline.windows.windows(sorted(live), self._alignments(live)))
+        # windows for the cameras expected to deliver: live ones that did last cycle (one that came
+        # back is detected whole this once; one that misses now is covered only by the fallbacks)
+        expected = live & self._delivered if self._delivered else live
+        arrival.open(self._seq, self.pipeline.windows.windows(sorted(expected), self._alignments(expected)))
         t0 = time.monotonic()
         pick_deadline = t0 + self.settings.clock.max_set_wait_s
         hard_deadline = pick_deadline + 2.0  # a detection already running is waited for, within reason

@@ -212,9 +212,10 @@ class OnnxDetector:
         """Detect on every camera's frame in one batched model call; bad frames are skipped and counted.
 
         ``windows``: the part of a camera's frame to look at (checked by :meth:`check_windows`);
-        a camera without one is looked at whole. Boxes come back in whole-frame pixels either way.
+        a camera without one, or whose frame is not the size its window was planned for, is looked
+        at whole. Boxes come back in whole-frame pixels either way.
         """
-        windows = windows or {}
+        use: dict[str, DetectionWindow | None] = dict(windows or {})
         results: dict[str, FrameResult] = {}
         good: list[str] = []
         for cam, image in frames.items():
@@ -225,13 +226,15 @@ class OnnxDetector:
                 good.append(cam)
         groups: dict[tuple[int, int], list[str]] = {}  # one model call per input size (all cameras alike: one)
         for cam in good:
-            win = windows.get(cam)
+            win = use.get(cam)
+            if win is not None and not win.fits(frames[cam].shape[:2]):  # type: ignore[attr-defined]
+                use[cam] = win = None  # planned for frames of another size: look at it whole
             groups.setdefault(self.input_hw if win is None else tuple(win.input_hw), []).append(cam)  # type: ignore[arg-type]
         for input_hw, cams in groups.items():
-            self._detect_group(frames, windows, cams, input_hw, results)
+            self._detect_group(frames, use, cams, input_hw, results)
         return results
 
-    def _detect_group(self, frames: Mapping[str, object], windows: Mapping[str, DetectionWindow], cams: list[str],
+    def _detect_group(self, frames: Mapping[str, object], windows: Mapping[str, DetectionWindow | None], cams: list[str],
                       input_hw: tuple[int, int], results: dict[str, FrameResult]) -> None:  # fmt: skip
         batch = self._batch(len(cams), input_hw)
         infos: list[LetterboxInfo | None] = []
@@ -239,9 +242,11 @@ class OnnxDetector:
             win = windows.get(cam)
             try:
                 infos.append(letterbox_into(frames[cam], batch[i]) if win is None else window_into(frames[cam], win, batch[i]))  # type: ignore[arg-type]
-            except ValueError as exc:  # a window that does not fit this frame (size changed): skip, do not crash
+            except ValueError as exc:  # a frame the letterbox refuses: skip, do not crash
                 infos.append(None)
                 results[cam] = self._skip(cam, f"detection window: {exc}")
+        if all(info is None for info in infos):
+            return
         raw = self.run_raw(batch)
         for i, cam in enumerate(cams):
             info = infos[i]

@@ -30,22 +30,28 @@ class LetterboxInfo:
 @dataclass(frozen=True)
 class DetectionWindow:
     """The part of a camera's frame the detector looks at: the corner ``(x0, y0)`` in frame pixels,
-    the network input ``input_hw`` it fills, and the frame -> input scale ``ratio`` (the model's
-    full-frame letterbox scale, so objects keep the size the model was trained at)."""
+    the network input ``input_hw`` it fills, the frame -> input scale ``ratio`` (the model's
+    whole-frame letterbox scale, so objects keep the size the model was trained at), and the size
+    ``frame_hw`` of the frames it was planned for (a frame of another size is detected whole)."""
 
     x0: int
     y0: int
     input_hw: tuple[int, int]
     ratio: float
+    frame_hw: tuple[int, int]
 
     def __post_init__(self) -> None:
-        if self.x0 < 0 or self.y0 < 0 or not self.ratio > 0 or min(self.input_hw) < 32:
+        if (self.x0 < 0 or self.y0 < 0 or not self.ratio > 0 or min(self.input_hw) < 32
+                or self.x0 >= self.frame_hw[1] or self.y0 >= self.frame_hw[0]):  # fmt: skip
             raise ValueError(f"invalid detection window {self}")
 
     @property
-    def frame_hw(self) -> tuple[int, int]:
+    def span_hw(self) -> tuple[int, int]:
         """How many frame pixels (rows, columns) the window covers (before clipping at the frame)."""
         return math.ceil(self.input_hw[0] / self.ratio), math.ceil(self.input_hw[1] / self.ratio)
+
+    def fits(self, image_hw: tuple[int, int]) -> bool:
+        return tuple(image_hw) == tuple(self.frame_hw)
 
 
 def letterbox_ratio(original_hw: tuple[int, int], input_hw: tuple[int, int]) -> float:
@@ -88,7 +94,7 @@ def window_into(image_bgr: np.ndarray, window: DetectionWindow, out_chw: np.ndar
     h, w = image_bgr.shape[:2]
     if window.x0 >= w or window.y0 >= h:
         raise ValueError(f"window corner ({window.x0}, {window.y0}) is outside the {w}x{h} frame")
-    fh, fw = window.frame_hw
+    fh, fw = window.span_hw
     crop = image_bgr[window.y0:window.y0 + fh, window.x0:window.x0 + fw]
     ch, cw = crop.shape[:2]
     rh, rw = min(ih, int(ch * window.ratio)), min(iw, int(cw * window.ratio))
@@ -122,12 +128,13 @@ def fit_windows(bounds_px: Mapping[str, tuple[float, float, float, float] | None
 
     The scale is each frame's full letterbox scale into ``full_input_hw``. Each window's corner
     sits on the model's coarsest grid (``multiple`` network pixels, the largest stride) of the whole
-    frame, so inside the window every cell sees the pixels it sees in the whole frame. The common
-    size is the smallest multiple of ``multiple`` that holds every grown box so placed, never more
-    than a whole frame's letterbox. A camera whose box is None, or whose window would be no smaller
-    than its whole frame, gets none (it is detected whole).
+    frame, so inside the window every cell sees the pixels it sees in the whole frame; only a window
+    pushed against the frame's right or bottom edge may leave the grid (it must still hold its box).
+    The common size is the smallest multiple of ``multiple`` that holds every grown box so placed,
+    never more than a whole frame's letterbox. A camera whose box is None, or whose window would be
+    no smaller than its whole frame, gets none (it is detected whole).
     """
-    spans: dict[str, tuple[tuple[int, int], tuple[int, int]]] = {}  # cam -> ((first, last) cell in x, in y)
+    spans: dict[str, tuple[tuple[int, int], tuple[int, int]]] = {}  # cam -> ((first, end) cell in x, in y)
     ratios: dict[str, float] = {}
     for cam, box in bounds_px.items():
         if box is None or cam not in frame_hw:
@@ -154,10 +161,10 @@ def fit_windows(bounds_px: Mapping[str, tuple[float, float, float, float] | None
         fh, fw = math.ceil(input_hw[0] / r), math.ceil(input_hw[1] / r)
         if fh >= h and fw >= w:
             continue
-        # centre the box's cells in the window, then keep the window on the frame, on the grid
-        gx = cx0 - (input_hw[1] // multiple - (cx1 - cx0)) // 2
-        gy = cy0 - (input_hw[0] // multiple - (cy1 - cy0)) // 2
-        gx = max(0, min(gx, math.floor(max(w - fw, 0) / cell)))
-        gy = max(0, min(gy, math.floor(max(h - fh, 0) / cell)))
-        windows[cam] = DetectionWindow(int(round(gx * cell)), int(round(gy * cell)), input_hw, r)
+        # centre the box's cells in the window (on the grid), then keep the window on the frame
+        gx = max(0, cx0 - (input_hw[1] // multiple - (cx1 - cx0)) // 2)
+        gy = max(0, cy0 - (input_hw[0] // multiple - (cy1 - cy0)) // 2)
+        x0 = min(int(round(gx * cell)), max(w - fw, 0))
+        y0 = min(int(round(gy * cell)), max(h - fh, 0))
+        windows[cam] = DetectionWindow(x0, y0, input_hw, r, (h, w))
     return windows

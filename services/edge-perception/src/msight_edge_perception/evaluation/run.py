@@ -80,9 +80,12 @@ def capture_for(spec: EvalSpec, cameras: list[str] | None = None) -> tuple[Captu
         key = f"{path.name}:{file_sha256(path)}@{CAPTURE_CONFIDENCE}"
         if spec.windows and getattr(detector, "resizable", False):
             window_cameras = tuple(sorted(cameras or CAMERAS))
-            from msight_edge_perception.pipeline import WINDOW_PLAN_VERSION
+            from msight_edge_perception.geometry.fusion import FusionSettings
+            from msight_edge_perception.pipeline import WINDOW_PLAN_VERSION, Pipeline
 
-            key += f":windows{WINDOW_PLAN_VERSION}-" + "-".join(window_cameras)
+            # planned with the service's fusion band and fallback range (a replay with others reads them as stale)
+            key += (f":windows{WINDOW_PLAN_VERSION}-m{FusionSettings().margin_m:g}-f{Pipeline.fallback_range_m:g}-"
+                    + "-".join(window_cameras))  # fmt: skip
     elif spec.detector != "truth":
         raise EvalError(f"--detector must be onnx or truth, got {spec.detector!r}")
     cfg = CaptureConfig(seed=spec.seed, site_yaml=spec.site_yaml.resolve(), calibration=spec.calibration,
