@@ -163,6 +163,8 @@ def run_realsite(args: argparse.Namespace) -> dict:
             for k, v in out.stages_ms.items():
                 stage.setdefault(k, []).append(v)
     figure = draw_tracks(site, data_root, tracks, models, args.out / "tracks.png")
+    windows_figure = draw_windows(fs, pipe.windows.windows(list(fs), alignments), out.detections, args.confidence,
+                                  args.out / "detection_windows.png") if plan else None  # fmt: skip
     lengths = sorted((len(v) for v in tracks.values()), reverse=True)
     return {
         "site": site.id, "cycles": len(plan), "rate_hz": args.rate, "detector": det_name, "predictor": pred_name,
@@ -171,7 +173,41 @@ def run_realsite(args: argparse.Namespace) -> dict:
         "tracks": len(tracks), "track_lengths_cycles": lengths[:20],
         "stage_ms_median": {k: float(np.median(v)) for k, v in stage.items() if k not in ("latency", "frame_age")},
         "figure": str(figure) if figure else None, "vehicle_lists": str(args.out / "vehicle_lists.jsonl"),
+        "windows_figure": str(windows_figure) if windows_figure else None,
     }  # fmt: skip
+
+
+def draw_windows(frames: dict, windows: dict, detections: dict, confidence: float, path: Path) -> Path | None:  # noqa: ANN001
+    """The last frame set, 2 x 2 at half size: what lies outside each camera's detection window
+    dimmed, the window in yellow, that frame's boxes at the regular threshold in green."""
+    import cv2
+
+    tiles = []
+    for cam in sorted(frames)[:4]:
+        img = frames[cam].image_bgr.copy()
+        win = windows.get(cam)
+        if win is not None:
+            fh, fw = win.span_hw
+            inside = img[win.y0:win.y0 + fh, win.x0:win.x0 + fw].copy()
+            img = (img * 0.35).astype(np.uint8)
+            img[win.y0:win.y0 + fh, win.x0:win.x0 + fw] = inside
+            cv2.rectangle(img, (win.x0, win.y0), (win.x0 + fw - 1, win.y0 + fh - 1), (0, 220, 255), 3)
+        res = detections.get(cam)
+        if res is not None and res.detections is not None:
+            for b, c in zip(res.detections.xyxy, res.detections.confidence, strict=True):
+                if c >= confidence:
+                    cv2.rectangle(img, (int(b[0]), int(b[1])), (int(b[2]), int(b[3])), (60, 220, 60), 2)
+        label = f"{cam}: " + (f"window {win.input_hw[1]} x {win.input_hw[0]} from ({win.x0}, {win.y0})" if win else "whole frame")
+        cv2.putText(img, label, (20, 50), cv2.FONT_HERSHEY_SIMPLEX, 1.3, (255, 255, 255), 3, cv2.LINE_AA)
+        tiles.append(cv2.resize(img, (img.shape[1] // 2, img.shape[0] // 2), interpolation=cv2.INTER_AREA))
+    if not tiles:
+        return None
+    while len(tiles) < 4:
+        tiles.append(np.zeros_like(tiles[0]))
+    if len({t.shape for t in tiles}) != 1:
+        return None  # cameras of different frame sizes: no grid
+    grid = np.vstack([np.hstack(tiles[:2]), np.hstack(tiles[2:])])
+    return path if cv2.imwrite(str(path), grid) else None
 
 
 def draw_tracks(site, data_root: Path, tracks: dict[int, list[tuple[float, float]]], models: dict, path: Path) -> Path | None:  # noqa: ANN001
