@@ -178,6 +178,11 @@ class WindowPlanner:
         except Exception as exc:  # a broken geometry or alignment must not fail the cycle: whole frames
             log.warning("detection windows for %s could not be planned, whole frames are detected: %s", sorted(key), exc)
             windows = {}
+        if windows and (hit is None or hit[1] != windows):  # said once per change, not at every alignment update
+            hw = next(iter(windows.values())).input_hw
+            log.info("detection windows for %s: %d x %d network pixels of %d x %d (%s)", sorted(key), hw[1], hw[0],
+                     self.detector.input_hw[1], self.detector.input_hw[0],  # type: ignore[union-attr]
+                     ", ".join(f"{c} from ({w.x0}, {w.y0})" for c, w in sorted(windows.items())))  # fmt: skip
         self._plans[key] = (align, windows)
         return windows
 
@@ -199,11 +204,6 @@ class WindowPlanner:
             log.warning("detection windows off, whole frames are detected: %s", exc)
             self.enabled = False
             return {}
-        if windows:
-            hw = next(iter(windows.values())).input_hw
-            log.info("detection windows for %s: %d x %d network pixels of %d x %d (%s)", sorted(present), hw[1], hw[0],
-                     self.detector.input_hw[1], self.detector.input_hw[0],  # type: ignore[union-attr]
-                     ", ".join(f"{c} from ({w.x0}, {w.y0})" for c, w in sorted(windows.items())))  # fmt: skip
         return windows
 
     def _bounds(self, cam: str, samples: FloatArray, alignment: object | None) -> tuple[float, float, float, float] | None:
