@@ -56,9 +56,8 @@ def model_path(arg: Path | None, img_size: int, tmp: Path) -> tuple[Path, str]:
 def site_windows(det: OnnxDetector) -> dict:
     """The detection windows of the real site's four calibrated cameras, keyed by frame folder
     (the site file maps cameras to folders: NE's frames are in frames/NW and NW's in frames/NE)."""
-    from msight_edge_perception.geometry.fusion import FusionSettings
     from msight_edge_perception.geometry.paths import resolve_site
-    from msight_edge_perception.pipeline import Pipeline, RegionPlanner, WindowPlanner, camera_model
+    from msight_edge_perception.pipeline import camera_model, default_window_planner
     from msight_edge_perception.service import resolve_calibration
     from msight_shared.camera import load_calibration
 
@@ -66,8 +65,7 @@ def site_windows(det: OnnxDetector) -> dict:
         return {}
     site = resolve_site("state-ellsworth")
     models = {c.id: camera_model(c.id, load_calibration(resolve_calibration(site, c)), c.roi_enu_m, site.enu) for c in site.cameras}
-    planner = WindowPlanner(models, RegionPlanner(models, list(models)), det, FusionSettings().margin_m, Pipeline.fallback_range_m)
-    windows = planner.windows(list(models))
+    windows = default_window_planner(models, det).windows(list(models))
     return {Path(str(c.source.uri)).name: windows[c.id] for c in site.cameras if c.id in windows}
 
 

@@ -221,6 +221,13 @@ class WindowPlanner:
             return None  # a broken transform: that camera is detected whole
 
 
+def default_window_planner(cameras: Mapping[str, CameraModel], detector: object | None) -> WindowPlanner:
+    """The planner of a pipeline with the service's default fusion band and fallback range, every
+    camera of ``cameras`` configured (what the evaluation's capture and the benchmarks detect through)."""
+    return WindowPlanner(cameras, RegionPlanner(cameras, list(cameras)), detector, FusionSettings().margin_m,
+                         Pipeline.fallback_range_m)  # fmt: skip
+
+
 # -- the cycle -------------------------------------------------------------------------------------
 
 

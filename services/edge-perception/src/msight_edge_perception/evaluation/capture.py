@@ -228,15 +228,12 @@ class CaptureBuilder:
         return cap
 
     def _window_planner(self, cap: Capture):  # noqa: ANN202 - pipeline.WindowPlanner
-        from msight_edge_perception.geometry.fusion import FusionSettings
-        from msight_edge_perception.pipeline import Pipeline, RegionPlanner, WindowPlanner, camera_model
+        from msight_edge_perception.pipeline import camera_model, default_window_planner
         from msight_shared.site import load_site
 
         site = load_site(self.cfg.site_yaml)
         rois = {c.id: c.roi_enu_m for c in site.cameras}
-        models = {c: camera_model(c, cap.geometry[c], rois[c], site.enu) for c in CAMERAS}
-        return WindowPlanner(models, RegionPlanner(models, list(CAMERAS)), self.detector, FusionSettings().margin_m,
-                             Pipeline.fallback_range_m)  # fmt: skip
+        return default_window_planner({c: camera_model(c, cap.geometry[c], rois[c], site.enu) for c in CAMERAS}, self.detector)
 
     def _detect(self, images: dict[str, np.ndarray], clips: dict[str, CameraClip]) -> dict:
         windows = self._planner.windows(self.window_cameras, {c: clips[c].alignment for c in CAMERAS}) if self._planner else None  # type: ignore[union-attr]

@@ -83,7 +83,7 @@ def capture_for(spec: EvalSpec, cameras: list[str] | None = None) -> tuple[Captu
             from msight_edge_perception.geometry.fusion import FusionSettings
             from msight_edge_perception.pipeline import WINDOW_PLAN_VERSION, Pipeline
 
-            # planned with the service's fusion band and fallback range (a replay with others reads them as stale)
+            # planned by pipeline.default_window_planner (a replay with another band or range reads them as stale)
             key += (f":windows{WINDOW_PLAN_VERSION}-m{FusionSettings().margin_m:g}-f{Pipeline.fallback_range_m:g}-"
                     + "-".join(window_cameras))  # fmt: skip
     elif spec.detector != "truth":
