@@ -1,7 +1,14 @@
-"""FastAPI dependencies as ``Annotated`` aliases: the app state, the caller's key, their role."""
+"""FastAPI dependencies as ``Annotated`` aliases: the app state, the caller's key, their role.
+
+The batch ingest route, the hot path, takes a single dependency (``IngestDep``) that checks the
+key, the role and readiness itself: FastAPI resolves every dependency of a chain on every
+request, and the route's chain of five cost about a third of FastAPI's time per request
+(services/cloud-gateway/README.md, Benchmark).
+"""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Annotated
 
 from fastapi import Depends, HTTPException, Security, status
@@ -15,6 +22,7 @@ from msight_cloud_gateway.validation import Validator
 
 API_KEY_HEADER = "X-API-Key"
 api_key_scheme = APIKeyHeader(name=API_KEY_HEADER, auto_error=False, description="edge key or reader key")
+ApiKey = Annotated[str | None, Security(api_key_scheme)]
 
 
 async def get_state(conn: HTTPConnection) -> AppState:
@@ -24,48 +32,42 @@ async def get_state(conn: HTTPConnection) -> AppState:
 StateDep = Annotated[AppState, Depends(get_state)]
 
 
-async def get_gateway(state: StateDep) -> Gateway:
-    if state.gateway is None or not state.ready:
-        raise HTTPException(status.HTTP_503_SERVICE_UNAVAILABLE, "gateway is starting")
-    return state.gateway
-
-
-GatewayDep = Annotated[Gateway, Depends(get_gateway)]
-
-
-async def get_validator(state: StateDep) -> Validator:
-    if state.validator is None or not state.ready:
-        raise HTTPException(status.HTTP_503_SERVICE_UNAVAILABLE, "gateway is starting")
-    return state.validator
-
-
-ValidatorDep = Annotated[Validator, Depends(get_validator)]
-
-
-async def get_principal(state: StateDep, key: Annotated[str | None, Security(api_key_scheme)]) -> Principal:
+def principal_with_role(state: AppState, key: str | None, role: Role, refusal: str) -> Principal:
+    """The key's principal when it has ``role``: 401 for a missing or unknown key, else 403."""
     principal = state.keyring.lookup(key)
     if principal is None:
         state.metrics.rejected.labels("unauthorized").inc()
         raise HTTPException(status.HTTP_401_UNAUTHORIZED, f"missing or unknown API key ({API_KEY_HEADER} header)")
-    return principal
-
-
-PrincipalDep = Annotated[Principal, Depends(get_principal)]
-
-
-async def get_edge(state: StateDep, principal: PrincipalDep) -> Principal:
-    if principal.role is not Role.EDGE:
+    if principal.role is not role:
         state.metrics.rejected.labels("forbidden").inc()
-        raise HTTPException(status.HTTP_403_FORBIDDEN, "this key may not ingest (it is a read-only key)")
+        raise HTTPException(status.HTTP_403_FORBIDDEN, refusal)
     return principal
 
 
-async def get_reader(state: StateDep, principal: PrincipalDep) -> Principal:
-    if principal.role is not Role.READER:
-        state.metrics.rejected.labels("forbidden").inc()
-        raise HTTPException(status.HTTP_403_FORBIDDEN, "the stream API needs a reader key")
-    return principal
+async def get_reader(state: StateDep, key: ApiKey) -> Principal:
+    return principal_with_role(state, key, Role.READER, "the stream API needs a reader key")
 
 
-EdgeDep = Annotated[Principal, Depends(get_edge)]
 ReaderDep = Annotated[Principal, Depends(get_reader)]
+
+
+@dataclass(frozen=True, slots=True)
+class Ingest:
+    """An edge caller and the parts that take its lists."""
+
+    state: AppState
+    edge: Principal
+    gateway: Gateway
+    validator: Validator
+
+
+async def get_ingest(conn: HTTPConnection, key: ApiKey) -> Ingest:
+    """Key (401), role (403), then readiness (503), in that order."""
+    state: AppState = conn.app.state.gw
+    edge = principal_with_role(state, key, Role.EDGE, "this key may not ingest (it is a read-only key)")
+    if state.gateway is None or state.validator is None or not state.ready:
+        raise HTTPException(status.HTTP_503_SERVICE_UNAVAILABLE, "gateway is starting")
+    return Ingest(state, edge, state.gateway, state.validator)
+
+
+IngestDep = Annotated[Ingest, Depends(get_ingest)]

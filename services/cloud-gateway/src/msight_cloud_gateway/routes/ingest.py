@@ -19,7 +19,7 @@ from fastapi.responses import JSONResponse, Response
 from starlette.websockets import WebSocketDisconnect
 
 from msight_cloud_gateway.auth import Role
-from msight_cloud_gateway.deps import API_KEY_HEADER, EdgeDep, GatewayDep, StateDep, ValidatorDep
+from msight_cloud_gateway.deps import API_KEY_HEADER, IngestDep, StateDep
 from msight_cloud_gateway.parsing import BadInput
 from msight_cloud_gateway.service import ClockSkewError, IngestResult
 from msight_cloud_gateway.state import AppState
@@ -72,15 +72,13 @@ async def read_limited(request: Request, limit: int) -> bytes:
 async def post_vehicle_lists(
     site: Annotated[str, Path(pattern=ID_PATTERN)],
     request: Request,
-    edge: EdgeDep,
-    state: StateDep,
-    gateway: GatewayDep,
-    validator: ValidatorDep,
+    ingest: IngestDep,
 ) -> Response:
     received_ns = time.time_ns()
-    if edge.site != site:
+    state, gateway, validator = ingest.state, ingest.gateway, ingest.validator
+    if ingest.edge.site != site:
         state.metrics.rejected.labels("wrong_site").inc()
-        raise HTTPException(status.HTTP_403_FORBIDDEN, f"this key publishes for site {edge.site!r} only")
+        raise HTTPException(status.HTTP_403_FORBIDDEN, f"this key publishes for site {ingest.edge.site!r} only")
     s = state.settings
     try:
         body = await read_limited(request, s.max_body_bytes)
