@@ -150,6 +150,11 @@ BAD = [
     ({"limit": 100000}, "limit"),
     ({"site": "../../etc"}, "site"),
     ({"start": "yesterday"}, "start"),
+    # An offset that moves the window out of the years datetime can name (was a 500).
+    ({"start": "0001-01-01T00:00:00+01:00", "end": "0001-01-01T00:30:00+01:00"}, "years 1 to 9999"),
+    ({"start": "9999-12-31T23:00:00-01:00", "end": "9999-12-31T23:30:00-01:00"}, "years 1 to 9999"),
+    # A cursor whose track id is infinite once parsed (was a 500: int(inf)).
+    ({"cursor": "eyJhIjoxZTk5OSwicSI6IngifQ"}, "cursor"),
 ]
 
 
@@ -174,9 +179,7 @@ def test_cursor_of_another_query_is_refused(api):
 
 def test_partition_pruning_never_opens_other_hours(dataset, weed, api):
     prefix, _ = dataset
-    creds = weed.creds("trajectory-api")
-    store = TrajectoryStore(S3Settings(endpoint=weed.endpoint, access_key=creds.access_key, secret_key=creds.secret_key,
-                                       bucket=BUCKET, prefix=prefix), listing_ttl_s=0)  # fmt: skip
+    store = _store(weed, prefix, ttl_s=0.0)
     q = Query(site=SITE_A, start_ns=H0 + 10 * 60 * 10**9, end_ns=H0 + 20 * 60 * 10**9)
     files = store.files_for(q)
     assert len(files) == 1 and "/hour=" in files[0][0]
@@ -200,3 +203,49 @@ def test_partition_pruning_never_opens_other_hours(dataset, weed, api):
     )
     assert r.status_code == 200 and r.json()["trajectories"] == []
     assert skipped() == before + 1
+
+
+def test_track_default_window_before_year_1_is_a_422(api):
+    r = httpx.get(f"{api}/v1/tracks/{SITE_A}/3", params={"end": "0001-01-01T12:00:00"}, timeout=10)
+    assert r.status_code == 422, r.text
+
+
+def _store(weed, prefix: str, ttl_s: float) -> TrajectoryStore:
+    creds = weed.creds("trajectory-api")
+    return TrajectoryStore(S3Settings(endpoint=weed.endpoint, access_key=creds.access_key, secret_key=creds.secret_key,
+                                      bucket=BUCKET, prefix=prefix), listing_ttl_s=ttl_s)  # fmt: skip
+
+
+def test_an_hour_rewritten_under_its_key_is_read_fresh_within_the_listing_ttl(weed):
+    """The archiver rewrites an open hour under the same key every flush. A listing (and footer)
+    cached from before the rewrite described the old object: the scan failed until the cache
+    expired (a 503 for up to listing_ttl_s). Now the store retries once with a fresh listing."""
+    prefix = f"rewrite{time.time_ns()}"
+    writer = weed.client("archiver")
+    hour = H0 // HOUR_NS
+    key = partition_prefix(prefix, SITE_A, hour) + "part-archiver-0.parquet"
+    full = synth_hour_table(hour_start_ns=H0, rate_hz=RATE, concurrent=CONCURRENT)
+    first = full.slice(0, full.num_rows // 3)
+    writer.put_object(Bucket=BUCKET, Key=key, Body=to_parquet_bytes(first, row_group_rows=4096))
+    store = _store(weed, prefix, ttl_s=600.0)
+    q = Query(site=SITE_A, start_ns=H0, end_ns=H0 + HOUR_NS)
+    table, _ = store.points(q)
+    assert table.num_rows == first.num_rows
+    writer.put_object(Bucket=BUCKET, Key=key, Body=to_parquet_bytes(full, row_group_rows=4096))
+    table, skipped = store.points(q)  # the cached listing still names the old object
+    assert skipped == 0
+    assert table.num_rows in (first.num_rows, full.num_rows)  # the old version or the new, never an error
+    store._forget(q)
+    assert store.points(q)[0].num_rows == full.num_rows
+
+
+def test_a_page_cursor_is_part_of_the_scan_filter(dataset, weed):
+    prefix, tables = dataset
+    store = _store(weed, prefix, ttl_s=0.0)
+    start, end = H0 + 10 * 60 * 10**9, H0 + 20 * 60 * 10**9
+    everything, _ = store.points(Query(site=SITE_A, start_ns=start, end_ns=end))
+    ids = sorted(set(everything.column("track_id").to_pylist()))
+    after = ids[len(ids) // 2]
+    rest, _ = store.points(Query(site=SITE_A, start_ns=start, end_ns=end, after_track=after))
+    assert set(rest.column("track_id").to_pylist()) == {i for i in ids if i > after}
+    assert rest.num_rows == sum(1 for i in everything.column("track_id").to_pylist() if i > after)

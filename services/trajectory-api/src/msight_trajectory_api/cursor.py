@@ -22,7 +22,7 @@ def decode(cursor: str, query_parts: tuple[object, ...]) -> int:
         raw = base64.urlsafe_b64decode(cursor + "=" * (-len(cursor) % 4))
         doc = json.loads(raw)
         after, fingerprint = int(doc["a"]), str(doc["q"])
-    except (ValueError, KeyError, TypeError):
+    except (ValueError, KeyError, TypeError, OverflowError):  # OverflowError: {"a": 1e999} is int(inf)
         raise ValueError("cursor is not one this API issued") from None
     if fingerprint != _fingerprint(query_parts):
         raise ValueError("cursor belongs to another query (same site, window, bbox and class required)")

@@ -33,8 +33,16 @@ def to_ns(value: datetime) -> int:
     return int(value.timestamp() * 1_000_000) * 1000
 
 
+# The UTC span the archive's hour partitions can name (``datetime`` ends at years 1 and 9999): an
+# offset can push a valid-looking local time outside it (0001-01-01T00:00+01:00).
+FIRST_NS = to_ns(datetime(1, 1, 1, tzinfo=UTC))
+LAST_NS = to_ns(datetime(9999, 12, 31, 23, tzinfo=UTC))  # the start of the last hour partition
+
+
 def window_ns(start: datetime, end: datetime, max_window_s: float) -> tuple[int, int]:
     start_ns, end_ns = to_ns(start), to_ns(end)
+    if not (FIRST_NS <= start_ns and end_ns <= LAST_NS):
+        raise HTTPException(422, "start and end must lie within the years 1 to 9999, UTC")
     if end_ns <= start_ns:
         raise HTTPException(422, "end must be after start")
     if end_ns - start_ns > max_window_s * 1e9:

@@ -6,6 +6,10 @@ partitions its time window covers (a 10-minute window touches one or two), lists
 prefixes, and hands the files to a dataset scan whose filter (time, bbox, class, track) is
 pushed down to Parquet row-group statistics. Listings are cached ``listing_ttl_s``, footers
 per (path, size, mtime); an unreadable object is skipped (logged, counted), not fatal.
+
+The archiver rewrites an hour's object under the same key while that hour is open, so a cached
+listing (and the footer cached for it) can describe the object before the rewrite: a scan that
+fails is retried once with fresh listings and footers of the query's hours.
 """
 
 from __future__ import annotations
@@ -27,6 +31,7 @@ from msight_trajectory_api.settings import S3Settings
 log = logging.getLogger(__name__)
 HOUR_NS = 3_600_000_000_000
 FOOTER_CACHE_MAX = 2048
+LISTING_CACHE_MAX = 1024  # hour folders; a query names at most max_window_s / 3600 + 1 of them
 POINT_COLUMNS = ["t_ns", "lat_deg", "lon_deg", "x_m", "y_m", "heading_deg", "speed_mps"]
 READ_COLUMNS = ["track_id", "object_class", *POINT_COLUMNS]
 
@@ -69,6 +74,7 @@ class Query:
     bbox: BBox | None = None
     classes: tuple[str, ...] = ()
     track_id: int | None = None
+    after_track: int | None = None  # a page cursor: only tracks with a greater id
 
     def expression(self) -> ds.Expression:
         f = (pc.field("t_ns") >= self.start_ns) & (pc.field("t_ns") < self.end_ns)
@@ -80,6 +86,8 @@ class Query:
             f &= pc.field("object_class").isin(list(self.classes))
         if self.track_id is not None:
             f &= pc.field("track_id") == self.track_id
+        if self.after_track is not None:
+            f &= pc.field("track_id") > self.after_track
         return f
 
 
@@ -131,8 +139,19 @@ class TrajectoryStore:
             if i.type == pafs.FileType.File and i.path.endswith(".parquet")
         )
         with self._lock:
+            self._listings.pop(folder, None)
+            while len(self._listings) >= LISTING_CACHE_MAX:  # oldest first (insertion order)
+                self._listings.pop(next(iter(self._listings)))
             self._listings[folder] = (now, files)
         return files
+
+    def _forget(self, query: Query) -> None:
+        """Drop the cached listings of the query's hours and the footers they named."""
+        folders = hour_prefixes(self.prefix, query.site, query.start_ns, query.end_ns)
+        with self._lock:
+            for folder in folders:
+                for entry in self._listings.pop(folder, (0.0, []))[1]:
+                    self._footer_cache.pop(entry, None)
 
     def files_for(self, query: Query) -> list[tuple[str, int, int]]:
         """(path, size, mtime_ns) of the objects in the hour partitions the query's window covers."""
@@ -143,15 +162,23 @@ class TrajectoryStore:
 
     def points(self, query: Query) -> tuple[pa.Table, int]:
         """Matching points sorted by (track_id, t_ns), and how many unreadable objects were skipped."""
+        try:
+            return self._scan(query)
+        except (OSError, pa.ArrowException) as exc:  # maybe read through a stale listing: once more, fresh
+            log.info("scan of %s failed (%s); retrying with fresh listings", query.site, exc)
+            self._forget(query)
+        try:
+            return self._scan(query)
+        except (OSError, pa.ArrowException) as exc:
+            raise StorageUnavailable(str(exc)) from exc
+
+    def _scan(self, query: Query) -> tuple[pa.Table, int]:
         fragments, skipped = self._fragments(self.files_for(query))
         if not fragments:
             return _empty(), skipped
-        try:
-            dataset = ds.FileSystemDataset(fragments, schema=fragments[0].physical_schema,
-                                           format=self._format, filesystem=self.fs)  # fmt: skip
-            table = dataset.to_table(columns=READ_COLUMNS, filter=query.expression(), use_threads=True)
-        except (OSError, pa.ArrowException) as exc:
-            raise StorageUnavailable(str(exc)) from exc
+        dataset = ds.FileSystemDataset(fragments, schema=fragments[0].physical_schema,
+                                       format=self._format, filesystem=self.fs)  # fmt: skip
+        table = dataset.to_table(columns=READ_COLUMNS, filter=query.expression(), use_threads=True)
         return table.sort_by([("track_id", "ascending"), ("t_ns", "ascending")]), skipped
 
     def _fragments(self, files: list[tuple[str, int, int]]) -> tuple[list[ds.ParquetFileFragment], int]:

@@ -34,7 +34,10 @@ def get_track(
 ) -> Response:
     s = state.settings
     end = end or datetime.now(tz=UTC)
-    start = start or end - timedelta(seconds=s.track_default_window_s)
+    try:
+        start = start or end - timedelta(seconds=s.track_default_window_s)
+    except OverflowError:  # end within the default window of year 1
+        raise HTTPException(422, "end is too early for the default window; give start too") from None
     start_ns, end_ns = window_ns(start, end, max(s.max_window_s, s.track_default_window_s))
     t0 = time.perf_counter()
     try:

@@ -48,12 +48,13 @@ def get_trajectories(
     if limit > s.max_limit:
         raise HTTPException(422, f"limit {limit} exceeds the maximum of {s.max_limit}")
     start_ns, end_ns = window_ns(start, end, s.max_window_s)
-    query = TrajQuery(site=site, start_ns=start_ns, end_ns=end_ns, bbox=bbox, classes=classes)
     parts = (site, start_ns, end_ns, bbox, classes)
     try:
         after = cursors.decode(cursor, parts) if cursor else None
     except ValueError as exc:
         raise HTTPException(422, f"cursor: {exc}") from None
+    # The cursor is part of the scan's filter: a later page reads only the tracks after it.
+    query = TrajQuery(site=site, start_ns=start_ns, end_ns=end_ns, bbox=bbox, classes=classes, after_track=after)
     t0 = time.perf_counter()
     try:
         table, skipped = state.store.points(query)
