@@ -70,3 +70,37 @@ def test_stream_needs_a_reader_key(gateway, key, status):
 def test_stream_rejects_a_bad_site_id(gateway):
     r = httpx.get(f"{gateway.url}/v1/stream", params={"site": "../etc"}, headers={"X-API-Key": READER_KEY})
     assert r.status_code == 422 and json.loads(r.text)["detail"]
+
+
+def _stream_clients(gateway) -> float:
+    text = httpx.get(f"{gateway.url}/metrics", timeout=5).text
+    return sum(float(ln.split()[-1]) for ln in text.splitlines() if ln.startswith("msight_gateway_stream_clients{"))
+
+
+def test_the_reserved_site_id_is_a_422_and_registers_no_client(gateway):
+    """``cloud`` matches the id pattern but names no site (msight/cloud/... is the cloud's own
+    tree). It was a 200 with a cut-off body (SSE) or an error after accept (WebSocket), and each
+    such request left a stream client registered."""
+    before = _stream_clients(gateway)
+    for _ in range(3):
+        r = httpx.get(f"{gateway.url}/v1/stream", params={"site": "cloud"}, headers={"X-API-Key": READER_KEY}, timeout=5)
+        assert r.status_code == 422 and "reserved" in r.json()["detail"]
+        with pytest.raises(InvalidStatus) as info:
+            ws_connect(f"ws://127.0.0.1:{gateway.port}/v1/stream?site=cloud", additional_headers={"X-API-Key": READER_KEY})
+        assert info.value.response.status_code == 422
+    assert _stream_clients(gateway) == before
+
+
+def test_hub_refuses_a_site_without_a_fan_out_key_before_registering():
+    import asyncio
+
+    from msight_cloud_gateway.fanout import StreamHub
+
+    loop = asyncio.new_event_loop()
+    try:
+        hub = StreamHub(None, loop, queue_max=4)  # the session is not reached
+        with pytest.raises(ValueError, match="reserved"):
+            hub.register("cloud")
+        assert hub._clients == {} and hub._subscribers == {}
+    finally:
+        loop.close()

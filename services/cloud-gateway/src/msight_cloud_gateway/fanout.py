@@ -98,13 +98,14 @@ class StreamHub:
         self._lock = threading.Lock()
 
     def register(self, site: str, on_drop: Callable[[], None] | None = None) -> StreamClient:
-        """Called on the event loop."""
+        """Called on the event loop; ValueError for a site that has no fan-out key (nothing registered)."""
+        key = keys.cloud_vehicles(site)
         client = StreamClient(site, asyncio.Queue(maxsize=self._queue_max), on_drop=on_drop)
         with self._lock:
             self._clients.setdefault(site, set()).add(client)
             first = site not in self._subscribers
         if first:
-            sub = self._session.declare_subscriber(keys.cloud_vehicles(site), lambda s: self._on_sample(site, s))
+            sub = self._session.declare_subscriber(key, lambda s: self._on_sample(site, s))
             with self._lock:
                 self._subscribers[site] = sub
         return client

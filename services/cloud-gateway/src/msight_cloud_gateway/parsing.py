@@ -42,7 +42,7 @@ def wire_bytes(vl: VehicleList, raw: bytes) -> bytes:
 
 def parse_one(raw: bytes, where: str = "") -> tuple[VehicleList, bytes]:
     try:
-        vl = VehicleList.model_validate_json(raw)
+        vl = VehicleList.from_wire(raw)
     except ValidationError as exc:
         raise BadInput(422, "malformed", describe(exc, where)) from None
     return vl, wire_bytes(vl, raw.strip())
@@ -60,7 +60,7 @@ def split_ndjson(body: bytes, *, max_lists: int) -> list[bytes]:
 
 def parse_json_batch(body: bytes, *, max_lists: int) -> list[tuple[VehicleList, bytes]]:
     try:
-        batch = IngestBatch.model_validate_json(body)
+        batch = IngestBatch.model_validate_json(body, strict=True)  # as VehicleList.from_wire
     except ValidationError as exc:
         raise BadInput(422, "malformed", describe(exc)) from None
     if len(batch.lists) > max_lists:

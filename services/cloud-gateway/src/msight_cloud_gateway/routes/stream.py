@@ -11,13 +11,15 @@ import asyncio
 from collections.abc import AsyncIterator
 from typing import Annotated
 
-from fastapi import APIRouter, HTTPException, Query, WebSocket, status
+from fastapi import APIRouter, Depends, HTTPException, Query, WebSocket, status
 from fastapi.responses import JSONResponse
 from fastapi.sse import EventSourceResponse, ServerSentEvent
 from starlette.websockets import WebSocketDisconnect
 
 from msight_cloud_gateway.auth import Role
 from msight_cloud_gateway.deps import API_KEY_HEADER, ReaderDep, StateDep
+from msight_cloud_gateway.fanout import StreamHub
+from msight_shared import keys
 from msight_shared.contracts import ID_PATTERN
 
 router = APIRouter(tags=["stream"])
@@ -25,16 +27,40 @@ SiteQuery = Annotated[str, Query(pattern=ID_PATTERN, description="site id")]
 KEEPALIVE_S = 15.0
 
 
+def stream_site_problem(site: str) -> str:
+    """Why ``site`` cannot be streamed ("" if it can): the pattern lets through the reserved id."""
+    try:
+        keys.cloud_vehicles(site)
+    except ValueError as exc:
+        return str(exc)
+    return ""
+
+
+def stream_site(site: SiteQuery) -> str:
+    if problem := stream_site_problem(site):
+        raise HTTPException(422, f"site: {problem}")
+    return site
+
+
+def stream_hub(state: StateDep) -> StreamHub:
+    if state.hub is None:
+        raise HTTPException(status.HTTP_503_SERVICE_UNAVAILABLE, "gateway is starting")
+    return state.hub
+
+
+# Checked as dependencies: they run before the event stream starts, so a refusal is a real
+# 422 / 503 and not a 200 whose body is cut off.
+StreamSite = Annotated[str, Depends(stream_site)]
+HubDep = Annotated[StreamHub, Depends(stream_hub)]
+
+
 @router.get(
     "/v1/stream",
     response_class=EventSourceResponse,
     summary="Live vehicle lists of one site as Server-Sent Events (event: vehicle_list)",
-    responses={401: {}, 403: {}},
+    responses={401: {}, 403: {}, 422: {}, 503: {}},
 )
-async def sse_stream(site: SiteQuery, reader: ReaderDep, state: StateDep) -> AsyncIterator[ServerSentEvent]:
-    hub = state.hub
-    if hub is None:
-        raise HTTPException(status.HTTP_503_SERVICE_UNAVAILABLE, "gateway is starting")
+async def sse_stream(site: StreamSite, reader: ReaderDep, state: StateDep, hub: HubDep) -> AsyncIterator[ServerSentEvent]:
     client = hub.register(site, on_drop=state.metrics.stream_dropped.inc)
     state.metrics.stream_clients.labels("sse").inc()
     try:
@@ -54,10 +80,12 @@ async def sse_stream(site: SiteQuery, reader: ReaderDep, state: StateDep) -> Asy
 async def ws_stream(websocket: WebSocket, state: StateDep, site: SiteQuery) -> None:
     """One text message per VehicleList of ``site``; the client sends nothing."""
     principal = state.keyring.lookup(websocket.headers.get(API_KEY_HEADER))
-    if principal is None or principal.role is not Role.READER or state.hub is None:
-        code = 401 if principal is None else (403 if principal.role is not Role.READER else 503)
-        state.metrics.rejected.labels({401: "unauthorized", 403: "forbidden", 503: "not_ready"}[code]).inc()
-        await websocket.send_denial_response(JSONResponse({"detail": "refused"}, status_code=code))
+    problem = stream_site_problem(site)
+    if principal is None or principal.role is not Role.READER or state.hub is None or problem:
+        code = 401 if principal is None else (403 if principal.role is not Role.READER else (422 if problem else 503))
+        reason = {401: "unauthorized", 403: "forbidden", 422: "malformed", 503: "not_ready"}[code]
+        state.metrics.rejected.labels(reason).inc()
+        await websocket.send_denial_response(JSONResponse({"detail": problem or "refused"}, status_code=code))
         return
     hub = state.hub
     await websocket.accept()
