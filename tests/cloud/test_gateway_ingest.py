@@ -59,6 +59,9 @@ BAD_CASES = [
     ("extra field", EDGE_KEY_A, SITE_A, GOOD.replace(b'{"schema_version"', b'{"evil":1,"schema_version"'), "application/x-ndjson", 422, "malformed"),
     ("body site differs from path", EDGE_KEY_B, SITE_B, GOOD, "application/x-ndjson", 422, "site_mismatch"),
     ("empty json batch", EDGE_KEY_A, SITE_A, b'{"lists": []}', "application/json", 422, "malformed"),
+    # Strict JSON: a quoted or fractional number for an int was coerced, and the line forwarded as sent.
+    ("seq as a string", EDGE_KEY_A, SITE_A, GOOD.replace(b'"seq":1,', b'"seq":"1.0",'), "application/x-ndjson", 422, "malformed"),
+    ("seq as a float", EDGE_KEY_A, SITE_A, GOOD.replace(b'"seq":1,', b'"seq":1.0,'), "application/x-ndjson", 422, "malformed"),
     ("future clock", EDGE_KEY_A, SITE_A, ndjson([make_list(SITE_A, 1, t_ns=time.time_ns() + 3600 * 10**9)]), "application/x-ndjson", 422, "clock_skew"),
 ]  # fmt: skip
 

@@ -39,6 +39,9 @@ def test_optional_fields_are_omitted_on_the_wire():
         ({"cov_enu_m2": (0.1, 0.5, 0.1)}, "positive semi-definite"),
         ({"lat_deg": 91.0}, "lat_deg"),
         ({"track_id": -1}, "track_id"),
+        # Finite, but past what consumers can scale or store (float32 columns, V2X units).
+        ({"x_m": 1e308}, "x_m"),
+        ({"cov_enu_m2": (1e300, 0.0, 1e300)}, "cov_enu_m2"),
     ],
 )
 def test_bad_objects_are_rejected(override, fragment):
@@ -58,11 +61,21 @@ def test_bad_objects_are_rejected(override, fragment):
         b'{"schema_version":1,"site_id":"s","seq":0,"capture_time_ns":0,"perception_done_ns":0,"publish_time_ns":0,"extra":1}',
         b'{"schema_version":1,"site_id":"s","seq":0,"capture_time_ns":0,"perception_done_ns":0,"publish_time_ns":0,'
         b'"objects":[{"track_id":1,"object_class":"car","lat_deg":42,"lon_deg":-83,"x_m":NaN,"y_m":0,"cov_enu_m2":[0,0,0]}]}',
+        # Strict JSON: numbers are numbers, integers integers (lax parsing took these).
+        b'{"schema_version":1,"site_id":"s","seq":"7","capture_time_ns":0,"perception_done_ns":0,"publish_time_ns":0}',
+        b'{"schema_version":1,"site_id":"s","seq":7.0,"capture_time_ns":0,"perception_done_ns":0,"publish_time_ns":0}',
     ],
 )
 def test_bad_wire_payloads_raise_validation_error(payload):
     with pytest.raises(ValidationError):
         VehicleList.from_wire(payload)
+
+
+def test_an_integer_is_taken_for_a_float_on_the_wire():
+    wire = b'{"schema_version":1,"site_id":"s","seq":7,"capture_time_ns":0,"perception_done_ns":0,"publish_time_ns":0,' \
+        b'"objects":[{"track_id":1,"object_class":"car","lat_deg":42,"lon_deg":-83,"x_m":3,"y_m":0,"cov_enu_m2":[1,0,1]}]}'
+    obj = VehicleList.from_wire(wire).objects[0]
+    assert obj.x_m == 3.0 and isinstance(obj.x_m, float)
 
 
 def test_prediction_needs_five_steps():

@@ -27,8 +27,12 @@ MAX_OBJECTS = 1024
 ID_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_-]{0,62}$"
 _ID_RE = re.compile(ID_PATTERN)
 
-Finite = Annotated[float, Field(allow_inf_nan=False)]
 NonNeg = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
+# Bounds far beyond any real value, so that every consumer can scale and store them (the
+# archiver's float32 columns, the V2X quantisers) without overflowing to infinity.
+SiteMetres = Annotated[float, Field(ge=-1e7, le=1e7, allow_inf_nan=False)]  # site ENU: within 10,000 km
+Variance = Annotated[float, Field(ge=0.0, le=1e12, allow_inf_nan=False)]  # m^2: a 1,000 km std
+Covariance = Annotated[float, Field(ge=-1e12, le=1e12, allow_inf_nan=False)]
 TimeNs = Annotated[int, Field(ge=0, lt=2**63)]
 Identifier = Annotated[str, Field(pattern=ID_PATTERN)]
 
@@ -51,10 +55,15 @@ class WireModel(BaseModel):
 
     @classmethod
     def from_wire(cls, payload: bytes | bytearray | memoryview | str) -> Self:
-        """Parse and validate; raises ``pydantic.ValidationError`` on anything malformed."""
+        """Parse and validate; raises ``pydantic.ValidationError`` on anything malformed.
+
+        Strict JSON: a number must be a JSON number and an integer an integer ("7", "7.0" and 7.0
+        are refused for an int; 7 is taken for a float). Lax parsing would coerce them, and a
+        consumer that forwards the bytes it validated (the gateway) would pass them on.
+        """
         if isinstance(payload, memoryview):
             payload = payload.tobytes()
-        return cls.model_validate_json(payload)
+        return cls.model_validate_json(payload, strict=True)
 
 
 class ObjectClass(str, Enum):
@@ -69,8 +78,8 @@ class Prediction(WireModel):
     """Gaussian future positions: ``PREDICTION_STEPS`` steps ``dt_s`` apart, site ENU metres."""
 
     dt_s: Annotated[float, Field(gt=0.0, le=5.0)] = PREDICTION_DT_S
-    mean_enu_m: list[tuple[Finite, Finite]] = Field(min_length=PREDICTION_STEPS, max_length=PREDICTION_STEPS)
-    var_enu_m2: list[tuple[NonNeg, NonNeg]] = Field(min_length=PREDICTION_STEPS, max_length=PREDICTION_STEPS)
+    mean_enu_m: list[tuple[SiteMetres, SiteMetres]] = Field(min_length=PREDICTION_STEPS, max_length=PREDICTION_STEPS)
+    var_enu_m2: list[tuple[Variance, Variance]] = Field(min_length=PREDICTION_STEPS, max_length=PREDICTION_STEPS)
 
 
 class DetectedObject(WireModel):
@@ -86,13 +95,13 @@ class DetectedObject(WireModel):
     class_confidence: Annotated[float, Field(ge=0.0, le=1.0)] = 1.0
     lat_deg: Annotated[float, Field(ge=-90.0, le=90.0)]
     lon_deg: Annotated[float, Field(ge=-180.0, le=180.0)]
-    x_m: Finite
-    y_m: Finite
+    x_m: SiteMetres
+    y_m: SiteMetres
     heading_deg: Annotated[float, Field(ge=0.0, lt=360.0)] | None = None
     speed_mps: Annotated[float, Field(ge=0.0, le=163.8, allow_inf_nan=False)] | None = None
     length_m: Annotated[float, Field(gt=0.0, le=40.0)] | None = None
     width_m: Annotated[float, Field(gt=0.0, le=10.0)] | None = None
-    cov_enu_m2: tuple[NonNeg, Finite, NonNeg]
+    cov_enu_m2: tuple[Variance, Covariance, Variance]
     prediction: Prediction | None = None
 
     @field_validator("cov_enu_m2")
