@@ -93,7 +93,9 @@ class HourStore:
                 fh.truncate(end)
         fd = os.open(path, os.O_WRONLY | os.O_APPEND)
         h = Hour(site, hour, part, path, fd)
-        for line in raw[:end].splitlines():
+        for line in raw[:end].split(b"\n"):  # not splitlines(): it also splits at a bare CR inside a line
+            if not line:
+                continue
             try:
                 vl = VehicleList.from_wire(line)
             except ValidationError as exc:
