@@ -61,6 +61,10 @@ def test_decode_a_public_vector() -> None:
         (("v2x", "encode", "--format", "sdsm"), None, 2, b"needs --site"),
         (("v2x", "decode", "zz"), b"", 1, b"error"),
         (("v2x", "decode", "0029ff"), b"", 1, b"error"),
+        # Were tracebacks: an infinite refPos (OverflowError), max-bytes 0 (ZeroDivisionError).
+        (("v2x", "encode", "--format", "sdsm", "--ref-lat", "inf", "--ref-lon", "-83"), None, 2, b"refPos"),
+        (("v2x", "encode", "--format", "sdsm", "--ref-lat", "42", "--ref-lon", "-83", "--max-bytes", "0"), None, 2,
+         b"max_bytes"),
     ],
 )
 def test_bad_input_is_a_clear_error(args, stdin, code, message, frame) -> None:

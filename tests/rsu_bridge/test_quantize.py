@@ -118,6 +118,23 @@ def test_ddatetime_missing_fields() -> None:
     assert q.ddatetime_to_ns({"year": 2023}) is None
 
 
+def test_ddatetime_whose_offset_leaves_the_calendar_is_unknown_not_a_crash() -> None:
+    """0001-01-01 00:00 at offset +840 min is a legal DDateTime; its UTC instant is before year 1."""
+    first = {"year": 1, "month": 1, "day": 1, "hour": 0, "minute": 0, "second": 0, "offset": 840}
+    assert q.ddatetime_to_ns(first) is None
+    last = {"year": 9999, "month": 12, "day": 31, "hour": 23, "minute": 59, "second": 0, "offset": -840}
+    assert q.ddatetime_to_ns(last) is None
+
+
+@pytest.mark.parametrize("value", [math.inf, -math.inf, math.nan, 1e308 / 0.1])
+def test_clamp_int_saturates_non_finite_values(value: float) -> None:
+    """A finite value scaled past the float range (1e308 m in 0.1 m units) raised OverflowError in
+    round() and took the whole list down with it."""
+    clamps = q.ClampCounter()
+    out = q.clamp_int(value, -5, 5, "offsetX", clamps)
+    assert out == (5 if value > 0 else -5) and clamps.snapshot() == {"offsetX": 1}
+
+
 def test_sec_mark() -> None:
     assert q.sec_mark_from_ns(1_765_000_012_345_000_000) == (1_765_000_012_345 % 60_000)
 

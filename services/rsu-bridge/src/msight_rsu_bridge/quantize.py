@@ -73,7 +73,13 @@ class ClampCounter:
 
 
 def clamp_int(value: float, lo: int, hi: int, field: str, clamps: ClampCounter) -> int:
-    """Round to the nearest integer and saturate into [lo, hi], counting a saturation."""
+    """Round to the nearest integer and saturate into [lo, hi], counting a saturation.
+
+    Non-finite values (a finite input scaled past the float range, e.g. 1e308 m in 0.1 m units)
+    saturate too: NaN to ``lo``, infinities to their side."""
+    if not math.isfinite(value):
+        clamps.hit(field)
+        return hi if value > 0 else lo
     q = round(value)
     if q < lo:
         clamps.hit(field)
@@ -212,7 +218,10 @@ def ddatetime_to_ns(value: dict[str, Any]) -> int | None:
         base = datetime(value["year"], value["month"], value["day"], value["hour"], value["minute"], tzinfo=UTC)
     except (KeyError, ValueError):
         return None
-    base -= timedelta(minutes=value.get("offset", 0))
+    try:  # a legal offset can move year 1 / 9999 out of datetime's range
+        base -= timedelta(minutes=value.get("offset", 0))
+    except OverflowError:
+        return None
     return int(base.timestamp()) * 1_000_000_000 + value.get("second", 0) * 1_000_000
 
 

@@ -53,6 +53,7 @@ from msight_shared.contracts import DetectedObject, ObjectClass, VehicleList
 from msight_shared.geodesy import EnuFrame
 
 MAX_OBJECTS_PER_SDSM = 256  # DetectedObjectList SIZE(1..256)
+MIN_MESSAGE_BYTES = 200  # smallest max_bytes: a header and one object fit well within it
 # posConfidence values, one shared (read-only) dict per class: no elevation is perceived.
 _POS_CONFIDENCE = {
     name: {"pos": name, "elevation": "unavailable"} for name in ("unavailable", *(n for n, _ in POSITION_CONFIDENCE_M))
@@ -85,6 +86,13 @@ class SdsmEncoder:
             raise ValueError(f"sourceID must be 4 octets, got {len(source_id)}")
         if not 1 <= max_objects <= MAX_OBJECTS_PER_SDSM:
             raise ValueError(f"max_objects must be in 1..{MAX_OBJECTS_PER_SDSM}, got {max_objects}")
+        if max_bytes < MIN_MESSAGE_BYTES:
+            raise ValueError(f"max_bytes must be at least {MIN_MESSAGE_BYTES}, got {max_bytes}")
+        if not (math.isfinite(ref_lat_deg) and math.isfinite(ref_lon_deg) and abs(ref_lat_deg) <= 90
+                and abs(ref_lon_deg) <= 180):  # fmt: skip
+            raise ValueError(f"refPos must be finite degrees within range, got ({ref_lat_deg}, {ref_lon_deg})")
+        if ref_elevation_m is not None and not math.isfinite(ref_elevation_m):
+            raise ValueError(f"refPos elevation must be finite, got {ref_elevation_m}")
         self.clamps = clamps if clamps is not None else ClampCounter()
         self._source_id = bytes(source_id)
         lat, lon = latlon_to_units(ref_lat_deg, ref_lon_deg, self.clamps)

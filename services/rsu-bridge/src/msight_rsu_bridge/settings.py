@@ -14,6 +14,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 from msight_rsu_bridge.immediate_forward import MAX_PAYLOAD_BYTES
+from msight_rsu_bridge.sdsm import MIN_MESSAGE_BYTES
 from msight_shared.config_errors import ConfigError, validation_to_config_error
 from msight_shared.site import RsuEndpoint
 from msight_shared.zenoh_config import ZenohSettings
@@ -53,7 +54,7 @@ class SdsmSettings(MessageSettings):
     # Raising max_objects/max_bytes sends fewer, larger messages; radios and 1609.2 signing add
     # ~100-200 octets, so keep max_bytes well under the ~1400-octet frames a radio accepts.
     max_objects: Annotated[int, Field(ge=1, le=256)] = 64
-    max_bytes: Annotated[int, Field(ge=200, le=MAX_PAYLOAD_BYTES)] = 1200
+    max_bytes: Annotated[int, Field(ge=MIN_MESSAGE_BYTES, le=MAX_PAYLOAD_BYTES)] = 1200
     time_confidence: Literal[TIME_CONFIDENCES] = "unavailable"  # type: ignore[valid-type]
     ref_semi_major_m: Annotated[float, Field(gt=0.0, le=12.7)] | None = None  # refPos accuracy; None = unavailable
     ref_semi_minor_m: Annotated[float, Field(gt=0.0, le=12.7)] | None = None
@@ -86,7 +87,8 @@ class Settings(BaseSettings):
     rsus: list[RsuEndpoint] | None = None  # overrides the site's rsus when given
     formats: Annotated[list[Literal["sdsm", "bsm"]], Field(min_length=1, max_length=2)] = ["sdsm"]
     source_id: Annotated[str, Field(pattern=r"^[0-9A-Fa-f]{8}$")] = "4d534954"  # SDSM sourceID, 4 octets hex
-    elevation_m: float | None = None  # ellipsoidal height of the site for refPos/elev; None = not sent
+    # Ellipsoidal height of the site for refPos/elev; None = not sent.
+    elevation_m: Annotated[float, Field(ge=-1000.0, le=10000.0, allow_inf_nan=False)] | None = None
     sdsm: SdsmSettings = Field(default_factory=SdsmSettings)
     bsm: BsmSettings = Field(default_factory=BsmSettings)
     measurement: MeasurementSettings | None = None
