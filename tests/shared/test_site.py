@@ -71,3 +71,12 @@ def test_environment_overrides_nested_fields(tmp_path):
     assert cfg.http.port == 8080 and cfg.http.host == "127.0.0.1" and cfg.secret == "s3cr3t"
     with pytest.raises(ConfigError, match="http.port"):
         load_yaml_model(path, Svc, env_prefix="MSIGHT_SVC_", environ={"MSIGHT_SVC_HTTP__PORT": "eighty"})
+
+
+def test_site_file_that_is_not_utf8_is_a_config_error(tmp_path):
+    path = tmp_path / "site.yaml"
+    path.write_bytes(b"id: \xff\xfe\n")
+    with pytest.raises(ConfigError) as info:
+        load_site(path)
+    assert info.value.field == "<file>" and "UTF-8" in info.value.problem
+

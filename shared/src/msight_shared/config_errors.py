@@ -40,6 +40,21 @@ def validation_to_config_error(path: Path | str, exc: ValidationError) -> Config
     return ConfigError(path, field or "<root>", f"{err['msg']}{extra}", _fix_for(dict(err)))
 
 
+def read_config_text(path: Path, missing: str = "file not found", fix: str = "check the path") -> str:
+    """The UTF-8 text of a configuration file; a missing, unreadable or non-UTF-8 file is a ConfigError.
+
+    ``missing`` and ``fix`` say what a missing file means for this kind of file.
+    """
+    try:
+        return path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigError(path, "<file>", missing, fix) from None
+    except OSError as exc:  # a folder, no permission, an I/O error: all refused the same way
+        raise ConfigError(path, "<file>", f"cannot read ({exc.strerror or exc})", "point at a readable file") from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(path, "<file>", f"not UTF-8 text (byte {exc.start})", "save the file as UTF-8") from None
+
+
 def env_overrides(prefix: str, environ: dict[str, str]) -> dict[str, Any]:
     """``PREFIX_A__B=v`` -> ``{"a": {"b": v}}``.
 
@@ -85,12 +100,7 @@ def load_yaml_model(
     file's fields, nested with ``__``.
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ConfigError(path, "<file>", "file not found", "check the path") from None
-    except OSError as exc:
-        raise ConfigError(path, "<file>", f"cannot read ({exc.strerror})", "check permissions") from None
+    text = read_config_text(path)
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as exc:
