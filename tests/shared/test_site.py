@@ -3,6 +3,7 @@ from pathlib import Path
 import pytest
 
 from msight_shared.config_errors import ConfigError
+from msight_shared.contracts import MAX_CAMERAS, VehicleList
 from msight_shared.site import find_site, load_site
 
 REPO = Path(__file__).resolve().parents[2]
@@ -80,3 +81,19 @@ def test_site_file_that_is_not_utf8_is_a_config_error(tmp_path):
         load_site(path)
     assert info.value.field == "<file>" and "UTF-8" in info.value.problem
 
+
+def _site_with_cameras(n: int) -> str:
+    cams = "".join(f"  - id: C{i}\n    roi_enu_m: [[0, 0], [10, 0], [10, 10]]\n" for i in range(n))
+    return GOOD.split("cameras:")[0] + "cameras:\n" + cams
+
+
+def test_site_has_at_most_the_cameras_a_vehicle_list_can_name(tmp_path):
+    path = tmp_path / "site.yaml"
+    path.write_text(_site_with_cameras(MAX_CAMERAS))
+    site = load_site(path)
+    VehicleList(site_id=site.id, seq=0, capture_time_ns=1, perception_done_ns=1, publish_time_ns=1,
+                cameras=[c.id for c in site.cameras])  # fmt: skip
+    path.write_text(_site_with_cameras(MAX_CAMERAS + 1))
+    with pytest.raises(ConfigError) as info:
+        load_site(path)
+    assert info.value.field == "cameras" and f"at most {MAX_CAMERAS}" in info.value.problem

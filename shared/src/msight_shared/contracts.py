@@ -23,6 +23,7 @@ SCHEMA_VERSION = 1
 PREDICTION_STEPS = 5
 PREDICTION_DT_S = 0.4
 MAX_OBJECTS = 1024
+MAX_CAMERAS = 16  # cameras one VehicleList can name, so also the most a site may have
 
 ID_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_-]{0,62}$"
 _ID_RE = re.compile(ID_PATTERN)
@@ -119,7 +120,7 @@ class VehicleList(WireModel):
     capture_time_ns: TimeNs
     perception_done_ns: TimeNs
     publish_time_ns: TimeNs
-    cameras: list[Identifier] = Field(default_factory=list, max_length=16)
+    cameras: list[Identifier] = Field(default_factory=list, max_length=MAX_CAMERAS)
     objects: list[DetectedObject] = Field(default_factory=list, max_length=MAX_OBJECTS)
     # Phase-1 latency breakdown, e.g. {"detect": 21.5, "localize": 0.2, "track": 1.1}, milliseconds.
     stages_ms: dict[Annotated[str, Field(max_length=32)], NonNeg] | None = Field(default=None, max_length=16)

@@ -13,7 +13,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from msight_shared.config_errors import ConfigError, load_yaml_model
-from msight_shared.contracts import ID_PATTERN
+from msight_shared.contracts import ID_PATTERN, MAX_CAMERAS
 from msight_shared.geodesy import EnuFrame
 
 Point2 = tuple[float, float]
@@ -73,6 +73,14 @@ class SiteConfig(BaseModel):
     rsus: list[RsuEndpoint] = Field(default_factory=list)
     map: Path | None = None  # GeoJSON lane map (digital twin)
     root: Path = Path(".")  # folder of the site file; set by load_site
+
+    @field_validator("cameras")
+    @classmethod
+    def _fits_a_vehicle_list(cls, cameras: list[CameraConfig]) -> list[CameraConfig]:
+        # Why: a site that loads with more would fail every cycle when its VehicleList is built.
+        if len(cameras) > MAX_CAMERAS:
+            raise ValueError(f"a site has at most {MAX_CAMERAS} cameras (all a VehicleList can name), got {len(cameras)}")
+        return cameras
 
     @model_validator(mode="after")
     def _unique_and_not_reserved(self) -> SiteConfig:
