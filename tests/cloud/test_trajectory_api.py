@@ -5,6 +5,8 @@ from __future__ import annotations
 import time
 
 import httpx
+import pyarrow as pa
+import pyarrow.compute as pc
 import pytest
 from cloudkit import SITE_A, Service, synth_hour_table
 
@@ -249,3 +251,15 @@ def test_a_page_cursor_is_part_of_the_scan_filter(dataset, weed):
     rest, _ = store.points(Query(site=SITE_A, start_ns=start, end_ns=end, after_track=after))
     assert set(rest.column("track_id").to_pylist()) == {i for i in ids if i > after}
     assert rest.num_rows == sum(1 for i in everything.column("track_id").to_pylist() if i > after)
+
+
+def test_a_page_reads_only_its_tracks_and_the_next_one(dataset, weed):
+    prefix, _ = dataset
+    store = _store(weed, prefix, ttl_s=0.0)
+    start, end = H0 + 10 * 60 * 10**9, H0 + 20 * 60 * 10**9
+    everything, _ = store.points(Query(site=SITE_A, start_ns=start, end_ns=end))
+    ids = sorted(set(everything.column("track_id").to_pylist()))
+    page, _ = store.points(Query(site=SITE_A, start_ns=start, end_ns=end, after_track=ids[2], max_tracks=3))
+    assert sorted(set(page.column("track_id").to_pylist())) == ids[3:7]  # three, and one that says "more"
+    whole = everything.filter(pc.is_in(everything["track_id"], pa.array(ids[3:7])))
+    assert page.num_rows == whole.num_rows

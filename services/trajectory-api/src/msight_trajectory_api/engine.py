@@ -75,6 +75,9 @@ class Query:
     classes: tuple[str, ...] = ()
     track_id: int | None = None
     after_track: int | None = None  # a page cursor: only tracks with a greater id
+    # A page's worth: read only the ``max_tracks`` lowest track ids (and one more, which tells
+    # the pager there is a next page), not every point of the window.
+    max_tracks: int | None = None
 
     def expression(self) -> ds.Expression:
         f = (pc.field("t_ns") >= self.start_ns) & (pc.field("t_ns") < self.end_ns)
@@ -178,7 +181,16 @@ class TrajectoryStore:
             return _empty(), skipped
         dataset = ds.FileSystemDataset(fragments, schema=fragments[0].physical_schema,
                                        format=self._format, filesystem=self.fs)  # fmt: skip
-        table = dataset.to_table(columns=READ_COLUMNS, filter=query.expression(), use_threads=True)
+        where = query.expression()
+        if query.max_tracks is not None:
+            # Two passes: the ids first (one column), then the points of the page's tracks only.
+            # Objects are sorted by track id, so the second pass skips most row groups; a 24 h
+            # window at limit=1 read and sorted all 6.5 M points (1.2 GB) before.
+            ids = np.unique(dataset.to_table(columns=["track_id"], filter=where, use_threads=True)
+                            .column("track_id").to_numpy())  # fmt: skip
+            if len(ids) > query.max_tracks + 1:
+                where &= pc.field("track_id") <= int(ids[query.max_tracks])
+        table = dataset.to_table(columns=READ_COLUMNS, filter=where, use_threads=True)
         return table.sort_by([("track_id", "ascending"), ("t_ns", "ascending")]), skipped
 
     def _fragments(self, files: list[tuple[str, int, int]]) -> tuple[list[ds.ParquetFileFragment], int]:

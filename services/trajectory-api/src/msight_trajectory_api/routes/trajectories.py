@@ -54,7 +54,8 @@ def get_trajectories(
     except ValueError as exc:
         raise HTTPException(422, f"cursor: {exc}") from None
     # The cursor is part of the scan's filter: a later page reads only the tracks after it.
-    query = TrajQuery(site=site, start_ns=start_ns, end_ns=end_ns, bbox=bbox, classes=classes, after_track=after)
+    query = TrajQuery(site=site, start_ns=start_ns, end_ns=end_ns, bbox=bbox, classes=classes, after_track=after,
+                      max_tracks=limit)  # fmt: skip
     t0 = time.perf_counter()
     try:
         table, skipped = state.store.points(query)
