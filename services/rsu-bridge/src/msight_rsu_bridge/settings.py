@@ -15,7 +15,7 @@ from pydantic_settings import BaseSettings, SettingsConfigDict
 
 from msight_rsu_bridge.immediate_forward import MAX_PAYLOAD_BYTES
 from msight_rsu_bridge.sdsm import MIN_MESSAGE_BYTES
-from msight_shared.config_errors import ConfigError, validation_to_config_error
+from msight_shared.config_errors import ConfigError, read_config_text, validation_to_config_error
 from msight_shared.site import RsuEndpoint
 from msight_shared.zenoh_config import ZenohSettings
 
@@ -108,12 +108,7 @@ def load_settings(path: Path | str) -> Settings:
     A relative ``site`` path is taken relative to the config file.
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ConfigError(path, "<file>", "file not found", "check the path") from None
-    except OSError as exc:
-        raise ConfigError(path, "<file>", f"cannot read ({exc.strerror})", "check permissions") from None
+    text = read_config_text(path)  # a missing, unreadable or non-UTF-8 file is a ConfigError
     try:
         data = yaml.safe_load(text) or {}
     except yaml.YAMLError:
