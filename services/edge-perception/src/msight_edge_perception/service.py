@@ -4,8 +4,8 @@ Threads: one reader per camera (keeps its newest frames, checks its clock, feeds
 one alignment worker (all cameras, off the frame path), one status publisher (1 Hz), and the
 cycle loop (this thread). Each cycle (``cycle_hz``, 2.5 Hz): wait for the next frame of every
 live camera (at most ``clock.max_set_wait_s``), pick per camera the frame closest in capture
-time to the newest one, run the pipeline, publish one ``VehicleList`` (with ``stages_ms``) and
-hand it to the uplink.
+time to the newest one of the largest group of cameras that agree (``frame_set``), run the
+pipeline, publish one ``VehicleList`` (with ``stages_ms``) and hand it to the uplink.
 
 Contract: ``EdgeService.run(stop)`` blocks until ``stop`` is set. Nothing a camera does stops it:
 a source that fails, stalls, sends corrupt frames or jumps in time is reported in that camera's
@@ -70,6 +70,48 @@ def window_phase_ns(arrival_ns: list[int], period_ns: int, margin_ns: int) -> in
     gaps = [((phases[(i + 1) % len(phases)] - phases[i]) % period_ns) or period_ns for i in range(len(phases))]
     end = phases[(gaps.index(max(gaps)) + 1) % len(phases)]
     return (end - margin_ns) % period_ns
+
+
+def _closest(ring: list[Frame], t_ns: int) -> Frame:
+    return min(ring, key=lambda f: abs(f.capture_ns - t_ns))
+
+
+def set_reference_ns(rings: Mapping[str, list[Frame]], max_skew_ns: int, previous_ns: int | None = None) -> int:
+    """The capture time a cycle's frames are picked around: the newest frame of the largest group
+    of cameras that agree within ``max_skew_ns``.
+
+    Measuring against the newest frame of all let one camera whose clock jumped ahead (and was
+    re-based onto, as ``ClockGuard`` does) push every healthy camera out. Candidates are each
+    camera's newest frame; a group is the cameras with a frame within ``max_skew_ns`` of it.
+    Equal groups (two cameras that disagree, or two against two) are decided by the group closest
+    to ``previous_ns`` (the last cycle's reference: the list's timeline goes on), else the newest.
+    """
+    groups: dict[frozenset[str], int] = {}  # cameras that agree -> their newest candidate
+    for t in sorted(r[-1].capture_ns for r in rings.values()):
+        members = frozenset(c for c, r in rings.items() if abs(_closest(r, t).capture_ns - t) <= max_skew_ns)
+        groups[members] = t
+    most = max(len(m) for m in groups)
+    refs = [t for m, t in groups.items() if len(m) == most]
+    if previous_ns is None or len(refs) == 1:
+        return max(refs)
+    return min(refs, key=lambda t: (abs(t - previous_ns), -t))
+
+
+def frame_set(rings: Mapping[str, list[Frame]], max_skew_ns: int,
+              previous_ns: int | None = None) -> tuple[dict[str, Frame], list[str]]:  # fmt: skip
+    """Per camera the frame closest in capture time to ``set_reference_ns``; (chosen frames, the
+    cameras left out because even their closest frame is more than ``max_skew_ns`` away)."""
+    if not rings:
+        return {}, []
+    ref = set_reference_ns(rings, max_skew_ns, previous_ns)
+    chosen, dropped = {}, []
+    for cid, ring in rings.items():
+        best = _closest(ring, ref)
+        if abs(best.capture_ns - ref) <= max_skew_ns:
+            chosen[cid] = best
+        else:
+            dropped.append(cid)
+    return chosen, dropped
 
 
 class CameraWorker:
@@ -329,6 +371,7 @@ class EdgeService:
         self._seq = 0
         self.arrival: ArrivalDetector | None = None
         self._delivered: set[str] = set()  # cameras localized in the last cycle
+        self._set_ref_ns: int | None = None  # the last frame set's reference time (see set_reference_ns)
         if self.detector is not None and settings.detector.mode == "on_arrival":
             self.arrival = ArrivalDetector(self.detector, set(cams), self._notify)
         log.info("edge-perception for site %s: cameras %s, localized %s, detector %s, predictor %s",
@@ -499,7 +542,8 @@ class EdgeService:
 
     def gather(self, tick_ns: int, stop: threading.Event | None = None) -> dict[str, Frame]:
         """Each live camera's frame for this cycle: wait (bounded) for frames arriving after the tick,
-        then per camera the frame closest in capture time to the newest; stale or skewed ones drop out."""
+        then per camera the frame closest in capture time to the time most cameras agree on
+        (``frame_set``); stale or skewed ones drop out."""
         c = self.settings.clock
         live = [w for w in self.workers.values() if w.is_live(tick_ns, self.settings.camera_timeout_s)]
         deadline = time.monotonic() + c.max_set_wait_s
@@ -513,14 +557,10 @@ class EdgeService:
         rings = {cid: r for cid, r in rings.items() if r}
         if not rings:
             return {}
-        ref = max(r[-1].capture_ns for r in rings.values())
-        chosen = {}
-        for cid, ring in rings.items():
-            best = min(ring, key=lambda f: abs(f.capture_ns - ref))
-            if abs(best.capture_ns - ref) <= c.max_skew_s * NS_PER_S:
-                chosen[cid] = best
-            else:
-                self.counters.frames_dropped_skew += 1
+        chosen, dropped = frame_set(rings, int(c.max_skew_s * NS_PER_S), self._set_ref_ns)
+        self.counters.frames_dropped_skew += len(dropped)
+        if chosen:
+            self._set_ref_ns = max(f.capture_ns for f in chosen.values())
         return chosen
 
     def gather_detected(self, stop: threading.Event | None = None) -> tuple[dict[str, Frame], dict[str, FrameResult], float]:
