@@ -229,3 +229,45 @@ def test_shifted_stamps_move_every_capture_time_by_one_offset(tmp_path: Path) ->
     assert src.first_stamp_ns == first + offset
     src.shift_stamps(0)
     assert [src.capture_ns(i, 0) for i in range(7)] == before
+
+
+def _backjump_folder(root: Path, n: int = 10, period_us: int = 50_000, back_s: int = 3600) -> Path:
+    """Stamps that go back ``back_s`` halfway (the camera's clock was reset while recording)."""
+    d = root / "backjump"
+    d.mkdir()
+    for i in range(n):
+        t_us = 11 * 3600 * 1_000_000 + i * period_us - (back_s * 1_000_000 if i >= n // 2 else 0)
+        h, rest = divmod(t_us, 3600 * 1_000_000)
+        m, rest = divmod(rest, 60 * 1_000_000)
+        s, us = divmod(rest, 1_000_000)
+        (d / f"{i:03d}_2023-12-19_{h:02d}-{m:02d}-{s:02d}-{us:06d}.jpg").write_bytes(_jpeg())
+    return d
+
+
+def _replay(src: FolderSource, n: int, behind_s: float = 0.0) -> tuple[list, float]:
+    import time
+
+    src.replay_at_recorded_times(src.first_stamp_ns, time.monotonic() - behind_s)
+    t0 = time.monotonic()
+    frames = _take(src, n)
+    return frames, time.monotonic() - t0
+
+
+@pytest.mark.parametrize("loop", [False, True])
+def test_recorded_time_replay_keeps_its_pace_when_the_stamps_go_back(tmp_path: Path, loop: bool) -> None:
+    src = FolderSource("NE", _backjump_folder(tmp_path), fps=20.0, loop=loop)
+    frames, took_s = _replay(src, 25)
+    n = 25 if loop else 10
+    assert [f.index for f in frames] == list(range(n)), "every frame, in order, across the jump (and the loop)"
+    assert src.counters.frames_skipped == 0
+    assert took_s > 0.7 * (n - 1) / 20.0, f"{n} frames at 20 fps took {took_s:.2f} s: a burst"
+    steps = np.diff([f.capture_ns for f in frames[:10]]) / S
+    assert steps[4] == pytest.approx(-3600 + 0.05), "the jump reaches the clock guard, which flags it"
+
+
+def test_recorded_time_replay_that_fell_behind_counts_the_frames_it_drops(tmp_path: Path) -> None:
+    src = FolderSource("NE", _folder(tmp_path, n=30, period_us=50_000), fps=20.0, loop=False)
+    frames, _ = _replay(src, 30, behind_s=0.5)
+    assert frames and frames[0].index > 0, "a late start drops frames like a live camera"
+    assert len(frames) + src.counters.frames_skipped == 30, "each frame is delivered or counted"
+    assert "behind" in src.counters.last_error

@@ -139,6 +139,35 @@ class _Pacer:
         stop.wait(max(0.0, self.next_t - now))
 
 
+class _RecordedPacer:
+    """Due times of recorded frames: the origin's monotonic time plus the stamp's distance from the
+    origin's stamp, so cameras sharing an origin keep their recorded phases.
+
+    A step between successive stamps that is not forward by at most two periods (the recording's
+    clock was set back, a gap, a repeated stamp) re-anchors the pacing one period after the previous
+    frame: a jump costs one period, never the jump (a stamp an hour back made every later frame an
+    hour overdue). So does a first stamp far ahead of the origin. The jump itself stays in the
+    capture times, for ``ClockGuard`` to flag.
+    """
+
+    def __init__(self, origin_stamp_ns: int, origin_monotonic_s: float, period_s: float) -> None:
+        self.period = period_s
+        self._anchor = (origin_stamp_ns, origin_monotonic_s)
+        self._prev: tuple[int, float] | None = None  # (stamp, due) of the previous frame
+
+    def due(self, stamp_ns: int) -> float:
+        """The monotonic time the frame stamped ``stamp_ns`` (the one after the previous call's) is due."""
+        if self._prev is not None and not 0 < stamp_ns - self._prev[0] <= 2.0 * self.period * NS_PER_S:
+            self._anchor = (stamp_ns, self._prev[1] + self.period)
+        due = self._anchor[1] + (stamp_ns - self._anchor[0]) / NS_PER_S
+        now = time.monotonic()
+        if due - now > 2.0 * self.period:
+            self._anchor = (stamp_ns, now + self.period)
+            due = now + self.period
+        self._prev = (stamp_ns, due)
+        return due
+
+
 class FolderSource:
     """Replays a folder of frames in name order at ``fps`` (looping if asked), like a live camera.
 
@@ -192,31 +221,32 @@ class FolderSource:
     def first_stamp_ns(self) -> int | None:
         return None if self._stamps is None else int(self._stamps[0]) + self._shift_ns
 
-    def _due(self, index: int) -> tuple[int, float]:
+    def _due(self, index: int, pacer: _RecordedPacer) -> tuple[int, float]:
         """Recorded-time pacing: (index to read, monotonic time it is due). A replay that fell behind
-        drops frames like a live camera (keeping its phase with the other cameras); a gap or a stamp
-        far ahead in the recording costs one period, not the gap."""
-        stamp0, mono0 = self._origin  # type: ignore[misc]
-        period = 1.0 / self.fps
-        now = time.monotonic()
-        due = mono0 + (self.capture_ns(index, 0) - stamp0) / NS_PER_S
-        if due - now > 2.0 * period:
-            return index, now + period
-        for _ in range(len(self.files)):
-            if now - due <= 2.0 * period:
-                break
+        drops frames like a live camera (keeping its phase with the other cameras), each counted as
+        skipped; at most one loop's worth per frame, so a slow disk cannot stall it."""
+        due = pacer.due(self.capture_ns(index, 0))
+        dropped = 0
+        while time.monotonic() - due > 2.0 * pacer.period and dropped < len(self.files):
+            self.counters.skipped(f"{self.files[index % len(self.files)].name}: replay fell behind the recording")
+            dropped += 1
             index += 1
-            due = mono0 + (self.capture_ns(index, 0) - stamp0) / NS_PER_S
+            if index >= len(self.files) and not self.loop:
+                break
+            due = pacer.due(self.capture_ns(index, 0))
+        if dropped:
+            log.warning("camera %s: replay fell behind, dropped %d frames", self.camera_id, dropped)
         return index, due
 
     def frames(self, stop: threading.Event) -> Iterator[Frame]:
         """Yield frames paced at ``fps`` (or at their recorded times) until ``stop`` is set (or the
         folder ends without loop)."""
         pacer = _Pacer(self.fps)
+        recorded = None if self._origin is None else _RecordedPacer(*self._origin, pacer.period)
         index = 0
         while not stop.is_set():
-            if self._origin is not None:
-                index, due = self._due(index)
+            if recorded is not None:
+                index, due = self._due(index, recorded)
                 if index >= len(self.files) and not self.loop:
                     return
                 stop.wait(max(0.0, due - time.monotonic()))
@@ -236,7 +266,7 @@ class FolderSource:
             index += 1
             if index >= len(self.files) and not self.loop:
                 return
-            if self._origin is None:
+            if recorded is None:
                 pacer.wait(stop)
 
 
