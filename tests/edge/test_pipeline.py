@@ -213,6 +213,23 @@ def test_pipeline_goes_on_when_cameras_drop_out_and_clocks_misbehave() -> None:
     assert out.vehicle_list.objects == [] and out.vehicle_list.cameras == []
 
 
+def test_a_camera_clock_set_back_resets_the_tracker_instead_of_freezing_its_time() -> None:
+    # A single camera whose clock guard re-based onto a clock set back 60 s: the list time goes back
+    # once; the tracker starts again on the new time instead of advancing 1 ms a cycle for 60 s.
+    models = _models(("NE",))
+    world = {"now": _ring(0.0)}
+    pipe = _pipeline(models, ProjectingDetector(models, world))
+    base = 1_700_000_000 * S
+    times = [base + int(k * 0.4 * S) for k in range(5)] + [base + int(k * 0.4 * S) - 60 * S for k in range(5, 10)]
+    outs = []
+    for k, t in enumerate(times):
+        world["now"] = _ring(k * 0.4)
+        outs.append(pipe.step(_frames(["NE"], t), seq=k))
+    assert pipe.counters.tracker_resets == 1 and pipe.counters.clock_bumps == 0
+    assert [o.tracker_t_ns for o in outs[5:]] == times[5:], "the tracker runs on the camera's time again"
+    assert len(outs[-1].vehicle_list.objects) > 0, "and tracks again"
+
+
 def test_pipeline_without_detector_or_calibration_publishes_empty_lists() -> None:
     models = _models(("NE",))
     pipe = _pipeline(models, None)

@@ -191,6 +191,16 @@ def test_clock_guard_rebases_after_a_lasting_clock_change() -> None:
     assert fixed[-1] - (10_000 * S + int(10 * 0.2 * S)) == pytest.approx(60 * S, abs=0.05 * S)
 
 
+def test_clock_guard_rebased_onto_a_clock_set_back_continues_at_the_frame_rate() -> None:
+    guard = ClockGuard(rebase_after=10)
+    fixed = _feed(guard, [0.0] * 5 + [-60.0] * 25)  # set back 60 s at frame 5, and it stays there
+    assert "re-based by -60" in guard.message
+    # frame 14 is the re-base: from there the camera's own (set back) times, at its real rate
+    assert np.allclose(np.diff(fixed[14:]), 0.2 * S, atol=1000), "not 1 ns steps until the old times are passed"
+    assert fixed[-1] - (10_000 * S + int(29 * 0.2 * S)) == pytest.approx(-60 * S, abs=0.05 * S)
+    assert np.all(np.diff(fixed[:14]) > 0) and np.all(np.diff(fixed[15:]) > 0), "only the re-base steps back"
+
+
 def _stamped_folder(root: Path, name: str, first_us: int, n: int = 6, period_us: int = 100_000) -> Path:
     d = root / name
     d.mkdir()

@@ -6,7 +6,8 @@ each camera contributes to this cycle (cameras without a fresh frame are simply 
 raises on bad frames or missing cameras: a frame the detector refuses is skipped and counted by the
 detector, a camera without a calibration is not detected at all, and the tracker advances with
 whatever was seen (also nothing). Capture times that do not increase are bumped (and counted), a
-gap longer than ``reset_gap_s`` resets the tracker, so a clock jump can never crash the cycle.
+gap longer than ``reset_gap_s`` (forward or back) resets the tracker, so a clock jump can never crash
+the cycle.
 
 Regions of interest: with every configured camera present, each camera keeps its region from the
 site file (the paper's quarters). When some are missing (a camera down, or an evaluation subset
@@ -432,16 +433,17 @@ class Pipeline:
         return regular, low
 
     def _tracker_time(self, capture_ns: int | None) -> int:
-        """The tracker's clock: the cycle's capture time, forced to increase; a long gap resets."""
+        """The tracker's clock: the cycle's capture time, forced to increase; a long gap resets,
+        also one back in time (a camera clock set back: 1 ms steps would freeze the tracker)."""
         t = capture_ns if capture_ns is not None else self.clock_ns()
         last = self._last_t_ns
-        if last is not None and t <= last:
+        if last is not None and abs(t - last) > self.reset_gap_s * 1e9:
+            self.counters.tracker_resets += 1
+            log.info("tracker reset after a %+.1f s gap", (t - last) / 1e9)
+            self.tracker.reset()
+        elif last is not None and t <= last:
             self.counters.clock_bumps += 1
             t = last + NS_PER_MS
-        elif last is not None and t - last > self.reset_gap_s * 1e9:
-            self.counters.tracker_resets += 1
-            log.info("tracker reset after a %.1f s gap", (t - last) / 1e9)
-            self.tracker.reset()
         self._last_t_ns = t
         return t
 

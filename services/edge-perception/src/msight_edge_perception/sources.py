@@ -482,7 +482,8 @@ class ClockGuard:
     ``tolerance_s`` from the tracked offset (or whose capture time does not increase) is a clock
     jump: it is counted, said in the status, and its capture time is replaced by ``arrival +
     offset``. When ``rebase_after`` frames in a row agree on a new offset (the camera's clock was
-    set), it is adopted. ``follow`` is the share of each frame's deviation the tracked offset
+    set), it is adopted: the times go on from the new clock at the camera's rate (for a clock set
+    back, that is the one step back the corrected times take). ``follow`` is the share of each frame's deviation the tracked offset
     follows: it absorbs slow drift (a replay a little faster than recorded), not jumps.
     Raising ``tolerance_s`` hides small jumps; lowering it flags jitter of a loaded machine.
     """
@@ -520,6 +521,7 @@ class ClockGuard:
             self.message = f"{self.name}capture clock re-based by {dev / NS_PER_S:+.3f} s after {len(self._pending)} consistent frames"
             self._pending.clear()
             self._last_raw_ns = capture_ns
+            self._last_out_ns = None  # a clock set back is followed: forcing it up froze it for the whole jump
         else:
             self.message = f"{self.name}capture clock jumped by {dev / NS_PER_S:+.3f} s; using arrival time instead"
         self.message_ns = now_ns()
@@ -527,7 +529,8 @@ class ClockGuard:
         return self._emit(int(arrival_ns + self._offset_ns))
 
     def _emit(self, t_ns: int) -> int:
-        """Corrected times strictly increase, whatever the camera sent."""
+        """Corrected times strictly increase, whatever the camera sent (a re-base onto a clock set
+        back is the one step back)."""
         if self._last_out_ns is not None and t_ns <= self._last_out_ns:
             t_ns = self._last_out_ns + 1
         self._last_out_ns = t_ns
