@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import threading
 from pathlib import Path
 
@@ -117,6 +118,66 @@ def test_video_file_source_loops(tmp_path: Path) -> None:
     frames = _take(src, 7)
     assert len(frames) == 7 and frames[0].image_bgr.shape == (48, 64, 3)
     assert src.counters.frames_in == 7
+
+
+def _mjpg_video(path: Path, n: int = 10, blank_frames: bool = False) -> Path:
+    """A 320 x 240 MJPG AVI; ``blank_frames``: every frame's payload zeroed (it opens, nothing decodes)."""
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 5.0, (320, 240))
+    if not writer.isOpened():
+        pytest.skip("this OpenCV build cannot write MJPG")
+    for i in range(n):
+        writer.write(np.full((240, 320, 3), 20 * i, np.uint8))
+    writer.release()
+    if blank_frames:
+        data = bytearray(path.read_bytes())
+        for m in re.finditer(rb"00dc", bytes(data)):  # AVI video chunk: id, size, payload
+            size, start = int.from_bytes(data[m.start() + 4:m.start() + 8], "little"), m.start() + 8
+            if 0 < size < 5000:
+                data[start:start + size] = bytes(size)
+        path.write_bytes(bytes(data))
+    return path
+
+
+def _run_for(source, seconds: float) -> tuple[int, float, float]:  # noqa: ANN001
+    """(frames delivered, CPU seconds the reading thread used, seconds until the source ended) in
+    at most ``seconds`` of wall time."""
+    import time
+
+    stop, out = threading.Event(), {}
+    t0 = time.monotonic()
+
+    def read() -> None:
+        out["frames"] = sum(1 for _ in source.frames(stop))
+        out["cpu_s"], out["took_s"] = time.thread_time(), time.monotonic() - t0
+
+    thread = threading.Thread(target=read, daemon=True)
+    thread.start()
+    time.sleep(seconds)
+    stop.set()
+    thread.join(5)
+    assert not thread.is_alive(), "the source must stop when asked"
+    return out["frames"], out["cpu_s"], out["took_s"]
+
+
+def test_a_video_without_decodable_frames_backs_off_and_says_so(tmp_path: Path) -> None:
+    src = VideoSource("NE", _mjpg_video(tmp_path / "blank.avi", blank_frames=True), fps=20.0, loop=True)
+    frames, cpu_s, _ = _run_for(src, 1.6)
+    assert frames == 0
+    assert cpu_s < 0.4, f"reading a frameless video used {cpu_s:.2f} s of CPU in 1.6 s: it spins"
+    assert 1 <= src.counters.reconnects <= 3, "reopened with the capped back-off (0.5, 1, 2 s ...)"
+    assert "no frame could be read" in src.counters.last_error
+
+
+@pytest.mark.parametrize("loop", [False, True])
+def test_video_frames_of_the_wrong_size_are_paced_and_counted(tmp_path: Path, loop: bool) -> None:
+    src = VideoSource("NE", _mjpg_video(tmp_path / "clip.avi"), fps=20.0, loop=loop, expected_hw=(100, 100))
+    frames, cpu_s, took_s = _run_for(src, 1.0)
+    assert frames == 0 and "expected 100x100" in src.counters.last_error
+    if loop:
+        assert 10 <= src.counters.frames_skipped <= 25, "one per frame period, not as fast as they decode"
+    else:
+        assert src.counters.frames_skipped == 10 and took_s > 0.35, "the 10 frames take their 0.5 s"
+    assert cpu_s < 0.5
 
 
 @pytest.mark.parametrize(

@@ -1,8 +1,9 @@
 """Camera sources: recorded folders of frames, video files, network streams (OpenCV), the twin.
 
 A source yields decoded frames with their capture time; a frame that cannot be decoded, is cut
-short or has the wrong size is skipped and counted, never raised to the caller. A stream that
-breaks is reopened with a capped back-off. ``ClockGuard`` checks each camera's capture clock
+short or has the wrong size is skipped and counted (at the source's pace), never raised to the
+caller. A stream that breaks, or a video file that yields no frame, is reopened with a capped
+back-off. ``ClockGuard`` checks each camera's capture clock
 against the arrival clock, so a clock jump is reported and corrected instead of reaching the
 tracker.
 
@@ -293,8 +294,9 @@ class _CaptureSource:
         """The URI without credentials (rtsp://user:pass@host -> rtsp://***@host) for logs and status."""
         return re.sub(r"//[^/@]*@", "//***@", self.uri)
 
-    def _end_of_stream(self, cap) -> bool:  # noqa: ANN001
-        """Called when a read fails; True = reopen. Subclasses decide (a file may loop)."""
+    def _end_of_stream(self, cap, got_frames: bool) -> bool:  # noqa: ANN001
+        """Called when a read fails; True = reopen (with the back-off). Subclasses decide (a file
+        may loop); ``got_frames``: whether a read succeeded since the stream was opened or rewound."""
         return True
 
     def _pace(self, pacer: _Pacer, stop: threading.Event) -> None:
@@ -313,20 +315,22 @@ class _CaptureSource:
                 stop.wait(backoff)
                 backoff = min(backoff * 2.0, self.reopen_max_s)
                 continue
+            got_frames = False
             try:
                 while not stop.is_set():
                     ok, img = cap.read()
                     if not ok or img is None:
-                        if self._end_of_stream(cap):
-                            self.counters.skipped(f"{self._safe_uri()}: read failed, reopening")
-                            with self.counters.lock:
-                                self.counters.reconnects += 1
+                        if self._end_of_stream(cap, got_frames):
+                            self._reopening(got_frames)
                             break
+                        got_frames = False  # rewound: a loop without a single frame reopens
                         continue
+                    got_frames = True
                     try:
                         check_frame(img, self.expected_hw)
                     except ValueError as exc:
                         self.counters.skipped(str(exc))
+                        self._pace(pacer, stop)  # a stream of wrong frames must not spin a core
                         continue
                     backoff = self.reopen_initial_s
                     now = time.time_ns()
@@ -338,6 +342,13 @@ class _CaptureSource:
                 cap.release()
             stop.wait(backoff)
             backoff = min(backoff * 2.0, self.reopen_max_s)
+
+    def _reopening(self, got_frames: bool) -> None:
+        why = "read failed" if got_frames else "no frame could be read"
+        self.counters.skipped(f"{self._safe_uri()}: {why}, reopening")
+        with self.counters.lock:
+            self.counters.reconnects += 1
+        log.warning("camera %s: %s: %s, reopening", self.camera_id, self._safe_uri(), why)
 
 
 class VideoSource(_CaptureSource):
@@ -351,12 +362,12 @@ class VideoSource(_CaptureSource):
         self.loop = loop
         self._ended = False
 
-    def _end_of_stream(self, cap) -> bool:  # noqa: ANN001
+    def _end_of_stream(self, cap, got_frames: bool) -> bool:  # noqa: ANN001
         import cv2
 
-        if self.loop and cap.set(cv2.CAP_PROP_POS_FRAMES, 0):
-            return False
-        return True
+        # a file that yielded nothing since the last rewind is reopened with the back-off: rewinding
+        # it again and again spun a core forever
+        return not (self.loop and got_frames and cap.set(cv2.CAP_PROP_POS_FRAMES, 0))
 
     def frames(self, stop: threading.Event) -> Iterator[Frame]:
         if not self.loop:
@@ -367,16 +378,20 @@ class VideoSource(_CaptureSource):
     def _once(self, stop: threading.Event) -> Iterator[Frame]:
         cap = self._open()
         pacer = _Pacer(self.fps)
-        index = 0
+        index, got_frames = 0, False
         try:
             while not stop.is_set():
                 ok, img = cap.read()
                 if not ok or img is None:
+                    if not got_frames:  # else the camera just turns down, without a reason
+                        self.counters.skipped(f"{self._safe_uri()}: no frame could be read")
                     return
+                got_frames = True
                 try:
                     check_frame(img, self.expected_hw)
                 except ValueError as exc:
                     self.counters.skipped(str(exc))
+                    pacer.wait(stop)
                     continue
                 now = time.time_ns()
                 self.counters.delivered(now)
