@@ -61,6 +61,39 @@ def test_a_good_frame_decodes() -> None:
     assert decode_frame(_jpeg(), (48, 64)).shape == (48, 64, 3)
 
 
+def _with_thumbnail(jpeg: bytes) -> bytes:
+    """``jpeg`` with an APP1 segment holding a whole small JPEG (as EXIF thumbnails are): an
+    end-of-image marker in the header that is not the image's."""
+    payload = b"Exif\x00\x00" + _jpeg(8, 8)
+    return jpeg[:2] + b"\xff\xe1" + (len(payload) + 2).to_bytes(2, "big") + payload + jpeg[2:]
+
+
+def _progressive() -> bytes:
+    img = cv2.resize(cv2.imdecode(np.frombuffer(_jpeg(), np.uint8), cv2.IMREAD_COLOR), (64, 48))
+    return cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_PROGRESSIVE, 1])[1].tobytes()
+
+
+@pytest.mark.parametrize(
+    ("data", "complete"),
+    [
+        (_jpeg() + bytes(100), True),  # padding after the end marker
+        (_jpeg() + b"X" * 4096, True),  # metadata after it
+        (_with_thumbnail(_jpeg()), True),
+        (_progressive() + bytes(300), True),
+        (_with_thumbnail(_jpeg())[:-200], False),  # cut short: the thumbnail's marker does not count
+        (_progressive()[:-150], False),
+        (_jpeg()[:2], False),
+        (_jpeg()[:40], False),  # cut in the header
+    ],
+)
+def test_jpeg_end_marker_may_be_followed_by_bytes_but_must_follow_the_image(data: bytes, complete: bool) -> None:
+    if complete:
+        assert decode_frame(data, (48, 64)).shape == (48, 64, 3)
+    else:
+        with pytest.raises(ValueError, match="truncated JPEG"):
+            decode_frame(data, (48, 64))
+
+
 def _folder(tmp_path: Path, n: int = 4, period_us: int = 200_000) -> Path:
     d = tmp_path / "cam"
     d.mkdir()

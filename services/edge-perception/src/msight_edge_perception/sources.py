@@ -107,7 +107,7 @@ def decode_frame(data: bytes, expected_hw: tuple[int, int] | None) -> np.ndarray
 
     if not data:
         raise ValueError("empty frame")
-    if data[:2] == b"\xff\xd8" and b"\xff\xd9" not in data[-64:]:
+    if data[:2] == b"\xff\xd8" and not _jpeg_ends_after_its_image(data):
         # libjpeg decodes a truncated file with a grey bottom and only a warning: refuse it here.
         raise ValueError("truncated JPEG (no end-of-image marker)")
     img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
@@ -115,6 +115,32 @@ def decode_frame(data: bytes, expected_hw: tuple[int, int] | None) -> np.ndarray
         raise ValueError("frame could not be decoded")
     check_frame(img, expected_hw)
     return img
+
+
+def _jpeg_scan_start(data: bytes) -> int | None:
+    """Offset of a JPEG's first entropy-coded scan, walking the length-prefixed header segments
+    from SOI (so an EXIF thumbnail's markers are skipped); None when the header is cut short."""
+    pos = 2
+    while pos + 4 <= len(data) and data[pos] == 0xFF:
+        marker = data[pos + 1]
+        if marker == 0xFF:  # fill byte before a marker
+            pos += 1
+        elif marker == 0x01 or 0xD0 <= marker <= 0xD7:  # markers without a length
+            pos += 2
+        elif marker == 0xD9:  # end of image before any scan
+            return None
+        else:
+            pos += 2 + int.from_bytes(data[pos + 2:pos + 4], "big")
+            if marker == 0xDA:
+                return pos
+    return None
+
+
+def _jpeg_ends_after_its_image(data: bytes) -> bool:
+    """An end-of-image marker after the first scan began (scan data cannot hold one: 0xFF is
+    stuffed); padding or metadata may follow it. Only the last 64 bytes used to be searched."""
+    scan = _jpeg_scan_start(data)
+    return scan is not None and data.rfind(b"\xff\xd9", scan) >= 0
 
 
 def check_frame(img: np.ndarray, expected_hw: tuple[int, int] | None) -> None:
