@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import threading
 from pathlib import Path
 
@@ -58,6 +59,39 @@ def test_bad_frames_are_refused_with_the_reason(data: bytes, expected_hw, messag
 
 def test_a_good_frame_decodes() -> None:
     assert decode_frame(_jpeg(), (48, 64)).shape == (48, 64, 3)
+
+
+def _with_thumbnail(jpeg: bytes) -> bytes:
+    """``jpeg`` with an APP1 segment holding a whole small JPEG (as EXIF thumbnails are): an
+    end-of-image marker in the header that is not the image's."""
+    payload = b"Exif\x00\x00" + _jpeg(8, 8)
+    return jpeg[:2] + b"\xff\xe1" + (len(payload) + 2).to_bytes(2, "big") + payload + jpeg[2:]
+
+
+def _progressive() -> bytes:
+    img = cv2.resize(cv2.imdecode(np.frombuffer(_jpeg(), np.uint8), cv2.IMREAD_COLOR), (64, 48))
+    return cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_PROGRESSIVE, 1])[1].tobytes()
+
+
+@pytest.mark.parametrize(
+    ("data", "complete"),
+    [
+        (_jpeg() + bytes(100), True),  # padding after the end marker
+        (_jpeg() + b"X" * 4096, True),  # metadata after it
+        (_with_thumbnail(_jpeg()), True),
+        (_progressive() + bytes(300), True),
+        (_with_thumbnail(_jpeg())[:-200], False),  # cut short: the thumbnail's marker does not count
+        (_progressive()[:-150], False),
+        (_jpeg()[:2], False),
+        (_jpeg()[:40], False),  # cut in the header
+    ],
+)
+def test_jpeg_end_marker_may_be_followed_by_bytes_but_must_follow_the_image(data: bytes, complete: bool) -> None:
+    if complete:
+        assert decode_frame(data, (48, 64)).shape == (48, 64, 3)
+    else:
+        with pytest.raises(ValueError, match="truncated JPEG"):
+            decode_frame(data, (48, 64))
 
 
 def _folder(tmp_path: Path, n: int = 4, period_us: int = 200_000) -> Path:
@@ -117,6 +151,66 @@ def test_video_file_source_loops(tmp_path: Path) -> None:
     frames = _take(src, 7)
     assert len(frames) == 7 and frames[0].image_bgr.shape == (48, 64, 3)
     assert src.counters.frames_in == 7
+
+
+def _mjpg_video(path: Path, n: int = 10, blank_frames: bool = False) -> Path:
+    """A 320 x 240 MJPG AVI; ``blank_frames``: every frame's payload zeroed (it opens, nothing decodes)."""
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 5.0, (320, 240))
+    if not writer.isOpened():
+        pytest.skip("this OpenCV build cannot write MJPG")
+    for i in range(n):
+        writer.write(np.full((240, 320, 3), 20 * i, np.uint8))
+    writer.release()
+    if blank_frames:
+        data = bytearray(path.read_bytes())
+        for m in re.finditer(rb"00dc", bytes(data)):  # AVI video chunk: id, size, payload
+            size, start = int.from_bytes(data[m.start() + 4:m.start() + 8], "little"), m.start() + 8
+            if 0 < size < 5000:
+                data[start:start + size] = bytes(size)
+        path.write_bytes(bytes(data))
+    return path
+
+
+def _run_for(source, seconds: float) -> tuple[int, float, float]:  # noqa: ANN001
+    """(frames delivered, CPU seconds the reading thread used, seconds until the source ended) in
+    at most ``seconds`` of wall time."""
+    import time
+
+    stop, out = threading.Event(), {}
+    t0 = time.monotonic()
+
+    def read() -> None:
+        out["frames"] = sum(1 for _ in source.frames(stop))
+        out["cpu_s"], out["took_s"] = time.thread_time(), time.monotonic() - t0
+
+    thread = threading.Thread(target=read, daemon=True)
+    thread.start()
+    time.sleep(seconds)
+    stop.set()
+    thread.join(5)
+    assert not thread.is_alive(), "the source must stop when asked"
+    return out["frames"], out["cpu_s"], out["took_s"]
+
+
+def test_a_video_without_decodable_frames_backs_off_and_says_so(tmp_path: Path) -> None:
+    src = VideoSource("NE", _mjpg_video(tmp_path / "blank.avi", blank_frames=True), fps=20.0, loop=True)
+    frames, cpu_s, _ = _run_for(src, 1.6)
+    assert frames == 0
+    assert cpu_s < 0.4, f"reading a frameless video used {cpu_s:.2f} s of CPU in 1.6 s: it spins"
+    assert 1 <= src.counters.reconnects <= 3, "reopened with the capped back-off (0.5, 1, 2 s ...)"
+    assert "no frame could be read" in src.counters.last_error
+
+
+@pytest.mark.parametrize("loop", [False, True])
+def test_video_frames_of_the_wrong_size_are_paced_and_counted(tmp_path: Path, loop: bool) -> None:
+    src = VideoSource("NE", _mjpg_video(tmp_path / "clip.avi"), fps=20.0, loop=loop, expected_hw=(100, 100))
+    frames, cpu_s, took_s = _run_for(src, 1.0)
+    assert frames == 0 and "expected 100x100" in src.counters.last_error
+    if loop:
+        assert 10 <= src.counters.frames_skipped <= 25, "one per frame period, not as fast as they decode"
+    else:
+        assert src.counters.frames_skipped == 10 and took_s > 0.35, "the 10 frames take their 0.5 s"
+    assert cpu_s < 0.5
 
 
 @pytest.mark.parametrize(
@@ -191,6 +285,16 @@ def test_clock_guard_rebases_after_a_lasting_clock_change() -> None:
     assert fixed[-1] - (10_000 * S + int(10 * 0.2 * S)) == pytest.approx(60 * S, abs=0.05 * S)
 
 
+def test_clock_guard_rebased_onto_a_clock_set_back_continues_at_the_frame_rate() -> None:
+    guard = ClockGuard(rebase_after=10)
+    fixed = _feed(guard, [0.0] * 5 + [-60.0] * 25)  # set back 60 s at frame 5, and it stays there
+    assert "re-based by -60" in guard.message
+    # frame 14 is the re-base: from there the camera's own (set back) times, at its real rate
+    assert np.allclose(np.diff(fixed[14:]), 0.2 * S, atol=1000), "not 1 ns steps until the old times are passed"
+    assert fixed[-1] - (10_000 * S + int(29 * 0.2 * S)) == pytest.approx(-60 * S, abs=0.05 * S)
+    assert np.all(np.diff(fixed[:14]) > 0) and np.all(np.diff(fixed[15:]) > 0), "only the re-base steps back"
+
+
 def _stamped_folder(root: Path, name: str, first_us: int, n: int = 6, period_us: int = 100_000) -> Path:
     d = root / name
     d.mkdir()
@@ -229,3 +333,45 @@ def test_shifted_stamps_move_every_capture_time_by_one_offset(tmp_path: Path) ->
     assert src.first_stamp_ns == first + offset
     src.shift_stamps(0)
     assert [src.capture_ns(i, 0) for i in range(7)] == before
+
+
+def _backjump_folder(root: Path, n: int = 10, period_us: int = 50_000, back_s: int = 3600) -> Path:
+    """Stamps that go back ``back_s`` halfway (the camera's clock was reset while recording)."""
+    d = root / "backjump"
+    d.mkdir()
+    for i in range(n):
+        t_us = 11 * 3600 * 1_000_000 + i * period_us - (back_s * 1_000_000 if i >= n // 2 else 0)
+        h, rest = divmod(t_us, 3600 * 1_000_000)
+        m, rest = divmod(rest, 60 * 1_000_000)
+        s, us = divmod(rest, 1_000_000)
+        (d / f"{i:03d}_2023-12-19_{h:02d}-{m:02d}-{s:02d}-{us:06d}.jpg").write_bytes(_jpeg())
+    return d
+
+
+def _replay(src: FolderSource, n: int, behind_s: float = 0.0) -> tuple[list, float]:
+    import time
+
+    src.replay_at_recorded_times(src.first_stamp_ns, time.monotonic() - behind_s)
+    t0 = time.monotonic()
+    frames = _take(src, n)
+    return frames, time.monotonic() - t0
+
+
+@pytest.mark.parametrize("loop", [False, True])
+def test_recorded_time_replay_keeps_its_pace_when_the_stamps_go_back(tmp_path: Path, loop: bool) -> None:
+    src = FolderSource("NE", _backjump_folder(tmp_path), fps=20.0, loop=loop)
+    frames, took_s = _replay(src, 25)
+    n = 25 if loop else 10
+    assert [f.index for f in frames] == list(range(n)), "every frame, in order, across the jump (and the loop)"
+    assert src.counters.frames_skipped == 0
+    assert took_s > 0.7 * (n - 1) / 20.0, f"{n} frames at 20 fps took {took_s:.2f} s: a burst"
+    steps = np.diff([f.capture_ns for f in frames[:10]]) / S
+    assert steps[4] == pytest.approx(-3600 + 0.05), "the jump reaches the clock guard, which flags it"
+
+
+def test_recorded_time_replay_that_fell_behind_counts_the_frames_it_drops(tmp_path: Path) -> None:
+    src = FolderSource("NE", _folder(tmp_path, n=30, period_us=50_000), fps=20.0, loop=False)
+    frames, _ = _replay(src, 30, behind_s=0.5)
+    assert frames and frames[0].index > 0, "a late start drops frames like a live camera"
+    assert len(frames) + src.counters.frames_skipped == 30, "each frame is delivered or counted"
+    assert "behind" in src.counters.last_error

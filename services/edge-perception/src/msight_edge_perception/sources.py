@@ -1,8 +1,9 @@
 """Camera sources: recorded folders of frames, video files, network streams (OpenCV), the twin.
 
 A source yields decoded frames with their capture time; a frame that cannot be decoded, is cut
-short or has the wrong size is skipped and counted, never raised to the caller. A stream that
-breaks is reopened with a capped back-off. ``ClockGuard`` checks each camera's capture clock
+short or has the wrong size is skipped and counted (at the source's pace), never raised to the
+caller. A stream that breaks, or a video file that yields no frame, is reopened with a capped
+back-off. ``ClockGuard`` checks each camera's capture clock
 against the arrival clock, so a clock jump is reported and corrected instead of reaching the
 tracker.
 
@@ -106,7 +107,7 @@ def decode_frame(data: bytes, expected_hw: tuple[int, int] | None) -> np.ndarray
 
     if not data:
         raise ValueError("empty frame")
-    if data[:2] == b"\xff\xd8" and b"\xff\xd9" not in data[-64:]:
+    if data[:2] == b"\xff\xd8" and not _jpeg_ends_after_its_image(data):
         # libjpeg decodes a truncated file with a grey bottom and only a warning: refuse it here.
         raise ValueError("truncated JPEG (no end-of-image marker)")
     img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
@@ -114,6 +115,32 @@ def decode_frame(data: bytes, expected_hw: tuple[int, int] | None) -> np.ndarray
         raise ValueError("frame could not be decoded")
     check_frame(img, expected_hw)
     return img
+
+
+def _jpeg_scan_start(data: bytes) -> int | None:
+    """Offset of a JPEG's first entropy-coded scan, walking the length-prefixed header segments
+    from SOI (so an EXIF thumbnail's markers are skipped); None when the header is cut short."""
+    pos = 2
+    while pos + 4 <= len(data) and data[pos] == 0xFF:
+        marker = data[pos + 1]
+        if marker == 0xFF:  # fill byte before a marker
+            pos += 1
+        elif marker == 0x01 or 0xD0 <= marker <= 0xD7:  # markers without a length
+            pos += 2
+        elif marker == 0xD9:  # end of image before any scan
+            return None
+        else:
+            pos += 2 + int.from_bytes(data[pos + 2:pos + 4], "big")
+            if marker == 0xDA:
+                return pos
+    return None
+
+
+def _jpeg_ends_after_its_image(data: bytes) -> bool:
+    """An end-of-image marker after the first scan began (scan data cannot hold one: 0xFF is
+    stuffed); padding or metadata may follow it. Only the last 64 bytes used to be searched."""
+    scan = _jpeg_scan_start(data)
+    return scan is not None and data.rfind(b"\xff\xd9", scan) >= 0
 
 
 def check_frame(img: np.ndarray, expected_hw: tuple[int, int] | None) -> None:
@@ -137,6 +164,35 @@ class _Pacer:
         if self.next_t < now - self.period:  # fell behind (slow disk, CPU): do not burst to catch up
             self.next_t = now
         stop.wait(max(0.0, self.next_t - now))
+
+
+class _RecordedPacer:
+    """Due times of recorded frames: the origin's monotonic time plus the stamp's distance from the
+    origin's stamp, so cameras sharing an origin keep their recorded phases.
+
+    A step between successive stamps that is not forward by at most two periods (the recording's
+    clock was set back, a gap, a repeated stamp) re-anchors the pacing one period after the previous
+    frame: a jump costs one period, never the jump (a stamp an hour back made every later frame an
+    hour overdue). So does a first stamp far ahead of the origin. The jump itself stays in the
+    capture times, for ``ClockGuard`` to flag.
+    """
+
+    def __init__(self, origin_stamp_ns: int, origin_monotonic_s: float, period_s: float) -> None:
+        self.period = period_s
+        self._anchor = (origin_stamp_ns, origin_monotonic_s)
+        self._prev: tuple[int, float] | None = None  # (stamp, due) of the previous frame
+
+    def due(self, stamp_ns: int) -> float:
+        """The monotonic time the frame stamped ``stamp_ns`` (the one after the previous call's) is due."""
+        if self._prev is not None and not 0 < stamp_ns - self._prev[0] <= 2.0 * self.period * NS_PER_S:
+            self._anchor = (stamp_ns, self._prev[1] + self.period)
+        due = self._anchor[1] + (stamp_ns - self._anchor[0]) / NS_PER_S
+        now = time.monotonic()
+        if due - now > 2.0 * self.period:
+            self._anchor = (stamp_ns, now + self.period)
+            due = now + self.period
+        self._prev = (stamp_ns, due)
+        return due
 
 
 class FolderSource:
@@ -192,31 +248,32 @@ class FolderSource:
     def first_stamp_ns(self) -> int | None:
         return None if self._stamps is None else int(self._stamps[0]) + self._shift_ns
 
-    def _due(self, index: int) -> tuple[int, float]:
+    def _due(self, index: int, pacer: _RecordedPacer) -> tuple[int, float]:
         """Recorded-time pacing: (index to read, monotonic time it is due). A replay that fell behind
-        drops frames like a live camera (keeping its phase with the other cameras); a gap or a stamp
-        far ahead in the recording costs one period, not the gap."""
-        stamp0, mono0 = self._origin  # type: ignore[misc]
-        period = 1.0 / self.fps
-        now = time.monotonic()
-        due = mono0 + (self.capture_ns(index, 0) - stamp0) / NS_PER_S
-        if due - now > 2.0 * period:
-            return index, now + period
-        for _ in range(len(self.files)):
-            if now - due <= 2.0 * period:
-                break
+        drops frames like a live camera (keeping its phase with the other cameras), each counted as
+        skipped; at most one loop's worth per frame, so a slow disk cannot stall it."""
+        due = pacer.due(self.capture_ns(index, 0))
+        dropped = 0
+        while time.monotonic() - due > 2.0 * pacer.period and dropped < len(self.files):
+            self.counters.skipped(f"{self.files[index % len(self.files)].name}: replay fell behind the recording")
+            dropped += 1
             index += 1
-            due = mono0 + (self.capture_ns(index, 0) - stamp0) / NS_PER_S
+            if index >= len(self.files) and not self.loop:
+                break
+            due = pacer.due(self.capture_ns(index, 0))
+        if dropped:
+            log.warning("camera %s: replay fell behind, dropped %d frames", self.camera_id, dropped)
         return index, due
 
     def frames(self, stop: threading.Event) -> Iterator[Frame]:
         """Yield frames paced at ``fps`` (or at their recorded times) until ``stop`` is set (or the
         folder ends without loop)."""
         pacer = _Pacer(self.fps)
+        recorded = None if self._origin is None else _RecordedPacer(*self._origin, pacer.period)
         index = 0
         while not stop.is_set():
-            if self._origin is not None:
-                index, due = self._due(index)
+            if recorded is not None:
+                index, due = self._due(index, recorded)
                 if index >= len(self.files) and not self.loop:
                     return
                 stop.wait(max(0.0, due - time.monotonic()))
@@ -236,7 +293,7 @@ class FolderSource:
             index += 1
             if index >= len(self.files) and not self.loop:
                 return
-            if self._origin is None:
+            if recorded is None:
                 pacer.wait(stop)
 
 
@@ -263,8 +320,9 @@ class _CaptureSource:
         """The URI without credentials (rtsp://user:pass@host -> rtsp://***@host) for logs and status."""
         return re.sub(r"//[^/@]*@", "//***@", self.uri)
 
-    def _end_of_stream(self, cap) -> bool:  # noqa: ANN001
-        """Called when a read fails; True = reopen. Subclasses decide (a file may loop)."""
+    def _end_of_stream(self, cap, got_frames: bool) -> bool:  # noqa: ANN001
+        """Called when a read fails; True = reopen (with the back-off). Subclasses decide (a file
+        may loop); ``got_frames``: whether a read succeeded since the stream was opened or rewound."""
         return True
 
     def _pace(self, pacer: _Pacer, stop: threading.Event) -> None:
@@ -283,20 +341,22 @@ class _CaptureSource:
                 stop.wait(backoff)
                 backoff = min(backoff * 2.0, self.reopen_max_s)
                 continue
+            got_frames = False
             try:
                 while not stop.is_set():
                     ok, img = cap.read()
                     if not ok or img is None:
-                        if self._end_of_stream(cap):
-                            self.counters.skipped(f"{self._safe_uri()}: read failed, reopening")
-                            with self.counters.lock:
-                                self.counters.reconnects += 1
+                        if self._end_of_stream(cap, got_frames):
+                            self._reopening(got_frames)
                             break
+                        got_frames = False  # rewound: a loop without a single frame reopens
                         continue
+                    got_frames = True
                     try:
                         check_frame(img, self.expected_hw)
                     except ValueError as exc:
                         self.counters.skipped(str(exc))
+                        self._pace(pacer, stop)  # a stream of wrong frames must not spin a core
                         continue
                     backoff = self.reopen_initial_s
                     now = time.time_ns()
@@ -308,6 +368,13 @@ class _CaptureSource:
                 cap.release()
             stop.wait(backoff)
             backoff = min(backoff * 2.0, self.reopen_max_s)
+
+    def _reopening(self, got_frames: bool) -> None:
+        why = "read failed" if got_frames else "no frame could be read"
+        self.counters.skipped(f"{self._safe_uri()}: {why}, reopening")
+        with self.counters.lock:
+            self.counters.reconnects += 1
+        log.warning("camera %s: %s: %s, reopening", self.camera_id, self._safe_uri(), why)
 
 
 class VideoSource(_CaptureSource):
@@ -321,12 +388,12 @@ class VideoSource(_CaptureSource):
         self.loop = loop
         self._ended = False
 
-    def _end_of_stream(self, cap) -> bool:  # noqa: ANN001
+    def _end_of_stream(self, cap, got_frames: bool) -> bool:  # noqa: ANN001
         import cv2
 
-        if self.loop and cap.set(cv2.CAP_PROP_POS_FRAMES, 0):
-            return False
-        return True
+        # a file that yielded nothing since the last rewind is reopened with the back-off: rewinding
+        # it again and again spun a core forever
+        return not (self.loop and got_frames and cap.set(cv2.CAP_PROP_POS_FRAMES, 0))
 
     def frames(self, stop: threading.Event) -> Iterator[Frame]:
         if not self.loop:
@@ -337,16 +404,20 @@ class VideoSource(_CaptureSource):
     def _once(self, stop: threading.Event) -> Iterator[Frame]:
         cap = self._open()
         pacer = _Pacer(self.fps)
-        index = 0
+        index, got_frames = 0, False
         try:
             while not stop.is_set():
                 ok, img = cap.read()
                 if not ok or img is None:
+                    if not got_frames:  # else the camera just turns down, without a reason
+                        self.counters.skipped(f"{self._safe_uri()}: no frame could be read")
                     return
+                got_frames = True
                 try:
                     check_frame(img, self.expected_hw)
                 except ValueError as exc:
                     self.counters.skipped(str(exc))
+                    pacer.wait(stop)
                     continue
                 now = time.time_ns()
                 self.counters.delivered(now)
@@ -452,7 +523,8 @@ class ClockGuard:
     ``tolerance_s`` from the tracked offset (or whose capture time does not increase) is a clock
     jump: it is counted, said in the status, and its capture time is replaced by ``arrival +
     offset``. When ``rebase_after`` frames in a row agree on a new offset (the camera's clock was
-    set), it is adopted. ``follow`` is the share of each frame's deviation the tracked offset
+    set), it is adopted: the times go on from the new clock at the camera's rate (for a clock set
+    back, that is the one step back the corrected times take). ``follow`` is the share of each frame's deviation the tracked offset
     follows: it absorbs slow drift (a replay a little faster than recorded), not jumps.
     Raising ``tolerance_s`` hides small jumps; lowering it flags jitter of a loaded machine.
     """
@@ -490,6 +562,7 @@ class ClockGuard:
             self.message = f"{self.name}capture clock re-based by {dev / NS_PER_S:+.3f} s after {len(self._pending)} consistent frames"
             self._pending.clear()
             self._last_raw_ns = capture_ns
+            self._last_out_ns = None  # a clock set back is followed: forcing it up froze it for the whole jump
         else:
             self.message = f"{self.name}capture clock jumped by {dev / NS_PER_S:+.3f} s; using arrival time instead"
         self.message_ns = now_ns()
@@ -497,7 +570,8 @@ class ClockGuard:
         return self._emit(int(arrival_ns + self._offset_ns))
 
     def _emit(self, t_ns: int) -> int:
-        """Corrected times strictly increase, whatever the camera sent."""
+        """Corrected times strictly increase, whatever the camera sent (a re-base onto a clock set
+        back is the one step back)."""
         if self._last_out_ns is not None and t_ns <= self._last_out_ns:
             t_ns = self._last_out_ns + 1
         self._last_out_ns = t_ns
