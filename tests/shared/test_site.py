@@ -27,6 +27,8 @@ def test_repository_site_loads():
     [
         (GOOD.replace("id: test-site", "id: bad/site"), "id", "correct"),
         (GOOD.replace("origin: {lat_deg: 42.0, lon_deg: -83.0}", "origin: {lat_deg: 142.0, lon_deg: -83.0}"), "origin.lat_deg", ""),
+        (GOOD.replace("origin: {lat_deg: 42.0, lon_deg: -83.0}", "origin: {lat_deg: 42.0, lon_deg: -83.0, h_m: .inf}"), "origin.h_m", ""),
+        (GOOD.replace("origin: {lat_deg: 42.0, lon_deg: -83.0}", "origin: {lat_deg: 42.0, lon_deg: -83.0, h_m: 1e300}"), "origin.h_m", ""),
         (GOOD.replace("[[0, 0], [10, 0], [10, 10]]", "[[0, 0], [10, 0], [20, 0]]"), "cameras[0].roi_enu_m", ""),
         (GOOD + "colour: red\n", "colour", "remove this field"),
         (GOOD.replace("origin: {lat_deg: 42.0, lon_deg: -83.0}\n", ""), "origin", "add this field"),

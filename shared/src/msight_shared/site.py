@@ -23,7 +23,7 @@ class Origin(BaseModel):
     model_config = ConfigDict(extra="forbid")
     lat_deg: Annotated[float, Field(ge=-90.0, le=90.0)]
     lon_deg: Annotated[float, Field(ge=-180.0, le=180.0)]
-    h_m: float = 0.0
+    h_m: Annotated[float, Field(ge=-1000.0, le=10000.0, allow_inf_nan=False)] = 0.0  # ellipsoidal height
 
 
 class StreamSource(BaseModel):
