@@ -253,10 +253,10 @@ def test_a_page_cursor_is_part_of_the_scan_filter(dataset, weed):
     assert rest.num_rows == sum(1 for i in everything.column("track_id").to_pylist() if i > after)
 
 
-def test_a_page_reads_only_its_tracks_and_the_next_one(dataset, weed):
+def test_a_long_window_page_reads_only_its_tracks_and_the_next_one(dataset, weed):
     prefix, _ = dataset
     store = _store(weed, prefix, ttl_s=0.0)
-    start, end = H0 + 10 * 60 * 10**9, H0 + 20 * 60 * 10**9
+    start, end = H0 - HOUR_NS, H0 + 2 * HOUR_NS  # longer than the two-pass threshold; not the broken hour
     everything, _ = store.points(Query(site=SITE_A, start_ns=start, end_ns=end))
     ids = sorted(set(everything.column("track_id").to_pylist()))
     page, _ = store.points(Query(site=SITE_A, start_ns=start, end_ns=end, after_track=ids[2], max_tracks=3))

@@ -31,6 +31,10 @@ from msight_trajectory_api.settings import S3Settings
 log = logging.getLogger(__name__)
 HOUR_NS = 3_600_000_000_000
 FOOTER_CACHE_MAX = 2048
+# Windows longer than this read a page in two passes (see ``_scan``). Shorter ones hold few
+# points, and the extra pass cost more than it saved: 10-minute windows, limit 1000, server CPU
+# 82-106 -> 110-114 ms per query (bench/bench_trajectory_query.py, alternated).
+TWO_PASS_MIN_WINDOW_NS = 2 * HOUR_NS
 LISTING_CACHE_MAX = 1024  # hour folders; a query names at most max_window_s / 3600 + 1 of them
 POINT_COLUMNS = ["t_ns", "lat_deg", "lon_deg", "x_m", "y_m", "heading_deg", "speed_mps"]
 READ_COLUMNS = ["track_id", "object_class", *POINT_COLUMNS]
@@ -182,7 +186,7 @@ class TrajectoryStore:
         dataset = ds.FileSystemDataset(fragments, schema=fragments[0].physical_schema,
                                        format=self._format, filesystem=self.fs)  # fmt: skip
         where = query.expression()
-        if query.max_tracks is not None:
+        if query.max_tracks is not None and query.end_ns - query.start_ns > TWO_PASS_MIN_WINDOW_NS:
             # Two passes: the ids first (one column), then the points of the page's tracks only.
             # Objects are sorted by track id, so the second pass skips most row groups; a 24 h
             # window at limit=1 read and sorted all 6.5 M points (1.2 GB) before.
