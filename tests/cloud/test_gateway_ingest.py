@@ -77,6 +77,8 @@ def test_bad_input_is_refused_counted_and_harmless(gateway_factory, zenoh_client
         r = post(gw, site, body, key, ctype)
         assert r.status_code == status, (case_id, r.text)
         assert "detail" in r.json(), case_id
+        # Only the clock's 422 says the list itself is fine (an uplink keeps it and retries).
+        assert r.headers.get("X-MSight-Reason") == ("clock_skew" if reason == "clock_skew" else None), case_id
         assert metric(gw, "msight_gateway_rejected_total", reason=reason) == before + 1, case_id
     assert httpx.get(f"{gw.url}/healthz").status_code == 200
     time.sleep(0.3)
@@ -141,6 +143,9 @@ def test_websocket_ingest_acks_in_order_and_survives_bad_messages(gateway, zenoh
         ws.send(make_list(SITE_B, 9).to_wire())  # another site's list on site A's key
         other = json.loads(ws.recv(timeout=5))
         assert other["status"] == "error" and other["code"] == 403
+        ws.send(make_list(SITE_A, 8, t_ns=time.time_ns() + 3600 * 10**9).to_wire())  # the edge clock an hour ahead
+        skewed = json.loads(ws.recv(timeout=5))
+        assert skewed["code"] == 422 and skewed["reason"] == "clock_skew" and "reason" not in bad
         ws.send(make_list(SITE_A, 4).to_wire())  # still open and working
         assert json.loads(ws.recv(timeout=5))["status"] == "accepted"
     assert wait_for(lambda: seen.count() == 4)

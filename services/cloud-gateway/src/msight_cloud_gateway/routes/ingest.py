@@ -1,8 +1,10 @@
 """Edge ingest: the HTTP batch endpoint and the WebSocket stream. Only edge keys may use them.
 
 Refusals: unknown key 401; reader key, or an edge key for another site 403; body over
-``max_body_bytes`` (or more than ``max_batch_lists`` lists) 413; anything malformed 422. A
-refusal stores nothing and is counted in ``msight_gateway_rejected_total{reason}``.
+``max_body_bytes`` (or more than ``max_batch_lists`` lists) 413; anything malformed 422, and a
+list stamped too far in the future 422 with ``X-MSight-Reason: clock_skew`` (resend it once the
+edge clock is fixed; do not drop it). A refusal stores nothing and is counted in
+``msight_gateway_rejected_total{reason}``.
 """
 
 from __future__ import annotations
@@ -30,6 +32,7 @@ log = logging.getLogger(__name__)
 router = APIRouter(tags=["ingest"])
 
 NDJSON = "application/x-ndjson"
+REASON_HEADER = "X-MSight-Reason"  # on a 422 that is not the list's fault (clock_skew)
 WS_PIPELINE = 32  # messages of one socket being validated at once
 _BATCH_BODY: dict[str, Any] = {
     "requestBody": {
@@ -95,18 +98,21 @@ async def post_vehicle_lists(
         raise HTTPException(exc.status_code, exc.message) from None
     except ClockSkewError as exc:
         state.metrics.rejected.labels("clock_skew").inc()
-        raise HTTPException(422, str(exc)) from None
+        # The list is fine, the edge's clock is not: the header tells an uplink to keep it and retry.
+        raise HTTPException(422, str(exc), headers={REASON_HEADER: "clock_skew"}) from None
     result = gateway.accept(items, received_ns=received_ns)
     # Serialised here, once: FastAPI's response_model path would validate the model a second time.
     return Response(result.model_dump_json().encode(), media_type="application/json")
 
 
-def _ack(seq: int | None, status_text: str, code: int = 200, detail: str | None = None) -> str:
+def _ack(seq: int | None, status_text: str, code: int = 200, detail: str | None = None, reason: str | None = None) -> str:
     doc: dict[str, Any] = {"seq": seq, "status": status_text}
     if code != 200:
         doc["code"] = code
     if detail:
         doc["detail"] = detail
+    if reason:
+        doc["reason"] = reason  # as the HTTP route's X-MSight-Reason header
     return json.dumps(doc, separators=(",", ":"))
 
 
@@ -116,7 +122,8 @@ async def ws_ingest(websocket: WebSocket, state: StateDep) -> None:
 
     Ack: ``{"seq": n, "status": "accepted" | "duplicate"}``, or ``{"seq": n|null,
     "status": "error", "code": 403 | 422, "detail": ...}`` for a refused message (the connection
-    stays open). A message over ``max_ws_message_bytes`` closes the socket with 1009.
+    stays open; ``"reason": "clock_skew"`` when the list is fine but stamped in the future). A
+    message over ``max_ws_message_bytes`` closes the socket with 1009.
     """
     principal = state.keyring.lookup(websocket.headers.get(API_KEY_HEADER))
     gateway, validator = state.gateway, state.validator
@@ -193,6 +200,6 @@ async def _ws_handle(future: asyncio.Future[list[Item]], received_ns: int, state
         gateway.check_clock([(meta, payload)], now_ns=received_ns)
     except ClockSkewError as exc:
         state.metrics.rejected.labels("clock_skew").inc()
-        return _ack(meta.seq, "error", 422, str(exc))
+        return _ack(meta.seq, "error", 422, str(exc), reason="clock_skew")
     result = gateway.accept([(meta, payload)], received_ns=received_ns)
     return _ack(meta.seq, result.results[0].status.value)
