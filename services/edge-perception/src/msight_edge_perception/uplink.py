@@ -87,6 +87,7 @@ class DiskQueue:
             self._segments = [self._head]
             self._sizes[self._head] = 0
         self._repair_tail()
+        self._skip_read_segments()  # stopped at the end of a segment that is no longer the tail
         self._tail_lines = self._count_lines(self._segments[-1])
         self._fd = os.open(self._path(self._segments[-1]), os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o640)
 
@@ -170,6 +171,8 @@ class DiskQueue:
         """Up to ``max_lines`` lines from the head (at least one if any), without consuming them."""
         with self._lock:
             self._check_open()
+            if self._skip_read_segments():
+                self._save_cursor()
             if self._head not in self._sizes or self._offset >= self._sizes[self._head]:
                 return []
             self._peeked = (self._head, self._offset)
@@ -198,12 +201,22 @@ class DiskQueue:
                 return  # the segment was dropped for space meanwhile: those lines are gone anyway
             self._peeked = None
             self._offset += sum(len(x) + 1 for x in lines)
-            if self._offset >= self._sizes.get(self._head, 0) and self._head != self._segments[-1]:
-                self._path(self._head).unlink(missing_ok=True)
-                del self._sizes[self._head]
-                self._segments.pop(0)
-                self._head, self._offset = self._segments[0], 0
+            self._skip_read_segments()
             self._save_cursor()
+
+    def _skip_read_segments(self) -> bool:
+        """Delete fully read segments before the tail and move the head on; True if it moved.
+
+        The tail stays the head even when read to its end, as ``put`` may still append to it;
+        once ``put`` starts a new tail, the next ``peek`` moves on from here."""
+        moved = False
+        while self._head != self._segments[-1] and self._offset >= self._sizes.get(self._head, 0):
+            self._path(self._head).unlink(missing_ok=True)
+            self._sizes.pop(self._head, None)
+            self._segments.pop(0)
+            self._head, self._offset = self._segments[0], 0
+            moved = True
+        return moved
 
     def pending_bytes(self) -> int:
         with self._lock:

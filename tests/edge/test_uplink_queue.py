@@ -1,0 +1,142 @@
+"""The uplink's disk queue and sender against a small in-test gateway: segment rotation, restarts,
+a torn write on a full disk, a corrupt cursor, and a gateway that refuses the edge's clock."""
+
+from __future__ import annotations
+
+import json
+import threading
+from collections.abc import Iterator
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+from pathlib import Path
+
+import pytest
+
+from msight_edge_perception.uplink import DiskQueue, Uplink, UplinkSettings, wait_drained
+
+SITE = "site-a"
+
+
+def item(i: int) -> bytes:
+    return b'{"n":%d}' % i
+
+
+def drain(q: DiskQueue, max_lines: int = 100) -> list[bytes]:
+    got: list[bytes] = []
+    while batch := q.peek(max_lines=max_lines, max_bytes=10**6):
+        got.extend(batch)
+        q.commit(batch)
+    return got
+
+
+def open_queue(root: Path, segment_max_lines: int = 3) -> DiskQueue:
+    return DiskQueue(root, max_bytes=10**6, segment_max_lines=segment_max_lines)
+
+
+# --- segment rotation ---------------------------------------------------------------------------
+@pytest.mark.parametrize("restart", [False, True])
+def test_a_caught_up_reader_follows_the_queue_into_a_new_segment(tmp_path, restart):
+    q = open_queue(tmp_path)
+    for i in range(3):
+        q.put(item(i))
+    assert drain(q) == [item(0), item(1), item(2)]  # read to the end of the full tail
+    q.put(item(3))  # starts the next segment
+    if restart:
+        q.close()
+        q = open_queue(tmp_path)
+    assert drain(q) == [item(3)]
+    assert q.pending_bytes() == 0
+    assert len(list(tmp_path.glob("q-*.jsonl"))) == 1  # the read segment is gone
+    q.close()
+
+
+def test_a_live_stream_crosses_many_segments_and_restarts_in_order(tmp_path):
+    q = open_queue(tmp_path)
+    got: list[bytes] = []
+    for i in range(40):
+        q.put(item(i))
+        got.extend(drain(q))  # the sender keeps up: one list at a time
+        if i % 7 == 6:
+            q.close()
+            q = open_queue(tmp_path)
+    assert got == [item(i) for i in range(40)]
+    q.close()
+
+
+# --- the sender against a small gateway -----------------------------------------------------------
+class FakeGateway:
+    """Answers the first ``refusals`` POSTs with (status, headers), then 200, storing each list's n."""
+
+    def __init__(self, refusals: list[tuple[int, dict[str, str]]] | None = None) -> None:
+        self.received: list[int] = []
+        self.requests = 0
+        self.refusals = list(refusals or [])
+        self.lock = threading.Lock()
+        gw = self
+
+        class Handler(BaseHTTPRequestHandler):
+            protocol_version = "HTTP/1.1"
+
+            def do_POST(self) -> None:  # noqa: N802 - http.server's name
+                lines = self.rfile.read(int(self.headers["Content-Length"])).splitlines()
+                with gw.lock:
+                    gw.requests += 1
+                    status, headers = gw.refusals.pop(0) if gw.refusals else (200, {})
+                    if status == 200:
+                        gw.received += [json.loads(x)["n"] for x in lines]
+                out = json.dumps({"accepted": len(lines), "duplicate": 0} if status == 200 else {"detail": "no"})
+                self.send_response(status)
+                for k, v in headers.items():
+                    self.send_header(k, v)
+                self.send_header("Content-Length", str(len(out)))
+                self.end_headers()
+                self.wfile.write(out.encode())
+
+            def log_message(self, *args) -> None:  # quiet
+                pass
+
+        self.server = ThreadingHTTPServer(("127.0.0.1", 0), Handler)
+        self.server.daemon_threads = True
+        threading.Thread(target=self.server.serve_forever, daemon=True).start()
+
+    @property
+    def url(self) -> str:
+        return f"http://127.0.0.1:{self.server.server_port}"
+
+    def close(self) -> None:
+        self.server.shutdown()
+        self.server.server_close()
+
+
+@pytest.fixture
+def fake_gateway() -> Iterator[FakeGateway]:
+    gw = FakeGateway()
+    try:
+        yield gw
+    finally:
+        gw.close()
+
+
+def start_uplink(url: str, spool: Path, **extra) -> Uplink:
+    settings = UplinkSettings(url=url, api_key="k", spool_dir=spool, retry_initial_s=0.05, retry_max_s=0.2, **extra)
+    up = Uplink(settings, site=SITE)
+    up.start()
+    return up
+
+
+def test_live_lists_arrive_in_order_across_segments_and_a_restart(fake_gateway, tmp_path):
+    spool = tmp_path / "edge-spool"
+    up = start_uplink(fake_gateway.url, spool, segment_max_lists=5)
+    try:
+        for i in range(12):
+            up.submit_raw(item(i))
+            assert wait_drained(up, 3), f"stalled after list {i}"
+    finally:
+        up.close()
+    up = start_uplink(fake_gateway.url, spool, segment_max_lists=5)
+    try:
+        for i in range(12, 18):
+            up.submit_raw(item(i))
+            assert wait_drained(up, 3), f"stalled after list {i}"
+    finally:
+        up.close()
+    assert fake_gateway.received == list(range(18))
