@@ -11,9 +11,10 @@ the OLDEST segment is dropped (counted in ``stats.dropped_overflow``): live traf
 than a backlog. A restart of the edge process resumes from the persisted cursor.
 
 Responses: 200 advance; 401/403 keep everything and retry slowly (a key problem an operator must
-fix); 413 halve the batch, and drop a single list that is still too large; 422 isolate the bad
-list by sending one at a time, and drop it; 409/5xx/connection errors retry with capped
-exponential backoff. Standard library only (http.client), so the edge needs no HTTP client.
+fix); 413 halve the batch, and drop a single list that is still too large; 422 with
+``X-MSight-Reason: clock_skew`` (the edge's clock runs ahead) keep everything and retry slowly,
+like 401/403; any other 422 isolate the bad list by sending one at a time, and drop it;
+409/5xx/connection errors retry with capped exponential backoff. Standard library only (http.client), so the edge needs no HTTP client.
 """
 
 from __future__ import annotations
@@ -358,7 +359,7 @@ class Uplink:
     def _send(self, batch: list[bytes]) -> float | None:
         """POST one batch; None when the queue advanced, else a suggested wait before retrying."""
         try:
-            status, body = self._post(b"\n".join(batch) + b"\n")
+            status, reason, body = self._post(b"\n".join(batch) + b"\n")
         except (OSError, http.client.HTTPException) as exc:
             self._reset_connection()
             self.stats.send_failures += 1
@@ -376,6 +377,11 @@ class Uplink:
                 return self.settings.retry_initial_s
             self._batch_cap = min(self.settings.batch_max_lists, self._batch_cap * 2)
             return None
+        if status == 422 and reason == "clock_skew":
+            # Our clock runs ahead, not the lists are bad: they pass once the clock is fixed.
+            self.stats.send_failures += 1
+            log.error("uplink: gateway refused the capture times as in the future: check the edge clock (NTP)")
+            return self.settings.retry_max_s
         if status == 413 and len(batch) > 1:
             self._batch_cap = max(1, len(batch) // 2)
             return 0.0
@@ -405,7 +411,8 @@ class Uplink:
         except (ValueError, TypeError, AttributeError):
             log.warning("uplink: unreadable 200 answer from the gateway")
 
-    def _post(self, body: bytes) -> tuple[int, bytes]:
+    def _post(self, body: bytes) -> tuple[int, str, bytes]:
+        """(status, the gateway's ``X-MSight-Reason`` or "", body)."""
         if self._conn is None:
             cls = http.client.HTTPSConnection if self._https else http.client.HTTPConnection
             self._conn = cls(self._host, self._port, timeout=self.settings.timeout_s)
@@ -417,9 +424,10 @@ class Uplink:
         self._conn.request("POST", self._path, body=body, headers=headers)
         response = self._conn.getresponse()
         data = response.read()
+        reason = response.getheader("X-MSight-Reason", "")
         if response.will_close:
             self._reset_connection()
-        return response.status, data
+        return response.status, reason, data
 
     def _reset_connection(self) -> None:
         if self._conn is not None:
