@@ -3,7 +3,9 @@ a torn write on a full disk, a corrupt cursor, and a gateway that refuses the ed
 
 from __future__ import annotations
 
+import errno
 import json
+import os
 import threading
 from collections.abc import Iterator
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
@@ -170,3 +172,29 @@ def test_a_422_for_a_bad_list_still_drops_that_list_alone(tmp_path):
         gw.close()
     assert up.stats.dropped_invalid == 1
     assert gw.received[-2:] == [1, 2]
+
+
+# --- disk full ------------------------------------------------------------------------------------
+def test_a_failed_write_is_cut_back_and_the_next_put_is_whole(tmp_path, monkeypatch):
+    q = open_queue(tmp_path, segment_max_lines=1000)
+    q.put(item(0))
+    real_write = os.write
+    calls = 0
+
+    def full_disk(fd: int, data) -> int:  # noqa: ANN001 - os.write's signature
+        nonlocal calls
+        calls += 1
+        if calls == 1:
+            return real_write(fd, bytes(data[:3]))  # a partial write, then the disk is full
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(os, "write", full_disk)
+    with pytest.raises(OSError):
+        q.put(item(1))
+    monkeypatch.setattr(os, "write", real_write)
+    q.put(item(2))
+    segment = next(tmp_path.glob("q-*.jsonl"))
+    assert segment.read_bytes() == item(0) + b"\n" + item(2) + b"\n"
+    assert q.pending_bytes() == segment.stat().st_size
+    assert drain(q) == [item(0), item(2)]
+    q.close()

@@ -134,23 +134,34 @@ class DiskQueue:
         os.replace(tmp, self._cursor_path)
 
     def put(self, line: bytes) -> int:
-        """Append one line; returns how many older lines were dropped to stay within the bound."""
+        """Append one line; returns how many older lines were dropped to stay within the bound.
+
+        On a failed write (disk full) the segment is cut back to its size before the write and
+        the ``OSError`` raised: the list is not queued, the queue stays as it was."""
         if b"\n" in line:
             raise ValueError("a queued item must be a single line")
         data = line + b"\n"
         with self._lock:
             self._check_open()
             if self._tail_lines >= self.segment_max_lines:
-                os.close(self._fd)
                 n = self._segments[-1] + 1
+                # Open first: if that fails, the old descriptor stays valid and nothing changed.
+                fd = os.open(self._path(n), os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o640)
+                os.close(self._fd)
+                self._fd = fd
                 self._segments.append(n)
                 self._sizes[n] = 0
                 self._tail_lines = 0
-                self._fd = os.open(self._path(n), os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o640)
+            size = self._sizes[self._segments[-1]]
             view = memoryview(data)
-            while view:
-                view = view[os.write(self._fd, view) :]
-            self._sizes[self._segments[-1]] += len(data)
+            try:
+                while view:
+                    view = view[os.write(self._fd, view) :]
+            except OSError:
+                # A torn line would be glued to the next list, spoiling both.
+                os.ftruncate(self._fd, size)
+                raise
+            self._sizes[self._segments[-1]] = size + len(data)
             self._tail_lines += 1
             return self._enforce_bound()
 
