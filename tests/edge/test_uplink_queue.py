@@ -198,3 +198,17 @@ def test_a_failed_write_is_cut_back_and_the_next_put_is_whole(tmp_path, monkeypa
     assert q.pending_bytes() == segment.stat().st_size
     assert drain(q) == [item(0), item(2)]
     q.close()
+
+
+# --- a corrupt cursor -----------------------------------------------------------------------------
+@pytest.mark.parametrize("offset", [-5, 3, 10**6], ids=["negative", "mid-line", "past-the-end"])
+def test_a_corrupt_cursor_offset_resends_from_the_oldest_segment(tmp_path, offset):
+    q = open_queue(tmp_path, segment_max_lines=1000)
+    for i in range(3):
+        q.put(item(i))
+    q.commit(q.peek(max_lines=2, max_bytes=10**6))
+    q.close()
+    (tmp_path / "cursor.json").write_text(json.dumps({"segment": 0, "offset": offset}))
+    q = open_queue(tmp_path, segment_max_lines=1000)
+    assert drain(q) == [item(0), item(1), item(2)]  # whole lines, none lost
+    q.close()

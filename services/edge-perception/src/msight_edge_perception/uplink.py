@@ -14,7 +14,8 @@ Responses: 200 advance; 401/403 keep everything and retry slowly (a key problem 
 fix); 413 halve the batch, and drop a single list that is still too large; 422 with
 ``X-MSight-Reason: clock_skew`` (the edge's clock runs ahead) keep everything and retry slowly,
 like 401/403; any other 422 isolate the bad list by sending one at a time, and drop it;
-409/5xx/connection errors retry with capped exponential backoff. Standard library only (http.client), so the edge needs no HTTP client.
+409/5xx/connection errors retry with capped exponential backoff. A corrupt cursor (unreadable, or an offset not at a list of its segment) resends
+from the oldest segment kept. Standard library only (http.client), so the edge needs no HTTP client.
 """
 
 from __future__ import annotations
@@ -88,6 +89,7 @@ class DiskQueue:
             self._segments = [self._head]
             self._sizes[self._head] = 0
         self._repair_tail()
+        self._check_cursor()
         self._skip_read_segments()  # stopped at the end of a segment that is no longer the tail
         self._tail_lines = self._count_lines(self._segments[-1])
         self._fd = os.open(self._path(self._segments[-1]), os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o640)
@@ -99,7 +101,7 @@ class DiskQueue:
         try:
             doc = json.loads(self._cursor_path.read_text())
             head, offset = int(doc["segment"]), int(doc["offset"])
-        except (OSError, ValueError, KeyError, TypeError):
+        except (OSError, ValueError, KeyError, TypeError):  # unreadable: like a bad offset (_check_cursor)
             head, offset = (self._segments[0] if self._segments else 0), 0
         if self._segments and head not in self._sizes:  # its segment is gone: start at the oldest left
             head, offset = self._segments[0], 0
@@ -108,6 +110,21 @@ class DiskQueue:
             self._segments.remove(n)
             del self._sizes[n]
         return head, offset
+
+    def _check_cursor(self) -> None:
+        """A cursor offset outside its segment or not at a line start (a corrupt cursor.json)
+        restarts from the oldest segment: resending is harmless (the gateway is idempotent),
+        skipping or tearing a list is not."""
+        size = self._sizes[self._head]
+        ok = 0 <= self._offset <= size
+        if ok and self._offset > 0:
+            with open(self._path(self._head), "rb") as fh:
+                fh.seek(self._offset - 1)
+                ok = fh.read(1) == b"\n"
+        if not ok:
+            log.error("uplink: queue cursor offset %d not at a list in segment %d (%d B); resending from the oldest",
+                      self._offset, self._head, size)  # fmt: skip
+            self._head, self._offset = self._segments[0], 0
 
     def _repair_tail(self) -> None:
         """Cut a torn last line (the producer crashed mid-write)."""
