@@ -101,7 +101,9 @@ class DiskQueue:
         try:
             doc = json.loads(self._cursor_path.read_text())
             head, offset = int(doc["segment"]), int(doc["offset"])
-        except (OSError, ValueError, KeyError, TypeError):  # unreadable: like a bad offset (_check_cursor)
+        except (OSError, ValueError, KeyError, TypeError) as exc:  # unreadable: like a bad offset (_check_cursor)
+            if self._cursor_path.exists():
+                log.error("uplink: unreadable queue cursor (%s); resending from the oldest", exc)
             head, offset = (self._segments[0] if self._segments else 0), 0
         if self._segments and head not in self._sizes:  # its segment is gone: start at the oldest left
             head, offset = self._segments[0], 0
