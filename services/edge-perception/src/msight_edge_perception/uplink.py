@@ -11,9 +11,11 @@ the OLDEST segment is dropped (counted in ``stats.dropped_overflow``): live traf
 than a backlog. A restart of the edge process resumes from the persisted cursor.
 
 Responses: 200 advance; 401/403 keep everything and retry slowly (a key problem an operator must
-fix); 413 halve the batch, and drop a single list that is still too large; 422 isolate the bad
-list by sending one at a time, and drop it; 409/5xx/connection errors retry with capped
-exponential backoff. Standard library only (http.client), so the edge needs no HTTP client.
+fix); 413 halve the batch, and drop a single list that is still too large; 422 with
+``X-MSight-Reason: clock_skew`` (the edge's clock runs ahead) keep everything and retry slowly,
+like 401/403; any other 422 isolate the bad list by sending one at a time, and drop it;
+409/5xx/connection errors retry with capped exponential backoff. A corrupt cursor (unreadable, or an offset not at a list of its segment) resends
+from the oldest segment kept. Standard library only (http.client), so the edge needs no HTTP client.
 """
 
 from __future__ import annotations
@@ -87,6 +89,8 @@ class DiskQueue:
             self._segments = [self._head]
             self._sizes[self._head] = 0
         self._repair_tail()
+        self._check_cursor()
+        self._skip_read_segments()  # stopped at the end of a segment that is no longer the tail
         self._tail_lines = self._count_lines(self._segments[-1])
         self._fd = os.open(self._path(self._segments[-1]), os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o640)
 
@@ -97,7 +101,9 @@ class DiskQueue:
         try:
             doc = json.loads(self._cursor_path.read_text())
             head, offset = int(doc["segment"]), int(doc["offset"])
-        except (OSError, ValueError, KeyError, TypeError):
+        except (OSError, ValueError, KeyError, TypeError) as exc:  # unreadable: like a bad offset (_check_cursor)
+            if self._cursor_path.exists():
+                log.error("uplink: unreadable queue cursor (%s); resending from the oldest", exc)
             head, offset = (self._segments[0] if self._segments else 0), 0
         if self._segments and head not in self._sizes:  # its segment is gone: start at the oldest left
             head, offset = self._segments[0], 0
@@ -106,6 +112,21 @@ class DiskQueue:
             self._segments.remove(n)
             del self._sizes[n]
         return head, offset
+
+    def _check_cursor(self) -> None:
+        """A cursor offset outside its segment or not at a line start (a corrupt cursor.json)
+        restarts from the oldest segment: resending is harmless (the gateway is idempotent),
+        skipping or tearing a list is not."""
+        size = self._sizes[self._head]
+        ok = 0 <= self._offset <= size
+        if ok and self._offset > 0:
+            with open(self._path(self._head), "rb") as fh:
+                fh.seek(self._offset - 1)
+                ok = fh.read(1) == b"\n"
+        if not ok:
+            log.error("uplink: queue cursor offset %d not at a list in segment %d (%d B); resending from the oldest",
+                      self._offset, self._head, size)  # fmt: skip
+            self._head, self._offset = self._segments[0], 0
 
     def _repair_tail(self) -> None:
         """Cut a torn last line (the producer crashed mid-write)."""
@@ -132,23 +153,34 @@ class DiskQueue:
         os.replace(tmp, self._cursor_path)
 
     def put(self, line: bytes) -> int:
-        """Append one line; returns how many older lines were dropped to stay within the bound."""
+        """Append one line; returns how many older lines were dropped to stay within the bound.
+
+        On a failed write (disk full) the segment is cut back to its size before the write and
+        the ``OSError`` raised: the list is not queued, the queue stays as it was."""
         if b"\n" in line:
             raise ValueError("a queued item must be a single line")
         data = line + b"\n"
         with self._lock:
             self._check_open()
             if self._tail_lines >= self.segment_max_lines:
-                os.close(self._fd)
                 n = self._segments[-1] + 1
+                # Open first: if that fails, the old descriptor stays valid and nothing changed.
+                fd = os.open(self._path(n), os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o640)
+                os.close(self._fd)
+                self._fd = fd
                 self._segments.append(n)
                 self._sizes[n] = 0
                 self._tail_lines = 0
-                self._fd = os.open(self._path(n), os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o640)
+            size = self._sizes[self._segments[-1]]
             view = memoryview(data)
-            while view:
-                view = view[os.write(self._fd, view) :]
-            self._sizes[self._segments[-1]] += len(data)
+            try:
+                while view:
+                    view = view[os.write(self._fd, view) :]
+            except OSError:
+                # A torn line would be glued to the next list, spoiling both.
+                os.ftruncate(self._fd, size)
+                raise
+            self._sizes[self._segments[-1]] = size + len(data)
             self._tail_lines += 1
             return self._enforce_bound()
 
@@ -170,6 +202,8 @@ class DiskQueue:
         """Up to ``max_lines`` lines from the head (at least one if any), without consuming them."""
         with self._lock:
             self._check_open()
+            if self._skip_read_segments():
+                self._save_cursor()
             if self._head not in self._sizes or self._offset >= self._sizes[self._head]:
                 return []
             self._peeked = (self._head, self._offset)
@@ -198,12 +232,22 @@ class DiskQueue:
                 return  # the segment was dropped for space meanwhile: those lines are gone anyway
             self._peeked = None
             self._offset += sum(len(x) + 1 for x in lines)
-            if self._offset >= self._sizes.get(self._head, 0) and self._head != self._segments[-1]:
-                self._path(self._head).unlink(missing_ok=True)
-                del self._sizes[self._head]
-                self._segments.pop(0)
-                self._head, self._offset = self._segments[0], 0
+            self._skip_read_segments()
             self._save_cursor()
+
+    def _skip_read_segments(self) -> bool:
+        """Delete fully read segments before the tail and move the head on; True if it moved.
+
+        The tail stays the head even when read to its end, as ``put`` may still append to it;
+        once ``put`` starts a new tail, the next ``peek`` moves on from here."""
+        moved = False
+        while self._head != self._segments[-1] and self._offset >= self._sizes.get(self._head, 0):
+            self._path(self._head).unlink(missing_ok=True)
+            self._sizes.pop(self._head, None)
+            self._segments.pop(0)
+            self._head, self._offset = self._segments[0], 0
+            moved = True
+        return moved
 
     def pending_bytes(self) -> int:
         with self._lock:
@@ -345,7 +389,7 @@ class Uplink:
     def _send(self, batch: list[bytes]) -> float | None:
         """POST one batch; None when the queue advanced, else a suggested wait before retrying."""
         try:
-            status, body = self._post(b"\n".join(batch) + b"\n")
+            status, reason, body = self._post(b"\n".join(batch) + b"\n")
         except (OSError, http.client.HTTPException) as exc:
             self._reset_connection()
             self.stats.send_failures += 1
@@ -363,6 +407,11 @@ class Uplink:
                 return self.settings.retry_initial_s
             self._batch_cap = min(self.settings.batch_max_lists, self._batch_cap * 2)
             return None
+        if status == 422 and reason == "clock_skew":
+            # Our clock runs ahead, not the lists are bad: they pass once the clock is fixed.
+            self.stats.send_failures += 1
+            log.error("uplink: gateway refused the capture times as in the future: check the edge clock (NTP)")
+            return self.settings.retry_max_s
         if status == 413 and len(batch) > 1:
             self._batch_cap = max(1, len(batch) // 2)
             return 0.0
@@ -392,7 +441,8 @@ class Uplink:
         except (ValueError, TypeError, AttributeError):
             log.warning("uplink: unreadable 200 answer from the gateway")
 
-    def _post(self, body: bytes) -> tuple[int, bytes]:
+    def _post(self, body: bytes) -> tuple[int, str, bytes]:
+        """(status, the gateway's ``X-MSight-Reason`` or "", body)."""
         if self._conn is None:
             cls = http.client.HTTPSConnection if self._https else http.client.HTTPConnection
             self._conn = cls(self._host, self._port, timeout=self.settings.timeout_s)
@@ -404,9 +454,10 @@ class Uplink:
         self._conn.request("POST", self._path, body=body, headers=headers)
         response = self._conn.getresponse()
         data = response.read()
+        reason = response.getheader("X-MSight-Reason", "")
         if response.will_close:
             self._reset_connection()
-        return response.status, data
+        return response.status, reason, data
 
     def _reset_connection(self) -> None:
         if self._conn is not None:
