@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import errno
+import json
 import os
 import time
 
 import pytest
 from cloudkit import SITE_A, make_list
 
+from msight_cloud_gateway import spool as spool_module
 from msight_cloud_gateway.dedup import SeqWindow, Verdict
 from msight_cloud_gateway.spool import SegmentName, Spool, read_index
 
@@ -45,6 +48,51 @@ def test_uploaded_but_not_deleted_is_uploaded_again_not_lost(tmp_path):
     s2 = spool(tmp_path, boot="b2")
     assert [seq for _, seq, _ in s2.recover()] == [1]
     assert s2.ready_segments() == [seg] and seg.with_suffix(".idx").exists()
+
+
+def disk_full_after(monkeypatch, n_bytes: int) -> None:
+    """The next write gets ``n_bytes`` onto the disk, then ENOSPC; later writes work (space freed)."""
+    real_write = os.write
+    budget = [n_bytes]
+
+    def write(fd: int, data) -> int:
+        if budget[0] is None:
+            return real_write(fd, data)
+        if budget[0] == 0:
+            budget[0] = None
+            raise OSError(errno.ENOSPC, "No space left on device")
+        n = real_write(fd, bytes(data[: budget[0]]))
+        budget[0] -= n
+        return n
+
+    monkeypatch.setattr(spool_module.os, "write", write)
+
+
+@pytest.mark.parametrize("torn_bytes", [0, 30])
+def test_a_failed_write_leaves_no_torn_bytes_for_the_resend_to_stick_to(tmp_path, monkeypatch, torn_bytes):
+    s = spool(tmp_path)
+    t = (time.time_ns() // MINUTE_NS - 5) * MINUTE_NS
+    wire = [make_list(SITE_A, seq, n_objects=1, t_ns=t + seq).to_wire() for seq in range(3)]
+    s.append(SITE_A, t, 0, wire[0])
+    disk_full_after(monkeypatch, torn_bytes)
+    with pytest.raises(OSError):
+        s.append(SITE_A, t + 1, 1, wire[1])  # the request fails: the edge resends seq 1
+    s.append(SITE_A, t + 1, 1, wire[1])
+    s.append(SITE_A, t + 2, 2, wire[2])
+    s.close_all()
+    (seg,) = s.ready_segments()
+    assert [json.loads(line)["seq"] for line in seg.read_bytes().splitlines()] == [0, 1, 2]
+    assert [seq for seq, _ in read_index(seg.with_suffix(".idx"))] == [0, 1, 2]
+
+
+def test_a_failed_first_write_leaves_no_empty_segment(tmp_path, monkeypatch):
+    s = spool(tmp_path)
+    t = (time.time_ns() // MINUTE_NS - 5) * MINUTE_NS
+    disk_full_after(monkeypatch, 10)
+    with pytest.raises(OSError):
+        s.append(SITE_A, t, 0, make_list(SITE_A, 0, n_objects=1, t_ns=t).to_wire())
+    assert s.pending() == (0, 0) and not any(s.open_dir.iterdir())
+    assert s.close_all() == 0
 
 
 def test_segments_split_by_site_minute_and_size(tmp_path):

@@ -171,23 +171,46 @@ class Spool:
         minute = minute_of(capture_time_ns)
         line = payload + b"\n"
         finished: list[_OpenSegment] = []
-        with self._lock:
-            seg = self._open.get((site, minute))
-            if seg is None:
-                if len(self._open) >= self.max_open:
-                    oldest = min(self._open.values(), key=lambda s: s.last_write_mono)
-                    finished.append(self._open.pop((oldest.name.site, oldest.minute)))
-                seg = self._new_segment(site, minute)
+        try:
+            with self._lock:
+                seg = self._open.get((site, minute))
+                if seg is None:
+                    if len(self._open) >= self.max_open:
+                        oldest = min(self._open.values(), key=lambda s: s.last_write_mono)
+                        finished.append(self._open.pop((oldest.name.site, oldest.minute)))
+                    seg = self._new_segment(site, minute)
+                self._write_line(seg, line)
+                seg.size_bytes += len(line)
+                seg.lines += 1
+                seg.index.append(seq)
+                seg.index.append(capture_time_ns)
+                seg.last_write_mono = time.monotonic()
+                if seg.size_bytes >= self.max_segment_bytes:
+                    finished.append(self._open.pop((site, minute)))
+        finally:  # a segment evicted before a failed write is still closed, not leaked
+            for done in finished:
+                self._finish(done)
+
+    def _write_line(self, seg: _OpenSegment, line: bytes) -> None:
+        """Write the whole line or nothing: the resend of a failed list must not stick to its torn bytes."""
+        try:
             _write_all(seg.fd, line)
-            seg.size_bytes += len(line)
-            seg.lines += 1
-            seg.index.append(seq)
-            seg.index.append(capture_time_ns)
-            seg.last_write_mono = time.monotonic()
-            if seg.size_bytes >= self.max_segment_bytes:
-                finished.append(self._open.pop((site, minute)))
-        for done in finished:
-            self._finish(done)
+        except OSError as exc:
+            try:
+                os.ftruncate(seg.fd, seg.size_bytes)
+            except OSError as trunc_exc:  # the segment ends torn: retire it, later lists go to a new part
+                log.error("spool: cannot cut a failed write from %s: %s", seg.name.stem, trunc_exc)
+                self._open.pop((seg.name.site, seg.minute))
+                if seg.lines:
+                    self._finish(seg)
+                else:
+                    os.close(seg.fd)
+                raise exc from trunc_exc
+            if not seg.lines:  # nothing of it is stored: no empty object later
+                self._open.pop((seg.name.site, seg.minute))
+                os.close(seg.fd)
+                seg.path.unlink()
+            raise
 
     def _new_segment(self, site: str, minute: int) -> _OpenSegment:
         part = self._parts.get((site, minute), 0)
