@@ -148,3 +148,56 @@ def test_seq_window(ops, expected):
             verdict = w.check(SITE_A, seq, cap)
     assert verdict == expected
     assert w.check("other-site", 1, 10) == (Verdict.NEW, False)
+
+
+def two_segments(tmp_path) -> Spool:
+    """Two closed segments of three lists each, the first one uploaded (its index in done/)."""
+    s = spool(tmp_path)
+    t = (time.time_ns() // MINUTE_NS - 5) * MINUTE_NS
+    for seq in range(6):
+        s.append(SITE_A, t + (seq // 3) * MINUTE_NS, seq, make_list(SITE_A, seq, n_objects=1, t_ns=t).to_wire())
+    s.close_all()
+    s.mark_uploaded(s.ready_segments()[0])
+    return s
+
+
+@pytest.mark.parametrize(("folder", "keep_bytes", "expected_seqs"), [
+    ("ready", 7, [0, 1, 2, 3, 4, 5]),  # rebuilt from its segment
+    ("ready", 24, [0, 1, 2, 3, 4, 5]),  # a whole int64 too few
+    ("ready", 0, [0, 1, 2, 3, 4, 5]),
+    ("done", 3, [3, 4, 5]),  # skipped: only the idempotency window loses it
+])  # fmt: skip
+def test_a_corrupt_index_does_not_stop_the_start(tmp_path, folder, keep_bytes, expected_seqs):
+    two_segments(tmp_path)
+    (idx,) = (tmp_path / folder).glob("*.idx")
+    idx.write_bytes(idx.read_bytes()[:keep_bytes])
+    s2 = spool(tmp_path, boot="b2")
+    assert sorted(seq for _, seq, _ in s2.recover()) == expected_seqs
+    (ready,) = s2.ready_segments()
+    assert [seq for seq, _ in read_index(ready.with_suffix(".idx"))] == [3, 4, 5]
+
+
+def test_a_stray_file_is_left_alone_and_leftover_temporaries_are_removed(tmp_path):
+    s = two_segments(tmp_path)
+    (seg,) = s.ready_segments()
+    for name in ("a-stray.jsonl", "notes.jsonl", "x.y.z.jsonl", "x.y.z.w.jsonl", "a.idx"):
+        (s.ready_dir / name).write_text("{}\n")
+    (s.open_dir / "b-stray.jsonl").write_text("{}\n")
+    tmp = s.ready_dir / f"{seg.stem}.idx.tmp"
+    tmp.write_bytes(b"x" * 5)
+    s2 = spool(tmp_path, boot="b2")
+    assert sorted(seq for _, seq, _ in s2.recover()) == list(range(6))
+    assert s2.ready_segments() == [seg] and s2.pending()[0] == 1
+    assert not tmp.exists()
+    assert sorted(p.name for p in s2.ready_dir.iterdir()) == sorted(
+        ["a-stray.jsonl", "notes.jsonl", "x.y.z.jsonl", "x.y.z.w.jsonl", "a.idx", seg.name, f"{seg.stem}.idx"]
+    )
+    assert (s2.open_dir / "b-stray.jsonl").exists()
+
+
+@pytest.mark.parametrize(
+    "stem", ["a-stray", "s.20250101T0000.b", "s.2025.b.00000", "s.20250101T0000.b.x", ".20250101T0000.b.00001"]
+)
+def test_segment_name_parse_refuses_what_is_not_a_segment(stem):
+    with pytest.raises(ValueError, match="not a segment name"):
+        SegmentName.parse(stem)

@@ -22,6 +22,7 @@ from __future__ import annotations
 import json
 import logging
 import os
+import re
 import threading
 import time
 from array import array
@@ -32,6 +33,7 @@ from pathlib import Path
 log = logging.getLogger(__name__)
 
 MINUTE_NS = 60_000_000_000
+_STEM = re.compile(r"([A-Za-z0-9_-]+)\.(\d{8}T\d{4})\.([A-Za-z0-9_-]+)\.(\d+)")
 
 
 def minute_of(time_ns: int) -> int:
@@ -56,7 +58,11 @@ class SegmentName:
 
     @classmethod
     def parse(cls, stem: str) -> SegmentName:
-        site, minute, boot, part = stem.split(".")
+        """The name of a segment stem; ``ValueError`` for any other file name."""
+        match = _STEM.fullmatch(stem)
+        if match is None:
+            raise ValueError(f"{stem!r} is not a segment name (<site>.<YYYYMMDDTHHMM>.<boot>.<part>)")
+        site, minute, boot, part = match.groups()
         return cls(site, minute, boot, int(part))
 
     def object_key(self, prefix: str) -> str:
@@ -94,9 +100,12 @@ def _write_index(path: Path, index: array) -> None:
 
 
 def read_index(path: Path) -> list[tuple[int, int]]:
-    """(seq, capture_time_ns) pairs of one segment index."""
+    """(seq, capture_time_ns) pairs of one segment index; ``ValueError`` if it is not whole pairs."""
+    raw = path.read_bytes()
+    if len(raw) % 16:
+        raise ValueError(f"{path.name}: {len(raw)} B is not a whole number of (seq, capture_time_ns) pairs")
     data = array("q")
-    data.frombytes(path.read_bytes())
+    data.frombytes(raw)
     return list(zip(data[0::2], data[1::2], strict=True))
 
 
@@ -133,37 +142,79 @@ class Spool:
         self._open: dict[tuple[str, int], _OpenSegment] = {}
         self._parts: dict[tuple[str, int], int] = {}
         self.ready_event = threading.Event()
+        self._strays: set[Path] = set()  # files in ready/ that are no segment, logged once each
 
     # --- start-up -------------------------------------------------------------------------
     def recover(self) -> list[tuple[str, int, int]]:
         """Close segments left open by a previous run; return every indexed (site, seq, capture_ns).
 
         Entries come oldest first (uploaded segments by mtime, then pending ones), so that feeding
-        them to a bounded window keeps the newest.
+        them to a bounded window keeps the newest. A pending segment's corrupt index is rebuilt
+        from its lines. An uploaded one's corrupt index is skipped (logged): its lists are in
+        storage, but a resend of one of them within ``dedup_retention_s`` is stored a second time.
+        Files whose name is no segment name are left alone (logged); ``*.idx.tmp`` left by a crash
+        in the middle of writing an index are removed.
         """
-        for path in sorted(self.open_dir.glob("*.jsonl")):
+        for folder in (self.ready_dir, self.done_dir):
+            for tmp in folder.glob("*.idx.tmp"):
+                tmp.unlink()
+                log.info("spool: removed %s, left by a crash while writing it", tmp.name)
+        for path in sorted(self._segments(self.open_dir, "*.jsonl")):
             index = _index_from_lines(path)
             _write_index(self.ready_dir / f"{path.stem}.idx", index)
             os.replace(path, self.ready_dir / path.name)
             log.info("spool: recovered open segment %s (%d lists)", path.name, len(index) // 2)
-        for path in self.ready_dir.glob("*.jsonl"):
+        for path in self.ready_segments():
             idx = self.ready_dir / f"{path.stem}.idx"
             done = self.done_dir / f"{path.stem}.idx"
             if done.exists() and not idx.exists():  # uploaded, crashed before deleting: re-upload
                 os.replace(done, idx)
             elif not idx.exists():
                 _write_index(idx, _index_from_lines(path))
-        for stray in self.ready_dir.glob("*.idx"):
+        for stray in self._segments(self.ready_dir, "*.idx"):
             if not (self.ready_dir / f"{stray.stem}.jsonl").exists():
                 os.replace(stray, self.done_dir / stray.name)
         entries: list[tuple[str, int, int]] = []
         for folder in (self.done_dir, self.ready_dir):
-            for idx in sorted(folder.glob("*.idx"), key=lambda p: p.stat().st_mtime):
+            for idx in sorted(self._segments(folder, "*.idx"), key=lambda p: p.stat().st_mtime):
                 site = SegmentName.parse(idx.stem).site
-                entries.extend((site, seq, cap) for seq, cap in read_index(idx))
-        if any(self.ready_dir.glob("*.jsonl")):
+                entries.extend((site, seq, cap) for seq, cap in self._recover_index(idx))
+        if self.ready_segments():
             self.ready_event.set()
         return entries
+
+    def _recover_index(self, idx: Path) -> list[tuple[int, int]]:
+        try:
+            pairs = read_index(idx)
+        except ValueError as exc:
+            segment = self.ready_dir / f"{idx.stem}.jsonl"
+            if idx.parent != self.ready_dir:
+                log.error("spool: corrupt index skipped (%s); resends of its lists are stored again", exc)
+                return []
+            log.error("spool: corrupt index (%s); rebuilding it from %s", exc, segment.name)
+            _write_index(idx, _index_from_lines(segment))
+            pairs = read_index(idx)
+        if not pairs and idx.parent == self.ready_dir:  # 0 B: a crash before its data reached the disk
+            index = _index_from_lines(self.ready_dir / f"{idx.stem}.jsonl")
+            if index:
+                log.error("spool: empty index of %s.jsonl; rebuilt from its lines", idx.stem)
+                _write_index(idx, index)
+                pairs = read_index(idx)
+        return pairs
+
+    def _segments(self, folder: Path, pattern: str) -> list[Path]:
+        """The files of ``folder`` that match ``pattern`` and are named like a segment."""
+        found = []
+        for path in folder.glob(pattern):
+            try:
+                SegmentName.parse(path.stem)
+            except ValueError:
+                if path not in self._strays:
+                    self._strays.add(path)
+                    log.warning("spool: %s is not a segment; left alone, not uploaded", path)
+                continue
+            found.append(path)
+        return found
 
     # --- hot path ---------------------------------------------------------------------------
     def append(self, site: str, capture_time_ns: int, seq: int, payload: bytes) -> None:
@@ -264,7 +315,7 @@ class Spool:
 
     # --- uploader thread --------------------------------------------------------------------
     def ready_segments(self) -> list[Path]:
-        return sorted(self.ready_dir.glob("*.jsonl"))
+        return sorted(self._segments(self.ready_dir, "*.jsonl"))
 
     def mark_uploaded(self, path: Path) -> None:
         """The segment is in storage: keep its index for idempotency, drop the data."""
@@ -283,7 +334,7 @@ class Spool:
     def pending(self) -> tuple[int, int]:
         """(segments, bytes) not yet in storage, open ones included."""
         count, size = 0, 0
-        for p in self.ready_dir.glob("*.jsonl"):
+        for p in self.ready_segments():
             count += 1
             size += p.stat().st_size
         with self._lock:
