@@ -178,3 +178,33 @@ def test_sigkill_loses_nothing_acked(gateway_factory, own_weed, tmp_path):
     assert wait_for(lambda: spool_empty(gw2))
     _, stored = stored_lists(own_weed)
     assert sorted(vl.seq for vl in stored) == list(range(25))
+
+
+def test_a_segment_that_always_fails_does_not_hold_back_the_others(gateway_factory, own_weed, tmp_path):
+    spool = tmp_path / "spool-poison"
+    gw = gateway_factory(weed_server=own_weed, spool=spool)
+    poison = spool / "ready" / f"{SITE_A}.20200101T0000.old.00000.jsonl"  # first in name order
+    poison.mkdir()  # a directory: reading it fails on every try
+    t = past_minute(2)
+    lists = [make_list(SITE_A, s, t_ns=t + s * 10**8) for s in range(20)]
+    assert post(gw, SITE_A, EDGE_KEY_A, lists)["accepted"] == 20
+    assert wait_for(lambda: len(stored_lists(own_weed)[1]) == 20)
+    _, stored = stored_lists(own_weed)
+    assert sorted(vl.seq for vl in stored) == list(range(20))
+    assert poison.is_dir()  # kept, still retried
+    text = httpx.get(f"{gw.url}/metrics", timeout=5).text
+    assert "msight_gateway_spool_segments 1.0" in text
+
+
+def test_a_stray_file_in_the_spool_is_left_alone(gateway_factory, own_weed, tmp_path):
+    spool = tmp_path / "spool-stray"
+    (spool / "ready").mkdir(parents=True)
+    (spool / "ready" / "a-stray.jsonl").write_text("{}\n")
+    gw = gateway_factory(weed_server=own_weed, spool=spool)
+    t = past_minute(2)
+    lists = [make_list(SITE_A, s, t_ns=t + s * 10**8) for s in range(10)]
+    assert post(gw, SITE_A, EDGE_KEY_A, lists)["accepted"] == 10
+    assert wait_for(lambda: len(stored_lists(own_weed)[1]) == 10 and spool_empty(gw))
+    keys, stored = stored_lists(own_weed)
+    assert sorted(vl.seq for vl in stored) == list(range(10)) and not any("stray" in k for k in keys)
+    assert (spool / "ready" / "a-stray.jsonl").read_text() == "{}\n"

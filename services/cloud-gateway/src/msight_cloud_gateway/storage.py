@@ -2,9 +2,12 @@
 
 Two threads, so that a storage outage never stalls closing segments or the event loop:
 ``spool-maint`` closes finished minutes and fsyncs open segments; ``s3-uploader`` PUTs ready
-segments in name order and deletes each only after S3 answered 200. While S3 is down it retries
-the same segment with capped exponential backoff, so the spool grows on disk and drains in full
-when storage returns. Object keys come from segment names, so a retried PUT overwrites itself.
+segments in name order and deletes each only after S3 answered 200. A segment whose PUT fails waits
+its own capped exponential backoff while the others go on; when two segments in a row fail, storage
+itself is taken as down and the loop waits, so an outage costs two PUTs per backoff, not one per
+segment. The spool grows on disk meanwhile and drains in full when storage returns; a segment that
+never uploads stays spooled (and retried), it never blocks the rest. Object keys come from segment
+names, so a retried PUT overwrites itself.
 """
 
 from __future__ import annotations
@@ -12,6 +15,7 @@ from __future__ import annotations
 import logging
 import threading
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -20,6 +24,16 @@ from msight_cloud_gateway.settings import S3Settings, Settings
 from msight_cloud_gateway.spool import SegmentName, Spool
 
 log = logging.getLogger(__name__)
+
+# Two different segments failing in a row: storage is down, not one segment bad.
+DOWN_AFTER_FAILURES = 2
+
+
+@dataclass
+class _Retry:
+    backoff_s: float
+    not_before_mono: float
+    attempts: int = 1
 
 
 def make_s3_client(s3: S3Settings) -> Any:
@@ -70,9 +84,11 @@ class StorageLink:
         deadline = time.monotonic() + flush_s
         # An upload still in flight, or storage known down: leave everything spooled for next time.
         busy = any(t.is_alive() for t in self._threads) or not self.up
+        failures = 0
         for path in [] if busy else self._spool.ready_segments():
-            if time.monotonic() >= deadline or not self._upload_one(path):
+            if time.monotonic() >= deadline or failures >= DOWN_AFTER_FAILURES:
                 break
+            failures = 0 if self._upload_one(path) else failures + 1
         pending, size = self._spool.pending()
         if pending:
             log.warning("storage: %d segments (%d B) stay spooled for the next start", pending, size)
@@ -100,25 +116,50 @@ class StorageLink:
                 log.error("spool maintenance failed: %s", exc)
 
     def _upload_loop(self) -> None:
-        backoff = self._settings.upload_retry_initial_s
+        retries: dict[Path, _Retry] = {}
         while not self._stop.is_set():
-            self._spool.ready_event.wait(timeout=1.0)
-            self._spool.ready_event.clear()
-            for path in self._spool.ready_segments():
-                if self._stop.is_set():
-                    return
-                while not self._upload_one(path):
-                    if self._stop.wait(backoff):
-                        return
-                    backoff = min(backoff * 2.0, self._settings.upload_retry_max_s)
-                backoff = self._settings.upload_retry_initial_s
+            self._upload_pass(retries)
+            now = time.monotonic()
+            wait_s = min((r.not_before_mono - now for r in retries.values()), default=1.0)
+            wait_s = min(max(wait_s, 0.0), 1.0) if self.up else max(wait_s, 0.0)
+            if self.up:  # a closed segment wakes it; while storage is down only the backoff does
+                self._spool.ready_event.wait(timeout=wait_s)
+                self._spool.ready_event.clear()
+            elif self._stop.wait(wait_s):
+                return
+
+    def _upload_pass(self, retries: dict[Path, _Retry]) -> None:
+        """Try each ready segment that is not waiting out its backoff, in name order."""
+        ready = self._spool.ready_segments()
+        for gone in retries.keys() - set(ready):
+            del retries[gone]
+        failures = 0
+        for path in ready:
+            if self._stop.is_set() or failures >= DOWN_AFTER_FAILURES:
+                return
+            retry = retries.get(path)
+            if retry is not None and retry.not_before_mono > time.monotonic():
+                continue
+            if self._upload_one(path):
+                failures = 0
+                retries.pop(path, None)
+                continue
+            failures += 1
+            if retry is None:
+                b = self._settings.upload_retry_initial_s
+                retries[path] = _Retry(b, time.monotonic() + b)
+            else:
+                retry.backoff_s = min(retry.backoff_s * 2.0, self._settings.upload_retry_max_s)
+                retry.not_before_mono = time.monotonic() + retry.backoff_s
+                retry.attempts += 1
+                if retry.attempts % 10 == 0:  # one bad segment must not go unnoticed, nor flood the log
+                    log.error("storage: %s still not uploaded after %d tries; kept spooled", path.name, retry.attempts)
 
     def _upload_one(self, path: Path) -> bool:
         """PUT one segment; True once it is in storage and removed from the spool."""
         from botocore.exceptions import BotoCoreError, ClientError
 
-        name = SegmentName.parse(path.stem)
-        key = name.object_key(self._settings.s3.prefix)
+        key = SegmentName.parse(path.stem).object_key(self._settings.s3.prefix)  # ready_segments: named ones
         try:
             body = path.read_bytes()
             self._client.put_object(
