@@ -13,9 +13,11 @@ misbehaves silently, and restarts belong to the deployment (docker compose resta
 from __future__ import annotations
 
 import argparse
+import fcntl
 import hashlib
 import json
 import logging
+import os
 import secrets
 import signal
 import sys
@@ -31,7 +33,7 @@ import yaml
 from msight_cli.ports import PortInUseError, check_free, free_ports, is_listening
 from msight_cli.seaweed import PORT_NAMES, RAW_BUCKET, TRAJECTORY_BUCKET, SeaweedPlan, create_buckets, s3_ready
 from msight_cli.stack import Child, ChildFailed, Stack
-from msight_shared.site import find_site, load_site
+from msight_shared.site import SiteConfig, find_site, load_site
 
 log = logging.getLogger("msight.up")
 
@@ -46,6 +48,52 @@ def repo_root() -> Path:
         if (parent / "sites").is_dir():
             return parent
     return Path.cwd()
+
+
+class RunDirError(RuntimeError):
+    """The run folder cannot be used: another ``msight up`` holds it, or it cannot be created."""
+
+
+def new_run_dir(base: Path, now: datetime | None = None) -> Path:
+    """A fresh folder under ``base`` named by the UTC time, ``-1``, ``-2``... when that second's is taken.
+
+    The folder is created here (``mkdir`` without ``exist_ok`` is the atomic claim), so two
+    ``msight up`` started in the same second get two folders.
+    """
+    stamp = (now or datetime.now(UTC)).strftime("%Y%m%dT%H%M%SZ")
+    base.mkdir(parents=True, exist_ok=True)
+    for n in range(1000):
+        candidate = base / (stamp if n == 0 else f"{stamp}-{n}")
+        try:
+            candidate.mkdir()
+        except FileExistsError:
+            continue
+        return candidate
+    raise RunDirError(f"no free run folder name under {base} for {stamp}")
+
+
+def lock_run_dir(run_dir: Path) -> int:
+    """Create ``run_dir`` and hold an exclusive lock on ``<run_dir>/msight-up.lock``; returns its fd.
+
+    The lock lasts as long as the fd is open (closed on exit, also on a crash or ``kill -9``), and
+    the file names the holder's pid, for the refusal a second ``msight up`` on the folder gets.
+    """
+    try:
+        run_dir.mkdir(parents=True, exist_ok=True)
+        fd = os.open(run_dir / "msight-up.lock", os.O_RDWR | os.O_CREAT, 0o644)
+    except OSError as exc:
+        raise RunDirError(f"cannot create the run folder {run_dir}: {exc.strerror or exc}") from None
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        holder = os.read(fd, 32).decode(errors="replace").strip() or "?"
+        os.close(fd)
+        raise RunDirError(
+            f"run folder {run_dir} is in use by another msight up (pid {holder}): stop it or choose another --run-dir"
+        ) from None
+    os.ftruncate(fd, 0)
+    os.write(fd, f"{os.getpid()}\n".encode())
+    return fd
 
 
 def register(parser: argparse.ArgumentParser) -> None:
@@ -128,7 +176,19 @@ def run(args: argparse.Namespace) -> int:
     except PortInUseError as exc:
         sys.stderr.write(f"msight: error: {exc}\n")
         return 2
-    run_dir = (args.run_dir or Path(".msight/runs") / datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")).resolve()
+    try:
+        run_dir = (args.run_dir or new_run_dir(Path(".msight/runs"))).resolve()
+        lock_fd = lock_run_dir(run_dir)
+    except (RunDirError, OSError) as exc:
+        sys.stderr.write(f"msight: error: {exc}\n")
+        return 2
+    try:
+        return _run_locked(args, site, site_path, ports, run_dir)
+    finally:
+        os.close(lock_fd)
+
+
+def _run_locked(args: argparse.Namespace, site: SiteConfig, site_path: Path, ports: dict[str, int], run_dir: Path) -> int:
     logs, conf = run_dir / "logs", run_dir / "config"
     for d in (logs, conf, run_dir / "spool"):
         d.mkdir(parents=True, exist_ok=True)

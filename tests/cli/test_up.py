@@ -1,0 +1,39 @@
+import os
+import subprocess
+import sys
+from datetime import UTC, datetime
+from pathlib import Path
+
+import pytest
+
+from msight_cli.up import RunDirError, lock_run_dir, new_run_dir
+
+MSIGHT = str(Path(sys.executable).parent / "msight")
+
+
+def test_the_default_run_folder_is_unique_within_one_second(tmp_path):
+    now = datetime(2024, 5, 1, 12, 0, 0, tzinfo=UTC)
+    first, second = new_run_dir(tmp_path, now), new_run_dir(tmp_path, now)
+    assert first != second and first.is_dir() and second.is_dir()
+    assert first.name == "20240501T120000Z" and second.name == "20240501T120000Z-1"
+
+
+def test_a_locked_run_folder_is_refused_naming_the_holder(tmp_path):
+    fd = lock_run_dir(tmp_path / "run")
+    try:
+        with pytest.raises(RunDirError, match=rf"in use by another msight up \(pid {os.getpid()}\)"):
+            lock_run_dir(tmp_path / "run")
+    finally:
+        os.close(fd)
+    os.close(lock_run_dir(tmp_path / "run"))  # free again once the holder closes it
+
+
+def test_a_second_up_on_a_running_folder_exits_2_and_writes_nothing(tmp_path):
+    fd = lock_run_dir(tmp_path)
+    try:
+        res = subprocess.run([MSIGHT, "up", "--run-dir", str(tmp_path), "--for", "1"], capture_output=True, text=True, timeout=60)
+    finally:
+        os.close(fd)
+    assert res.returncode == 2 and "Traceback" not in res.stderr
+    assert f"pid {os.getpid()}" in res.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["msight-up.lock"]
