@@ -6,6 +6,7 @@ from pathlib import Path
 
 import pytest
 
+from msight_cli.main import build_parser
 from msight_cli.up import RunDirError, lock_run_dir, new_run_dir
 
 MSIGHT = str(Path(sys.executable).parent / "msight")
@@ -37,3 +38,12 @@ def test_a_second_up_on_a_running_folder_exits_2_and_writes_nothing(tmp_path):
     assert res.returncode == 2 and "Traceback" not in res.stderr
     assert f"pid {os.getpid()}" in res.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == ["msight-up.lock"]
+
+
+@pytest.mark.parametrize("option", ["--for", "--start-timeout"])
+@pytest.mark.parametrize("value", ["0", "-1", "nan", "inf", "soon"])
+def test_durations_must_be_finite_and_above_0(capsys, option, value):
+    with pytest.raises(SystemExit) as exc:
+        build_parser().parse_args(["up", option, value])
+    assert exc.value.code == 2
+    assert f"error: argument {option}" in capsys.readouterr().err

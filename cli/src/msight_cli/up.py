@@ -17,6 +17,7 @@ import fcntl
 import hashlib
 import json
 import logging
+import math
 import os
 import secrets
 import signal
@@ -96,18 +97,29 @@ def lock_run_dir(run_dir: Path) -> int:
     return fd
 
 
+def positive_seconds(text: str) -> float:
+    """An argparse type: a finite number of seconds above 0 (``--for 0`` would otherwise mean "forever")."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not math.isfinite(value) or value <= 0:
+        raise argparse.ArgumentTypeError(f"must be a finite number of seconds above 0, not {text!r}")
+    return value
+
+
 def register(parser: argparse.ArgumentParser) -> None:
     """Run the whole stack on this machine (zenoh, SeaweedFS, all services) until Ctrl-C."""
     parser.add_argument("--site", default="state-ellsworth", help="site id under sites/, or a site.yaml path")
     parser.add_argument("--sites-dir", type=Path, default=None, help="folder of site configs (default: the repo's sites/)")
-    parser.add_argument("--for", dest="duration_s", type=float, default=None, help="stop after this many seconds")
+    parser.add_argument("--for", dest="duration_s", type=positive_seconds, default=None, help="stop after this many seconds")
     parser.add_argument("--run-dir", type=Path, default=None, help="where logs, data and configs go (default .msight/runs/<time>)")
     parser.add_argument("--zenoh-port", type=int, default=None, help="roadside zenoh router port (default: a free one)")
     parser.add_argument("--cloud-zenoh-port", type=int, default=None)
     parser.add_argument("--gateway-port", type=int, default=None)
     parser.add_argument("--api-port", type=int, default=None, help="trajectory API port")
     parser.add_argument("--s3-port", type=int, default=None)
-    parser.add_argument("--start-timeout", type=float, default=90.0, help="seconds each child may take to become healthy")
+    parser.add_argument("--start-timeout", type=positive_seconds, default=90.0, help="seconds each child may take to become healthy")
     parser.set_defaults(handler=run)
 
 
@@ -279,7 +291,7 @@ def _run_locked(args: argparse.Namespace, site: SiteConfig, site_path: Path, por
         )
         if not stop.is_set():
             _print_ready(site.id, plan, run_dir, reader_key, site_path, reader_login)
-        deadline = time.monotonic() + args.duration_s if args.duration_s else None
+        deadline = time.monotonic() + args.duration_s if args.duration_s is not None else None
         while not stop.is_set():
             dead = stack.first_dead()
             if dead is not None:
