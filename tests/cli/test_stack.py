@@ -43,3 +43,18 @@ def test_stop_reaches_children_that_ignore_sigterm_and_their_grandchildren(tmp_p
     time.sleep(0.3)
     assert not pid_exists(child.pid) and not pid_exists(grandchild)
     assert stack.first_dead() is child
+
+
+def test_a_stop_during_start_up_ends_the_readiness_wait_and_stops_the_started_children(tmp_path):
+    import threading
+
+    stop = threading.Event()
+    stack = Stack()
+    assert stack.start(_child(tmp_path, "first", "import time; time.sleep(60)"), stop=stop)
+    threading.Timer(0.5, stop.set).start()
+    t0 = time.monotonic()
+    ready = stack.start(_child(tmp_path, "never", "import time; time.sleep(60)", ready=lambda: False), timeout_s=60, stop=stop)
+    assert not ready and time.monotonic() - t0 < 5
+    stack.stop(grace_s=2)
+    assert [c.name for c in stack.children] == ["first", "never"]
+    assert not any(pid_exists(c.pid) for c in stack.children)

@@ -17,6 +17,7 @@ import logging
 import os
 import signal
 import subprocess
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -68,7 +69,11 @@ class Stack:
     def __init__(self) -> None:
         self.children: list[Child] = []
 
-    def start(self, child: Child, timeout_s: float = 60.0) -> None:
+    def start(self, child: Child, timeout_s: float = 60.0, stop: threading.Event | None = None) -> bool:
+        """Start ``child`` and wait until it is ready: True; False as soon as ``stop`` is set.
+
+        Either way the child is in ``children``, for ``stop()`` to stop with the others.
+        """
         child.log_path.parent.mkdir(parents=True, exist_ok=True)
         with open(child.log_path, "ab") as logf:
             child.proc = subprocess.Popen(
@@ -90,12 +95,18 @@ class Stack:
             try:
                 if child.ready():
                     log.info("%s is ready%s", child.name, f": {child.listens}" if child.listens else "")
-                    return
+                    return True
             except Exception as exc:  # a health probe that errors just means "not yet"
                 log.debug("%s not ready yet: %s", child.name, exc)
             if time.monotonic() > deadline:
                 raise ChildFailed(child.name, f"was not ready within {timeout_s:.0f} s", child.log_path)
-            time.sleep(0.1)
+            if stop is not None and stop.is_set():
+                log.info("stop requested while %s was starting", child.name)
+                return False
+            if stop is not None:
+                stop.wait(0.1)
+            else:
+                time.sleep(0.1)
 
     def first_dead(self) -> Child | None:
         for child in self.children:

@@ -278,9 +278,8 @@ def _run_locked(args: argparse.Namespace, site: SiteConfig, site_path: Path, por
     status = 0
     try:
         for c in plan:
-            if stop.is_set():
+            if stop.is_set() or not stack.start(c, timeout_s=args.start_timeout, stop=stop):
                 break
-            stack.start(c, timeout_s=args.start_timeout)
             if c.name == "seaweedfs":
                 create_buckets(weed.endpoint, ids["admin"])
         probe.close()
