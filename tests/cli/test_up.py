@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from msight_cli.main import build_parser
-from msight_cli.up import RunDirError, lock_run_dir, new_run_dir
+from msight_cli.up import RunDirError, lock_run_dir, new_run_dir, write_private
 
 MSIGHT = str(Path(sys.executable).parent / "msight")
 
@@ -47,3 +47,19 @@ def test_durations_must_be_finite_and_above_0(capsys, option, value):
         build_parser().parse_args(["up", option, value])
     assert exc.value.code == 2
     assert f"error: argument {option}" in capsys.readouterr().err
+
+
+def test_credentials_files_are_0600_also_when_they_existed(tmp_path):
+    path = tmp_path / "endpoints.json"
+    path.write_text("old")
+    path.chmod(0o644)
+    write_private(path, '{"reader_key": "k"}')
+    assert path.read_text() == '{"reader_key": "k"}' and path.stat().st_mode & 0o777 == 0o600
+
+
+def test_a_short_run_writes_every_credentials_file_0600_and_releases_its_folder(tmp_path):
+    res = subprocess.run([MSIGHT, "up", "--run-dir", str(tmp_path), "--for", "1"], capture_output=True, text=True, timeout=180)
+    assert res.returncode == 0, res.stderr[-2000:]
+    private = [tmp_path / "endpoints.json", *sorted((tmp_path / "config").iterdir())]
+    assert {p.name: p.stat().st_mode & 0o777 for p in private} == {p.name: 0o600 for p in private}
+    os.close(lock_run_dir(tmp_path))  # the lock went with the process

@@ -146,10 +146,17 @@ def _sha256(text: str) -> str:
     return hashlib.sha256(text.encode()).hexdigest()
 
 
-def _write_yaml(path: Path, doc: dict[str, Any]) -> Path:
-    path.write_text(yaml.safe_dump(doc, sort_keys=False))
-    path.chmod(0o600)  # holds credentials
+def write_private(path: Path, text: str) -> Path:
+    """Write a file that holds credentials: mode 0600 from its creation (never readable by others)."""
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+    os.fchmod(fd, 0o600)  # an existing file keeps its mode through O_CREAT
+    with os.fdopen(fd, "w") as f:
+        f.write(text)
     return path
+
+
+def _write_yaml(path: Path, doc: dict[str, Any]) -> Path:
+    return write_private(path, yaml.safe_dump(doc, sort_keys=False))
 
 
 def _has_command(name: str) -> bool:
@@ -285,8 +292,9 @@ def _run_locked(args: argparse.Namespace, site: SiteConfig, site_path: Path, por
         probe.close()
         endpoints = {c.name: c.listens for c in plan if c.listens}
         endpoints["edge_api_key"] = f"see {paths['edge-perception']}"
-        (run_dir / "endpoints.json").write_text(
-            json.dumps({**endpoints, "reader_key": reader_key, "zenoh_reader": reader_login}, indent=2)
+        write_private(  # holds the reader stream key and zenoh password
+            run_dir / "endpoints.json",
+            json.dumps({**endpoints, "reader_key": reader_key, "zenoh_reader": reader_login}, indent=2),
         )
         if not stop.is_set():
             _print_ready(site.id, plan, run_dir, reader_key, site_path, reader_login)
