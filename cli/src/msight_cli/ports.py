@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import socket
 
 
@@ -9,6 +10,23 @@ class PortInUseError(RuntimeError):
     def __init__(self, port: int, what: str) -> None:
         super().__init__(f"port {port} on 127.0.0.1 ({what}) is already in use: stop what holds it or choose another")
         self.port = port
+
+
+class DuplicatePortError(PortInUseError):
+    def __init__(self, port: int, first: str, second: str) -> None:
+        RuntimeError.__init__(self, f"port {port} was chosen twice ({first} and {second}): each service needs its own")
+        self.port = port
+
+
+def port_number(text: str) -> int:
+    """An argparse type: a TCP port, 1..65535."""
+    try:
+        port = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a port number: {text!r}") from None
+    if not 1 <= port <= 65535:
+        raise argparse.ArgumentTypeError(f"a port is 1..65535, not {port}")
+    return port
 
 
 def free_ports(count: int, host: str = "127.0.0.1") -> list[int]:
@@ -26,7 +44,10 @@ def free_ports(count: int, host: str = "127.0.0.1") -> list[int]:
 
 
 def check_free(port: int, what: str, host: str = "127.0.0.1") -> None:
+    """Raise ``PortInUseError`` when something listens on ``port``. SO_REUSEADDR as the servers
+    (uvicorn, zenoh) bind: a port with connections in TIME_WAIT is free to them, so it is here."""
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         try:
             s.bind((host, port))
         except OSError:

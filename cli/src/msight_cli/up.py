@@ -31,7 +31,7 @@ from typing import Any
 
 import yaml
 
-from msight_cli.ports import PortInUseError, check_free, free_ports, is_listening
+from msight_cli.ports import DuplicatePortError, PortInUseError, check_free, free_ports, is_listening, port_number
 from msight_cli.seaweed import PORT_NAMES, RAW_BUCKET, TRAJECTORY_BUCKET, SeaweedPlan, create_buckets, s3_ready
 from msight_cli.stack import Child, ChildFailed, Stack
 from msight_shared.site import SiteConfig, find_site, load_site
@@ -40,6 +40,8 @@ log = logging.getLogger("msight.up")
 
 EDGE_SERVICES = ("rsu-bridge", "edge-perception")
 CLOUD_ZENOH_SERVICES = ("archiver",)
+PORT_OPTIONS = {"zenoh_edge": "--zenoh-port", "zenoh_cloud": "--cloud-zenoh-port", "gateway": "--gateway-port",
+                "api": "--api-port", "s3": "--s3-port"}  # fmt: skip
 THIRD_PARTY_USER = "reader"  # the cloud router's login for third-party subscribers
 
 
@@ -114,11 +116,11 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--sites-dir", type=Path, default=None, help="folder of site configs (default: the repo's sites/)")
     parser.add_argument("--for", dest="duration_s", type=positive_seconds, default=None, help="stop after this many seconds")
     parser.add_argument("--run-dir", type=Path, default=None, help="where logs, data and configs go (default .msight/runs/<time>)")
-    parser.add_argument("--zenoh-port", type=int, default=None, help="roadside zenoh router port (default: a free one)")
-    parser.add_argument("--cloud-zenoh-port", type=int, default=None)
-    parser.add_argument("--gateway-port", type=int, default=None)
-    parser.add_argument("--api-port", type=int, default=None, help="trajectory API port")
-    parser.add_argument("--s3-port", type=int, default=None)
+    parser.add_argument("--zenoh-port", type=port_number, default=None, help="roadside zenoh router port (default: a free one)")
+    parser.add_argument("--cloud-zenoh-port", type=port_number, default=None)
+    parser.add_argument("--gateway-port", type=port_number, default=None)
+    parser.add_argument("--api-port", type=port_number, default=None, help="trajectory API port")
+    parser.add_argument("--s3-port", type=port_number, default=None)
     parser.add_argument("--start-timeout", type=positive_seconds, default=90.0, help="seconds each child may take to become healthy")
     parser.set_defaults(handler=run)
 
@@ -128,9 +130,14 @@ def _ports(args: argparse.Namespace) -> dict[str, int]:
         "zenoh_edge": args.zenoh_port, "zenoh_cloud": args.cloud_zenoh_port,
         "gateway": args.gateway_port, "api": args.api_port, "s3": args.s3_port,
     }  # fmt: skip
+    by_port: dict[int, str] = {}
     for name, port in chosen.items():
-        if port is not None:
-            check_free(port, name)
+        if port is None:
+            continue
+        if port in by_port:
+            raise DuplicatePortError(port, PORT_OPTIONS[by_port[port]], PORT_OPTIONS[name])
+        by_port[port] = name
+        check_free(port, name)
     names = [n for n, p in chosen.items() if p is None] + list(PORT_NAMES) + ["rsu_emulator", "vehicle"]
     auto = dict(zip(names, free_ports(len(names)), strict=True))
     return {**auto, **{n: p for n, p in chosen.items() if p is not None}}
