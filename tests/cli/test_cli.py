@@ -51,3 +51,20 @@ def test_port_in_use_is_named(tmp_path):
         res = subprocess.run([MSIGHT, "up", "--gateway-port", str(port), "--for", "1", "--run-dir", str(tmp_path)],
                              capture_output=True, text=True, timeout=60)  # fmt: skip
     assert res.returncode == 2 and f"port {port}" in res.stderr and "Traceback" not in res.stderr
+
+
+@pytest.mark.parametrize("runs", ["0", "1", "-5"])
+def test_bench_contracts_needs_two_runs(capsys, runs):
+    from msight_cli.main import build_parser
+
+    with pytest.raises(SystemExit) as exc:
+        build_parser().parse_args(["bench", "contracts", "--runs", runs])
+    assert exc.value.code == 2 and "error: argument --runs" in capsys.readouterr().err
+
+
+def test_a_run_folder_that_cannot_be_created_exits_2_without_a_traceback(tmp_path):
+    (tmp_path / "file").write_text("")
+    res = subprocess.run([MSIGHT, "up", "--run-dir", str(tmp_path / "file" / "run"), "--for", "1"],
+                         capture_output=True, text=True, timeout=60)  # fmt: skip
+    assert res.returncode == 2 and "Traceback" not in res.stderr
+    assert "msight: error: cannot create the run folder" in res.stderr
