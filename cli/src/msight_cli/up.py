@@ -13,9 +13,12 @@ misbehaves silently, and restarts belong to the deployment (docker compose resta
 from __future__ import annotations
 
 import argparse
+import fcntl
 import hashlib
 import json
 import logging
+import math
+import os
 import secrets
 import signal
 import sys
@@ -28,15 +31,17 @@ from typing import Any
 
 import yaml
 
-from msight_cli.ports import PortInUseError, check_free, free_ports, is_listening
+from msight_cli.ports import DuplicatePortError, PortInUseError, check_free, free_ports, is_listening, port_number
 from msight_cli.seaweed import PORT_NAMES, RAW_BUCKET, TRAJECTORY_BUCKET, SeaweedPlan, create_buckets, s3_ready
 from msight_cli.stack import Child, ChildFailed, Stack
-from msight_shared.site import find_site, load_site
+from msight_shared.site import SiteConfig, find_site, load_site
 
 log = logging.getLogger("msight.up")
 
 EDGE_SERVICES = ("rsu-bridge", "edge-perception")
 CLOUD_ZENOH_SERVICES = ("archiver",)
+PORT_OPTIONS = {"zenoh_edge": "--zenoh-port", "zenoh_cloud": "--cloud-zenoh-port", "gateway": "--gateway-port",
+                "api": "--api-port", "s3": "--s3-port"}  # fmt: skip
 THIRD_PARTY_USER = "reader"  # the cloud router's login for third-party subscribers
 
 
@@ -48,18 +53,75 @@ def repo_root() -> Path:
     return Path.cwd()
 
 
+class RunDirError(RuntimeError):
+    """The run folder cannot be used: another ``msight up`` holds it, or it cannot be created."""
+
+
+def new_run_dir(base: Path, now: datetime | None = None) -> Path:
+    """A fresh folder under ``base`` named by the UTC time, ``-1``, ``-2``... when that second's is taken.
+
+    The folder is created here (``mkdir`` without ``exist_ok`` is the atomic claim), so two
+    ``msight up`` started in the same second get two folders.
+    """
+    stamp = (now or datetime.now(UTC)).strftime("%Y%m%dT%H%M%SZ")
+    base.mkdir(parents=True, exist_ok=True)
+    for n in range(1000):
+        candidate = base / (stamp if n == 0 else f"{stamp}-{n}")
+        try:
+            candidate.mkdir()
+        except FileExistsError:
+            continue
+        return candidate
+    raise RunDirError(f"no free run folder name under {base} for {stamp}")
+
+
+def lock_run_dir(run_dir: Path) -> int:
+    """Create ``run_dir`` and hold an exclusive lock on ``<run_dir>/msight-up.lock``; returns its fd.
+
+    The lock lasts as long as the fd is open (closed on exit, also on a crash or ``kill -9``), and
+    the file names the holder's pid, for the refusal a second ``msight up`` on the folder gets.
+    """
+    try:
+        run_dir.mkdir(parents=True, exist_ok=True)
+        fd = os.open(run_dir / "msight-up.lock", os.O_RDWR | os.O_CREAT, 0o644)
+    except OSError as exc:
+        raise RunDirError(f"cannot create the run folder {run_dir}: {exc.strerror or exc}") from None
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        holder = os.read(fd, 32).decode(errors="replace").strip() or "?"
+        os.close(fd)
+        raise RunDirError(
+            f"run folder {run_dir} is in use by another msight up (pid {holder}): stop it or choose another --run-dir"
+        ) from None
+    os.ftruncate(fd, 0)
+    os.write(fd, f"{os.getpid()}\n".encode())
+    return fd
+
+
+def positive_seconds(text: str) -> float:
+    """An argparse type: a finite number of seconds above 0 (``--for 0`` would otherwise mean "forever")."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not math.isfinite(value) or value <= 0:
+        raise argparse.ArgumentTypeError(f"must be a finite number of seconds above 0, not {text!r}")
+    return value
+
+
 def register(parser: argparse.ArgumentParser) -> None:
     """Run the whole stack on this machine (zenoh, SeaweedFS, all services) until Ctrl-C."""
     parser.add_argument("--site", default="state-ellsworth", help="site id under sites/, or a site.yaml path")
     parser.add_argument("--sites-dir", type=Path, default=None, help="folder of site configs (default: the repo's sites/)")
-    parser.add_argument("--for", dest="duration_s", type=float, default=None, help="stop after this many seconds")
+    parser.add_argument("--for", dest="duration_s", type=positive_seconds, default=None, help="stop after this many seconds")
     parser.add_argument("--run-dir", type=Path, default=None, help="where logs, data and configs go (default .msight/runs/<time>)")
-    parser.add_argument("--zenoh-port", type=int, default=None, help="roadside zenoh router port (default: a free one)")
-    parser.add_argument("--cloud-zenoh-port", type=int, default=None)
-    parser.add_argument("--gateway-port", type=int, default=None)
-    parser.add_argument("--api-port", type=int, default=None, help="trajectory API port")
-    parser.add_argument("--s3-port", type=int, default=None)
-    parser.add_argument("--start-timeout", type=float, default=90.0, help="seconds each child may take to become healthy")
+    parser.add_argument("--zenoh-port", type=port_number, default=None, help="roadside zenoh router port (default: a free one)")
+    parser.add_argument("--cloud-zenoh-port", type=port_number, default=None)
+    parser.add_argument("--gateway-port", type=port_number, default=None)
+    parser.add_argument("--api-port", type=port_number, default=None, help="trajectory API port")
+    parser.add_argument("--s3-port", type=port_number, default=None)
+    parser.add_argument("--start-timeout", type=positive_seconds, default=90.0, help="seconds each child may take to become healthy")
     parser.set_defaults(handler=run)
 
 
@@ -68,9 +130,14 @@ def _ports(args: argparse.Namespace) -> dict[str, int]:
         "zenoh_edge": args.zenoh_port, "zenoh_cloud": args.cloud_zenoh_port,
         "gateway": args.gateway_port, "api": args.api_port, "s3": args.s3_port,
     }  # fmt: skip
+    by_port: dict[int, str] = {}
     for name, port in chosen.items():
-        if port is not None:
-            check_free(port, name)
+        if port is None:
+            continue
+        if port in by_port:
+            raise DuplicatePortError(port, PORT_OPTIONS[by_port[port]], PORT_OPTIONS[name])
+        by_port[port] = name
+        check_free(port, name)
     names = [n for n, p in chosen.items() if p is None] + list(PORT_NAMES) + ["rsu_emulator", "vehicle"]
     auto = dict(zip(names, free_ports(len(names)), strict=True))
     return {**auto, **{n: p for n, p in chosen.items() if p is not None}}
@@ -86,10 +153,17 @@ def _sha256(text: str) -> str:
     return hashlib.sha256(text.encode()).hexdigest()
 
 
-def _write_yaml(path: Path, doc: dict[str, Any]) -> Path:
-    path.write_text(yaml.safe_dump(doc, sort_keys=False))
-    path.chmod(0o600)  # holds credentials
+def write_private(path: Path, text: str) -> Path:
+    """Write a file that holds credentials: mode 0600 from its creation (never readable by others)."""
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+    os.fchmod(fd, 0o600)  # an existing file keeps its mode through O_CREAT
+    with os.fdopen(fd, "w") as f:
+        f.write(text)
     return path
+
+
+def _write_yaml(path: Path, doc: dict[str, Any]) -> Path:
+    return write_private(path, yaml.safe_dump(doc, sort_keys=False))
 
 
 def _has_command(name: str) -> bool:
@@ -128,7 +202,19 @@ def run(args: argparse.Namespace) -> int:
     except PortInUseError as exc:
         sys.stderr.write(f"msight: error: {exc}\n")
         return 2
-    run_dir = (args.run_dir or Path(".msight/runs") / datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ")).resolve()
+    try:
+        run_dir = (args.run_dir or new_run_dir(Path(".msight/runs"))).resolve()
+        lock_fd = lock_run_dir(run_dir)
+    except (RunDirError, OSError) as exc:
+        sys.stderr.write(f"msight: error: {exc}\n")
+        return 2
+    try:
+        return _run_locked(args, site, site_path, ports, run_dir)
+    finally:
+        os.close(lock_fd)
+
+
+def _run_locked(args: argparse.Namespace, site: SiteConfig, site_path: Path, ports: dict[str, int], run_dir: Path) -> int:
     logs, conf = run_dir / "logs", run_dir / "config"
     for d in (logs, conf, run_dir / "spool"):
         d.mkdir(parents=True, exist_ok=True)
@@ -206,20 +292,20 @@ def run(args: argparse.Namespace) -> int:
     status = 0
     try:
         for c in plan:
-            if stop.is_set():
+            if stop.is_set() or not stack.start(c, timeout_s=args.start_timeout, stop=stop):
                 break
-            stack.start(c, timeout_s=args.start_timeout)
             if c.name == "seaweedfs":
                 create_buckets(weed.endpoint, ids["admin"])
         probe.close()
         endpoints = {c.name: c.listens for c in plan if c.listens}
         endpoints["edge_api_key"] = f"see {paths['edge-perception']}"
-        (run_dir / "endpoints.json").write_text(
-            json.dumps({**endpoints, "reader_key": reader_key, "zenoh_reader": reader_login}, indent=2)
+        write_private(  # holds the reader stream key and zenoh password
+            run_dir / "endpoints.json",
+            json.dumps({**endpoints, "reader_key": reader_key, "zenoh_reader": reader_login}, indent=2),
         )
         if not stop.is_set():
             _print_ready(site.id, plan, run_dir, reader_key, site_path, reader_login)
-        deadline = time.monotonic() + args.duration_s if args.duration_s else None
+        deadline = time.monotonic() + args.duration_s if args.duration_s is not None else None
         while not stop.is_set():
             dead = stack.first_dead()
             if dead is not None:
