@@ -101,3 +101,32 @@ def test_cross_camera_tiles_measure_a_known_offset(syn_site, offset_m):
     # direction: camera NW, moved east, puts the same paint further east
     assert abs(np.median([t["de_m"] for t in tiles]) - offset_m) < 0.1
     assert abs(np.median([t["dn_m"] for t in tiles])) < 0.1
+
+
+def test_an_unknown_camera_is_a_clear_error(site_copy, capsys):
+    site_yaml, data, _ = site_copy
+    parser = argparse.ArgumentParser()
+    register_calibrate(parser)
+    args = parser.parse_args(["--site", str(site_yaml), "--data-root", str(data), "--camera", "ZZ", "--report"])
+    assert args.handler(args) == 2
+    assert "unknown camera ZZ" in capsys.readouterr().err  # was a KeyError traceback
+
+
+@pytest.mark.parametrize(
+    ("register", "argv"),
+    [(register_calibrate, ["--residual-scale", "nan"]), (register_calibrate, ["--residual-scale", "0"]),
+     (register_eval_geometry, ["--motions", "bogus"]), (register_eval_geometry, ["--motions", ","])],
+)  # fmt: skip
+def test_bad_numbers_and_unknown_motions_are_argument_errors(register, argv, capsys):
+    parser = argparse.ArgumentParser()
+    register(parser)
+    with pytest.raises(SystemExit) as info:
+        parser.parse_args(argv)
+    assert info.value.code == 2 and "error: argument" in capsys.readouterr().err
+
+
+def test_motions_parse_to_the_known_models():
+    parser = argparse.ArgumentParser()
+    register_eval_geometry(parser)
+    assert parser.parse_args(["--motions", "affine, rotation"]).motions == ("affine", "rotation")
+    assert parser.parse_args([]).motions == ("homography", "affine", "rotation", "rotation+centre")

@@ -65,6 +65,10 @@ def test_decode_a_public_vector() -> None:
         (("v2x", "encode", "--format", "sdsm", "--ref-lat", "inf", "--ref-lon", "-83"), None, 2, b"refPos"),
         (("v2x", "encode", "--format", "sdsm", "--ref-lat", "42", "--ref-lon", "-83", "--max-bytes", "0"), None, 2,
          b"max_bytes"),
+        # Were a ZeroDivisionError, a run that "succeeded" at -3 Hz, and a loss probability of 1.5.
+        (("eval", "latency", "--rate-hz", "0"), b"", 2, b"--rate-hz"),
+        (("eval", "latency", "--rate-hz", "-3"), b"", 2, b"--rate-hz"),
+        (("eval", "latency", "--loss", "1.5"), b"", 2, b"--loss"),
     ],
 )
 def test_bad_input_is_a_clear_error(args, stdin, code, message, frame) -> None:

@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import math
 import sys
 from pathlib import Path
 
@@ -28,7 +29,7 @@ def register_calibrate(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--report", action="store_true", help="print rmse / leave-one-out rmse / max per camera (from the calibration files; refits in memory if a landmark file changed)")
     parser.add_argument("--json", action="store_true", help="machine-readable output")
     parser.add_argument("--overlay", type=Path, default=None, help="write a PNG: basemap through the calibration over the reference image, with landmark residuals (needs one --camera)")
-    parser.add_argument("--residual-scale", type=float, default=5.0, help="lengthen residual vectors in the overlay by this factor")
+    parser.add_argument("--residual-scale", type=_positive, default=5.0, help="lengthen residual vectors in the overlay by this factor")
     parser.add_argument("--no-write", action="store_true", help="fit but do not write the calibration file")
     parser.set_defaults(handler=run_calibrate)
 
@@ -38,8 +39,31 @@ def register_eval_geometry(parser: argparse.ArgumentParser) -> None:
     _common(parser)
     parser.add_argument("--json", action="store_true", help="print the results as JSON")
     parser.add_argument("--markdown", type=Path, default=None, help="also write the tables as Markdown to this file")
-    parser.add_argument("--motions", default="homography,affine,rotation,rotation+centre", help="alignment models to measure, comma separated")
+    parser.add_argument("--motions", type=_motions, default="homography,affine,rotation,rotation+centre", help="alignment models to measure, comma separated")
     parser.set_defaults(handler=run_eval_geometry)
+
+
+def _positive(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"{text!r}: must be a finite number > 0")
+    return value
+
+
+def _motions(text: str) -> tuple[str, ...]:
+    from typing import get_args
+
+    from msight_edge_perception.geometry.align import Motion
+
+    known = get_args(Motion)
+    motions = tuple(m.strip() for m in text.split(",") if m.strip())
+    unknown = [m for m in motions if m not in known]
+    if unknown or not motions:
+        raise argparse.ArgumentTypeError(f"unknown {unknown or text!r}; use a comma-separated subset of {', '.join(known)}")
+    return motions
 
 
 def _setup(args: argparse.Namespace):  # type: ignore[no-untyped-def]
@@ -69,6 +93,10 @@ def run_calibrate(args: argparse.Namespace) -> int:
 
     site, data_root = _setup(args)
     cams = _cameras(site, args, data_root)
+    known = [c.id for c in site.cameras]
+    if unknown := [c for c in cams if c not in known]:
+        sys.stderr.write(f"msight calibrate: error: unknown camera {', '.join(unknown)}; site {site.id} has {', '.join(known)}\n")
+        return 2
     if not cams:
         sys.stderr.write("msight calibrate: no camera has a landmark file yet\n")
         return 1
@@ -133,8 +161,7 @@ def run_eval_geometry(args: argparse.Namespace) -> int:
     from msight_edge_perception.geometry.evaluate import evaluate_site, to_markdown
 
     site, data_root = _setup(args)
-    motions = tuple(m.strip() for m in args.motions.split(",") if m.strip())
-    result = evaluate_site(site, data_root, motions=motions)
+    result = evaluate_site(site, data_root, motions=args.motions)
     md = to_markdown(result)
     if args.markdown is not None:
         args.markdown.parent.mkdir(parents=True, exist_ok=True)
