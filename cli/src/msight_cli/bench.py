@@ -6,24 +6,13 @@ import argparse
 import json
 import sys
 
-
-def _at_least(minimum: int):  # noqa: ANN202
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
-        if value < minimum:
-            raise argparse.ArgumentTypeError(f"must be at least {minimum}, not {value}")
-        return value
-
-    return parse
+from msight_shared.cli_args import at_least
 
 
 def register_contracts(parser: argparse.ArgumentParser) -> None:
     """Encode + decode time of a VehicleList (p50/p90 over many runs)."""
-    parser.add_argument("--objects", type=_at_least(0), default=50)
-    parser.add_argument("--runs", type=_at_least(2), default=3000, help="at least 2 (p90 needs two samples)")
+    parser.add_argument("--objects", type=at_least(0), default=50)
+    parser.add_argument("--runs", type=at_least(2), default=3000, help="at least 2 (p90 needs two samples)")
     parser.add_argument("--json", action="store_true")
     parser.set_defaults(handler=_run_contracts)
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import argparse
 import socket
 
 
@@ -16,17 +15,6 @@ class DuplicatePortError(PortInUseError):
     def __init__(self, port: int, first: str, second: str) -> None:
         RuntimeError.__init__(self, f"port {port} was chosen twice ({first} and {second}): each service needs its own")
         self.port = port
-
-
-def port_number(text: str) -> int:
-    """An argparse type: a TCP port, 1..65535."""
-    try:
-        port = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a port number: {text!r}") from None
-    if not 1 <= port <= 65535:
-        raise argparse.ArgumentTypeError(f"a port is 1..65535, not {port}")
-    return port
 
 
 def free_ports(count: int, host: str = "127.0.0.1") -> list[int]:

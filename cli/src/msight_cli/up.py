@@ -17,7 +17,6 @@ import fcntl
 import hashlib
 import json
 import logging
-import math
 import os
 import secrets
 import signal
@@ -31,9 +30,10 @@ from typing import Any
 
 import yaml
 
-from msight_cli.ports import DuplicatePortError, PortInUseError, check_free, free_ports, is_listening, port_number
+from msight_cli.ports import DuplicatePortError, PortInUseError, check_free, free_ports, is_listening
 from msight_cli.seaweed import PORT_NAMES, RAW_BUCKET, TRAJECTORY_BUCKET, SeaweedPlan, create_buckets, s3_ready
 from msight_cli.stack import Child, ChildFailed, Stack
+from msight_shared import cli_args
 from msight_shared.site import SiteConfig, find_site, load_site
 
 log = logging.getLogger("msight.up")
@@ -99,29 +99,18 @@ def lock_run_dir(run_dir: Path) -> int:
     return fd
 
 
-def positive_seconds(text: str) -> float:
-    """An argparse type: a finite number of seconds above 0 (``--for 0`` would otherwise mean "forever")."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not math.isfinite(value) or value <= 0:
-        raise argparse.ArgumentTypeError(f"must be a finite number of seconds above 0, not {text!r}")
-    return value
-
-
 def register(parser: argparse.ArgumentParser) -> None:
     """Run the whole stack on this machine (zenoh, SeaweedFS, all services) until Ctrl-C."""
     parser.add_argument("--site", default="state-ellsworth", help="site id under sites/, or a site.yaml path")
     parser.add_argument("--sites-dir", type=Path, default=None, help="folder of site configs (default: the repo's sites/)")
-    parser.add_argument("--for", dest="duration_s", type=positive_seconds, default=None, help="stop after this many seconds")
+    parser.add_argument("--for", dest="duration_s", type=cli_args.positive, default=None, help="stop after this many seconds")
     parser.add_argument("--run-dir", type=Path, default=None, help="where logs, data and configs go (default .msight/runs/<time>)")
-    parser.add_argument("--zenoh-port", type=port_number, default=None, help="roadside zenoh router port (default: a free one)")
-    parser.add_argument("--cloud-zenoh-port", type=port_number, default=None)
-    parser.add_argument("--gateway-port", type=port_number, default=None)
-    parser.add_argument("--api-port", type=port_number, default=None, help="trajectory API port")
-    parser.add_argument("--s3-port", type=port_number, default=None)
-    parser.add_argument("--start-timeout", type=positive_seconds, default=90.0, help="seconds each child may take to become healthy")
+    parser.add_argument("--zenoh-port", type=cli_args.port, default=None, help="roadside zenoh router port (default: a free one)")
+    parser.add_argument("--cloud-zenoh-port", type=cli_args.port, default=None)
+    parser.add_argument("--gateway-port", type=cli_args.port, default=None)
+    parser.add_argument("--api-port", type=cli_args.port, default=None, help="trajectory API port")
+    parser.add_argument("--s3-port", type=cli_args.port, default=None)
+    parser.add_argument("--start-timeout", type=cli_args.positive, default=90.0, help="seconds each child may take to become healthy")
     parser.set_defaults(handler=run)
 
 

@@ -7,10 +7,10 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
-from collections.abc import Callable
 from typing import Any
+
+from msight_shared.cli_args import non_negative, positive, probability
 
 
 def register_encode(parser: argparse.ArgumentParser) -> None:
@@ -162,31 +162,15 @@ def _emulate(args: argparse.Namespace) -> int:
     return run_from_args(args)
 
 
-def _number(kind: str, ok: Callable[[float], bool]) -> Callable[[str], float]:
-    """An argparse type: a finite number for which ``ok`` holds (``kind`` names the rule)."""
-
-    def parse(text: str) -> float:
-        try:
-            value = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-        if not (math.isfinite(value) and ok(value)):
-            raise argparse.ArgumentTypeError(f"{text!r}: must be {kind}")
-        return value
-
-    return parse
-
-
 def register_latency(parser: argparse.ArgumentParser) -> None:
     """Phase-2 latency on loopback (bridge -> RSU emulator -> decoder): p50/p90/p99 and a histogram."""
-    positive = _number("a finite number > 0", lambda v: v > 0)
     parser.add_argument("--duration-s", type=positive, default=20.0)
     parser.add_argument("--rate-hz", type=positive, default=10.0)
     parser.add_argument("--objects", type=int, choices=range(0, 1025), metavar="0..1024", default=50)
     parser.add_argument("--formats", default="sdsm", help="comma-separated: sdsm, bsm or sdsm,bsm")
-    parser.add_argument("--delay-ms", type=_number("a finite number >= 0", lambda v: v >= 0), default=0.0,
+    parser.add_argument("--delay-ms", type=non_negative, default=0.0,
                         help="emulated radio delay")  # fmt: skip
-    parser.add_argument("--loss", type=_number("a probability in [0, 1]", lambda v: 0 <= v <= 1), default=0.0,
+    parser.add_argument("--loss", type=probability, default=0.0,
                         help="emulated radio loss probability")  # fmt: skip
     parser.add_argument("--out", default="phase2-latency.png", help="histogram PNG path")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON (default: a short table)")

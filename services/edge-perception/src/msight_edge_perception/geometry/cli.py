@@ -8,9 +8,10 @@ from __future__ import annotations
 import argparse
 import json
 import logging
-import math
 import sys
 from pathlib import Path
+
+from msight_shared.cli_args import positive
 
 log = logging.getLogger(__name__)
 
@@ -29,7 +30,7 @@ def register_calibrate(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--report", action="store_true", help="print rmse / leave-one-out rmse / max per camera (from the calibration files; refits in memory if a landmark file changed)")
     parser.add_argument("--json", action="store_true", help="machine-readable output")
     parser.add_argument("--overlay", type=Path, default=None, help="write a PNG: basemap through the calibration over the reference image, with landmark residuals (needs one --camera)")
-    parser.add_argument("--residual-scale", type=_positive, default=5.0, help="lengthen residual vectors in the overlay by this factor")
+    parser.add_argument("--residual-scale", type=positive, default=5.0, help="lengthen residual vectors in the overlay by this factor")
     parser.add_argument("--no-write", action="store_true", help="fit but do not write the calibration file")
     parser.set_defaults(handler=run_calibrate)
 
@@ -41,16 +42,6 @@ def register_eval_geometry(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--markdown", type=Path, default=None, help="also write the tables as Markdown to this file")
     parser.add_argument("--motions", type=_motions, default="homography,affine,rotation,rotation+centre", help="alignment models to measure, comma separated")
     parser.set_defaults(handler=run_eval_geometry)
-
-
-def _positive(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"{text!r}: must be a finite number > 0")
-    return value
 
 
 def _motions(text: str) -> tuple[str, ...]:
