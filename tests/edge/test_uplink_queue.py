@@ -144,17 +144,23 @@ def test_live_lists_arrive_in_order_across_segments_and_a_restart(fake_gateway, 
     assert fake_gateway.received == list(range(18))
 
 
-def test_a_clock_skew_refusal_keeps_every_list_and_retries(tmp_path, caplog):
-    skew = (422, {"X-MSight-Reason": "clock_skew"})
-    gw = FakeGateway(refusals=[skew] * 3)
-    up = start_uplink(gw.url, tmp_path / "edge-spool")
+def send_through(gw: FakeGateway, spool: Path, n: int) -> Uplink:
+    """Lists 0..n-1 through a fresh uplink until its queue is empty; the closed uplink (for its stats)."""
+    up = start_uplink(gw.url, spool)
     try:
-        for i in range(5):
+        for i in range(n):
             up.submit_raw(item(i))
         assert wait_drained(up, 10)
     finally:
         up.close()
         gw.close()
+    return up
+
+
+def test_a_clock_skew_refusal_keeps_every_list_and_retries(tmp_path, caplog):
+    skew = (422, {"X-MSight-Reason": "clock_skew"})
+    gw = FakeGateway(refusals=[skew] * 3)
+    up = send_through(gw, tmp_path / "edge-spool", 5)
     assert gw.received == list(range(5))  # nothing dropped, in order
     assert up.stats.dropped_invalid == 0 and up.stats.send_failures == 3
     assert any("clock" in r.getMessage() and r.levelname == "ERROR" for r in caplog.records)
@@ -162,14 +168,7 @@ def test_a_clock_skew_refusal_keeps_every_list_and_retries(tmp_path, caplog):
 
 def test_a_422_for_a_bad_list_still_drops_that_list_alone(tmp_path):
     gw = FakeGateway(refusals=[(422, {"X-MSight-Reason": "invalid"})] * 2)  # the batch, then list 0 alone
-    up = start_uplink(gw.url, tmp_path / "edge-spool")
-    try:
-        for i in range(3):
-            up.submit_raw(item(i))
-        assert wait_drained(up, 10)
-    finally:
-        up.close()
-        gw.close()
+    up = send_through(gw, tmp_path / "edge-spool", 3)
     assert up.stats.dropped_invalid == 1
     assert gw.received[-2:] == [1, 2]
 
