@@ -146,3 +146,23 @@ def test_clamp_counter_counts_per_field() -> None:
     assert q.clamp_int(2.4, 0, 3, "b", clamps) == 2
     assert clamps.snapshot() == {"a": 2}
     assert not math.isnan(clamps.total)
+
+
+@pytest.mark.parametrize("second", [65535, 61000, 65534, None])
+def test_ddatetime_without_a_usable_second_is_unknown(second) -> None:
+    """DSecond 65535 is "unavailable" and 61000..65534 are reserved (as for secMark, see
+    bsm.resolve_sec_mark): they were added as 61-65 s to the minute, an instant up to a minute
+    after the real one; an absent second was taken as 0 (up to 60 s early)."""
+    value, _ = q.ddatetime_from_ns(1_765_000_000_000_000_000)
+    if second is None:
+        del value["second"]
+    else:
+        value["second"] = second
+    assert q.ddatetime_to_ns(value) is None
+
+
+def test_ddatetime_leap_second_is_kept() -> None:
+    """60000..60999 is a leap second: the instant is the next minute's first second (POSIX time)."""
+    value, truncated = q.ddatetime_from_ns(1_765_000_019_000_000_000)  # 05:46:59.000
+    assert value["second"] == 59_000
+    assert q.ddatetime_to_ns(dict(value, second=60_500)) == truncated + 1_500_000_000

@@ -174,3 +174,15 @@ def test_msight_messages_stay_on_the_fast_path(frame) -> None:
         decode = codec.decode_message(f)
         assert decode.message_id in (codec.SDSM_ID, codec.BSM_ID)
     assert dict(codec.fallbacks) == before
+
+
+def test_unavailable_stamp_second_gives_no_object_time(frame) -> None:
+    """sDSMTimeStamp.second 65535 is "unavailable": both decoders gave the objects a time 65.5 s
+    after the start of the minute instead of none."""
+    from msight_rsu_bridge.listener import decode_objects
+
+    v = codec.decode_message(encoder().encode(make_list([make_object(frame, 1, 0, 0)]))[0]).value
+    v["sDSMTimeStamp"] = dict(v["sDSMTimeStamp"], second=65535)
+    payload = codec.encode_message(codec.SDSM_ID, v)
+    assert [o.time_ns for o in decode_sdsm(codec.decode_message(payload).value)] == [None]
+    assert [o.time_ns for o in decode_objects(payload)[1]] == [None]  # the columnar path

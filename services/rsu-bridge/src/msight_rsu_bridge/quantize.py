@@ -27,6 +27,7 @@ AXIS_SATURATED = 254  # ">= 12.70 m"
 ORIENTATION_UNAVAILABLE = 65535
 OBJECT_DISTANCE_MAX = 32767  # 0.1 m
 MEASUREMENT_TIME_MAX_MS = 1500
+DSECOND_LEAP_MAX = 60999  # DSecond: 60000..60999 a leap second, 61000..65534 reserved, 65535 unavailable
 
 POS_STEP_M = 0.1
 SPEED_STEP_MPS = 0.02
@@ -213,7 +214,14 @@ def ddatetime_from_ns(t_ns: int) -> tuple[dict[str, int], int]:
 
 
 def ddatetime_to_ns(value: dict[str, Any]) -> int | None:
-    """A DDateTime with at least year..minute -> UTC nanoseconds (None when fields are missing)."""
+    """A DDateTime with year..second -> UTC nanoseconds (None when fields are missing or unavailable).
+
+    A second above 60999 (reserved, or 65535 unavailable) or none at all leaves the instant unknown
+    within its minute: None, not a guess. A leap second (60000..60999) counts into the next minute.
+    """
+    second = value.get("second")
+    if second is None or second > DSECOND_LEAP_MAX:
+        return None
     try:
         base = datetime(value["year"], value["month"], value["day"], value["hour"], value["minute"], tzinfo=UTC)
     except (KeyError, ValueError):
@@ -222,7 +230,7 @@ def ddatetime_to_ns(value: dict[str, Any]) -> int | None:
         base -= timedelta(minutes=value.get("offset", 0))
     except OverflowError:
         return None
-    return int(base.timestamp()) * 1_000_000_000 + value.get("second", 0) * 1_000_000
+    return int(base.timestamp()) * 1_000_000_000 + second * 1_000_000
 
 
 def sec_mark_from_ns(t_ns: int) -> int:
