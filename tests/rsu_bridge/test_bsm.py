@@ -134,3 +134,17 @@ def test_resolve_sec_mark(sec_mark, ref_ms, expected_ms) -> None:
 def test_confirm_after_must_be_positive() -> None:
     with pytest.raises(ValueError):
         ProxyBsmEncoder(confirm_after=0)
+
+
+def test_perception_restart_gives_every_track_a_new_id(frame) -> None:
+    """A restarted edge-perception numbers its lists (seq) and its tracks from the start again:
+    track 1 of the new run is another vehicle, which inherited the old track 1's temporary id and
+    msgCnt sequence while the old entry had not yet timed out."""
+    enc = ProxyBsmEncoder(confirm_after=1, track_timeout_s=10.0, id_source=seeded_ids(5))
+    old = decode(enc.encode(make_list([make_object(frame, 1, 0, 0)], 500, T0_NS)))[0]
+    new = decode(enc.encode(make_list([make_object(frame, 1, 50, 50)], 0, T0_NS + 3_000_000_000)))[0]
+    assert new.temp_id != old.temp_id and new.msg_cnt == 0
+    assert enc.live_tracks == 1
+    # Lists of one run keep their ids.
+    again = decode(enc.encode(make_list([make_object(frame, 1, 51, 51)], 1, T0_NS + 3_100_000_000)))[0]
+    assert again.temp_id == new.temp_id and again.msg_cnt == 1

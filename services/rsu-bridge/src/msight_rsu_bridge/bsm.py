@@ -2,7 +2,8 @@
 
 One BSM per confirmed vehicle track and list. Each track gets a random 4-octet temporary id when
 it is confirmed and keeps it for its life (it is forgotten ``track_timeout_s`` after the track was
-last seen), and its own msgCnt sequence, as a real sender would. Only vehicles (car,
+last seen, and every track is forgotten when the list ``seq`` goes back, i.e. perception restarted
+and numbers its tracks anew), and its own msgCnt sequence, as a real sender would. Only vehicles (car,
 truck_bus_trailer) get Proxy-BSMs; vulnerable road users are carried by the SDSM.
 
 coreData mapping: secMark = capture time (ms within the UTC minute); lat/long from the object's
@@ -69,7 +70,8 @@ class ProxyBsmEncoder:
     """Encodes the vehicles of each VehicleList into Proxy-BSM MessageFrames.
 
     Contract: call ``encode`` once per list, in capture order, also for empty lists (that is how
-    tracks age out). ``id_source(n)`` returns n random octets (``secrets.token_bytes`` by default;
+    tracks age out). A list whose ``seq`` is lower than the previous one starts a new run of the
+    producer: its track ids name other vehicles, so every track gets a new temporary id. ``id_source(n)`` returns n random octets (``secrets.token_bytes`` by default;
     pass a seeded one in tests). Raising ``confirm_after`` suppresses BSMs for short-lived false
     tracks but delays the first BSM of every new vehicle by that many lists.
     """
@@ -93,6 +95,7 @@ class ProxyBsmEncoder:
         self._include_class = include_class
         self._id_source = id_source
         self._tracks: dict[int, _Track] = {}
+        self._last_seq: int | None = None
         self._lock = threading.Lock()
 
     @property
@@ -113,6 +116,9 @@ class ProxyBsmEncoder:
         now_ns = vehicles.capture_time_ns
         sec_mark = sec_mark_from_ns(now_ns)
         with self._lock:
+            if self._last_seq is not None and vehicles.seq < self._last_seq:
+                self._tracks.clear()  # perception restarted: its track 1 is not our track 1
+            self._last_seq = vehicles.seq
             self._expire(now_ns)
             for obj in vehicles.objects:
                 if obj.object_class not in VEHICLE_CLASSES:
