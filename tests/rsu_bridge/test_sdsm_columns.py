@@ -92,6 +92,19 @@ def test_uniform_lists_of_each_shape(frame, monkeypatch) -> None:
         assert sdsm_columns.decode_objects(inner) == decode_sdsm(codec.decode_message(frames[0]).value)
 
 
+def test_a_known_size_is_never_sent_as_zero(frame, monkeypatch) -> None:
+    """VehicleWidth / VehicleLength 0 means "unavailable": a 4 mm width (or 1 mm length) rounded to
+    0 cm told the vehicle the size is unknown although it was sent. It saturates at 1 cm, as in
+    the Proxy-BSM, on both encoding paths."""
+    objects = [make_object(frame, 1, 0, 0, width_m=0.004), make_object(frame, 2, 1, 1, length_m=0.001)]
+    frames, reference_frames, columnar, reference = both_ways(monkeypatch, make_list(objects))
+    assert frames == reference_frames
+    sizes = [o["detObjOptData"][1]["size"] for o in codec.decode_message(frames[0]).value["objects"]]
+    assert sizes == [{"width": 1, "length": 461}, {"width": 187, "length": 1}]
+    assert columnar.clamps.snapshot() == reference.clamps.snapshot() == {"width": 1, "length": 1}
+    assert [(o.width_m, o.length_m) for o in decode_objects(frames[0])[1]] == [(0.01, 4.61), (1.87, 0.01)]
+
+
 def test_position_confidence_on_the_class_bounds() -> None:
     """The bounds are where np.hypot and math.hypot could disagree: those go the scalar way."""
     covs = []

@@ -7,7 +7,7 @@ Mapping (perception -> SDSM), one DetectedObjectData per DetectedObject:
   posConfidence     the finest PositionConfidence class that bounds the 95 % ellipse of cov_enu_m2
   objType/objTypeCfd  car, truck_bus_trailer -> vehicle; motorcyclist_cyclist_pedestrian -> vru;
                     class_confidence in percent
-  detVeh            size (cm) when length and width are known, vehicleClass 10 (car) or 25 (truck)
+  detVeh            size (cm, 1 at least) when length and width are known, vehicleClass 10 (car) or 25 (truck)
   measurementTime   capture_time_ns relative to sDSMTimeStamp, ms (the stamp is the encode time)
   objectID          track_id modulo 65536
 The list is split across messages when it has more than ``max_objects`` objects or a message
@@ -208,10 +208,10 @@ class SdsmEncoder:
             else VEHICLE_CLASS_CAR,
             "classConf": confidence,
         }
-        if obj.length_m is not None and obj.width_m is not None:
+        if obj.length_m is not None and obj.width_m is not None:  # 1 cm at least: 0 is "unavailable"
             veh["size"] = {
-                "width": clamp_int(obj.width_m * 100.0, 0, 1023, "width", c),
-                "length": clamp_int(obj.length_m * 100.0, 0, 4095, "length", c),
+                "width": clamp_int(obj.width_m * 100.0, 1, 1023, "width", c),
+                "length": clamp_int(obj.length_m * 100.0, 1, 4095, "length", c),
             }
         return {"detObjCommon": common, "detObjOptData": ("detVeh", veh)}
 

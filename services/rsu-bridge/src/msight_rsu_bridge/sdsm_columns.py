@@ -226,9 +226,10 @@ def _position_confidence(cov: np.ndarray, clamps: ClampCounter) -> np.ndarray:
 _GATHER = operator.attrgetter("object_class", "class_confidence", "x_m", "y_m", "speed_mps", "heading_deg",
                               "length_m", "width_m", "track_id", "cov_enu_m2")  # fmt: skip
 # The clamped fields (``quantize.clamp_int`` in the per-object path): name, lo, hi, matrix column.
+# A size saturates at 1 cm: VehicleWidth / VehicleLength 0 is "unavailable".
 _CLAMPED = (("objTypeCfd", 0, 100), ("offsetX", -OBJECT_DISTANCE_MAX, OBJECT_DISTANCE_MAX),
             ("offsetY", -OBJECT_DISTANCE_MAX, OBJECT_DISTANCE_MAX), ("speed", 0, SPEED_MAX),
-            ("width", 0, 1023), ("length", 0, 4095))  # fmt: skip
+            ("width", 1, 1023), ("length", 1, 4095))  # fmt: skip
 _CLAMP_LO = np.array([[lo] for _, lo, _ in _CLAMPED], dtype=np.float64)
 _CLAMP_HI = np.array([[hi] for _, _, hi in _CLAMPED], dtype=np.float64)
 _CLAMP_COLS = [C[name] for name, _, _ in _CLAMPED]
