@@ -121,6 +121,25 @@ def test_clamps_are_reported(site_path, rsu_sockets, frame) -> None:
         bridge.close()
 
 
+@pytest.mark.parametrize(
+    ("sdsm", "expected"),
+    [
+        ({}, {"semiMajor": 255, "semiMinor": 255, "orientation": 65535}),  # not configured: unavailable
+        ({"ref_semi_major_m": 0.5}, {"semiMajor": 10, "semiMinor": 10, "orientation": 0}),  # a circle
+        # An ellipse of unknown orientation: was sent with orientation 0, "major axis north-south".
+        ({"ref_semi_major_m": 2.0, "ref_semi_minor_m": 1.0}, {"semiMajor": 40, "semiMinor": 20, "orientation": 65535}),
+    ],
+)
+def test_ref_pos_accuracy_claims_no_orientation_it_was_not_given(site_path, rsu_sockets, frame, sdsm, expected) -> None:
+    bridge = bridge_for(site_path, rsu_sockets, sdsm=sdsm)
+    try:
+        assert bridge.sdsm is not None
+        v = codec.decode_message(bridge.sdsm.encode(make_list([make_object(frame, 1, 0, 0)]))[0]).value
+        assert v["refPosXYConf"] == expected
+    finally:
+        bridge.close()
+
+
 def test_site_rsus_are_used_without_override(site_path, frame) -> None:
     site = load_site(site_path).model_copy(update={"rsus": []})
     bridge = Bridge(Settings(site=site_path), site)

@@ -42,6 +42,8 @@ def test_environment_fills_fields(tmp_path: Path, site_path: Path, monkeypatch) 
         ("site: x\nsdsm: {max_objects: 300}\n", "sdsm.max_objects"),
         ("site: x\nbsm: {priority: 9}\n", "bsm.priority"),
         ("site: x\nsource_id: 123\n", "source_id"),
+        ("site: x\nsdsm: {ref_semi_major_m: 1.0, ref_semi_minor_m: 2.0}\n", "sdsm.ref_semi_minor_m"),
+        ("site: x\nsdsm: {ref_semi_minor_m: 2.0}\n", "sdsm.ref_semi_minor_m"),
         ("site: x\nrsus: [{name: a, host: h, port: 0}]\n", "rsus[0].port"),
         ("site: x\ncolour: red\n", "colour"),
         ("formats: [sdsm]\n", "site"),

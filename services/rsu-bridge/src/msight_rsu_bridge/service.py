@@ -23,7 +23,7 @@ from msight_rsu_bridge import codec
 from msight_rsu_bridge.bsm import ProxyBsmEncoder
 from msight_rsu_bridge.immediate_forward import ImmediateForward
 from msight_rsu_bridge.measurement import MeasurementSender
-from msight_rsu_bridge.quantize import AXIS_STEP_M, ClampCounter
+from msight_rsu_bridge.quantize import AXIS_STEP_M, ORIENTATION_UNAVAILABLE, ClampCounter
 from msight_rsu_bridge.sdsm import SdsmEncoder
 from msight_rsu_bridge.settings import MessageSettings, Settings
 from msight_shared.contracts import VehicleList
@@ -104,10 +104,12 @@ class Bridge:
             accuracy = None
             if s.ref_semi_major_m is not None:
                 minor = s.ref_semi_minor_m if s.ref_semi_minor_m is not None else s.ref_semi_major_m
+                semi_major, semi_minor = round(s.ref_semi_major_m / AXIS_STEP_M), round(minor / AXIS_STEP_M)
                 accuracy = {
-                    "semiMajor": round(s.ref_semi_major_m / AXIS_STEP_M),
-                    "semiMinor": round(minor / AXIS_STEP_M),
-                    "orientation": 0,
+                    "semiMajor": semi_major,
+                    "semiMinor": semi_minor,
+                    # A circle has every orientation; an ellipse's is not configured: unavailable.
+                    "orientation": 0 if semi_minor == semi_major else ORIENTATION_UNAVAILABLE,
                 }
             self.sdsm = SdsmEncoder(
                 source_id=bytes.fromhex(settings.source_id),

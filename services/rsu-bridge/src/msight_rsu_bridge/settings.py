@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, ValidationInfo, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 from msight_rsu_bridge.immediate_forward import MAX_PAYLOAD_BYTES
@@ -57,7 +57,15 @@ class SdsmSettings(MessageSettings):
     max_bytes: Annotated[int, Field(ge=MIN_MESSAGE_BYTES, le=MAX_PAYLOAD_BYTES)] = 1200
     time_confidence: Literal[TIME_CONFIDENCES] = "unavailable"  # type: ignore[valid-type]
     ref_semi_major_m: Annotated[float, Field(gt=0.0, le=12.7)] | None = None  # refPos accuracy; None = unavailable
-    ref_semi_minor_m: Annotated[float, Field(gt=0.0, le=12.7)] | None = None
+    ref_semi_minor_m: Annotated[float, Field(gt=0.0, le=12.7)] | None = None  # None = ref_semi_major_m (a circle)
+
+    @field_validator("ref_semi_minor_m")
+    @classmethod
+    def _minor_within_major(cls, minor: float | None, info: ValidationInfo) -> float | None:
+        major = info.data.get("ref_semi_major_m")
+        if minor is not None and (major is None or minor > major):
+            raise ValueError("ref_semi_minor_m needs ref_semi_major_m and must not exceed it")
+        return minor
 
 
 class BsmSettings(MessageSettings):
