@@ -186,3 +186,19 @@ def test_unavailable_stamp_second_gives_no_object_time(frame) -> None:
     payload = codec.encode_message(codec.SDSM_ID, v)
     assert [o.time_ns for o in decode_sdsm(codec.decode_message(payload).value)] == [None]
     assert [o.time_ns for o in decode_objects(payload)[1]] == [None]  # the columnar path
+
+
+@pytest.mark.parametrize("heading", [0.0, 0.00624, 359.99, 359.99375, 359.999999])
+@pytest.mark.parametrize("xy", [(3276.7, -3276.7), (-3276.7, 3276.7), (0.04, -0.04)])
+def test_round_trip_bounds_hold_at_the_range_limits_and_the_heading_wrap(frame, heading, xy) -> None:
+    """0.05 m, 0.01 m/s and 0.00625 degree (half a step) at the ends of ObjectDistance and Speed,
+    and across the 360 -> 0 wrap of Heading, on both decoding paths."""
+    from msight_rsu_bridge.listener import decode_objects
+
+    obj = make_object(frame, 1, *xy, heading_deg=heading, speed_mps=163.8)
+    payload = encoder().encode(make_list([obj]))[0]
+    for got in (decode_all([payload])[0], decode_objects(payload)[1][0]):
+        assert abs(got.x_m - xy[0]) <= 0.05 + 1e-9 and abs(got.y_m - xy[1]) <= 0.05 + 1e-9
+        assert abs(got.speed_mps - 163.8) <= 0.01 + 1e-9
+        assert 0.0 <= got.heading_deg < 360.0
+        assert abs((got.heading_deg - heading + 180.0) % 360.0 - 180.0) <= 0.00625 + 1e-9
