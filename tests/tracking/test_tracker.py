@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -104,6 +106,16 @@ def test_standing_object_has_no_heading():
     assert np.isnan(out.heading_deg[0])
     (obj,) = out.to_detected_objects(EnuFrame(42.0, -83.0))
     assert obj.heading_deg is None
+
+
+def test_a_heading_a_hair_west_of_north_is_sent_as_north_not_360():
+    """-1e-15 deg % 360 is exactly 360.0 in floating point: the contract refuses it, and with it the
+    whole vehicle list."""
+    tracker = Tracker(TrackerConfig(association="kalman", min_hits=1))
+    out = drive_east(tracker, 3)
+    out = dataclasses.replace(out, heading_deg=np.full(len(out), -1e-15))
+    (obj,) = out.to_detected_objects(EnuFrame(42.0, -83.0))
+    assert obj.heading_deg == 0.0
 
 
 def test_id_counter_is_shared_and_survives_reset():

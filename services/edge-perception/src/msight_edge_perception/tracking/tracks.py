@@ -11,7 +11,7 @@ detected in this frame), and, with a predictor, ``pred_mean_enu_m`` / ``pred_var
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -22,6 +22,13 @@ from msight_shared.geodesy import EnuFrame
 
 FloatArray = NDArray[np.float64]
 _MAX_SPEED_MPS, _MAX_LENGTH_M, _MAX_WIDTH_M = 163.8, 40.0, 10.0
+
+
+def _wrap_deg(deg: float) -> float:
+    """Into [0, 360): a tiny negative angle (arctan2 of a -1e-17 m/s east velocity) wraps to exactly
+    360.0 in floating point, which the contract (and every decoder) refuses."""
+    wrapped = deg % 360.0
+    return 0.0 if wrapped >= 360.0 else wrapped
 
 
 @dataclass(frozen=True)
@@ -43,6 +50,10 @@ class TrackSet:
 
     def __len__(self) -> int:
         return len(self.track_id)
+
+    def take(self, rows: NDArray) -> TrackSet:
+        """The tracks ``rows`` (indices or a boolean mask)."""
+        return replace(self, **{f.name: getattr(self, f.name)[rows] for f in fields(self) if isinstance(getattr(self, f.name), np.ndarray)})
 
     @property
     def speed_mps(self) -> FloatArray:
@@ -81,7 +92,7 @@ class TrackSet:
                 class_confidence=class_conf[i],
                 lat_deg=lat[i], lon_deg=lon[i],
                 x_m=xy[i][0], y_m=xy[i][1],
-                heading_deg=(heading % 360.0) if math.isfinite(heading) else None,
+                heading_deg=_wrap_deg(heading) if math.isfinite(heading) else None,
                 speed_mps=speed[i],
                 length_m=length[i],
                 width_m=width[i],
