@@ -36,5 +36,12 @@ cameras:
     landmarks: landmarks/SW.yaml
     standard_image: ../../../shared/real-site/standard/sw_2022-06-23_10-00-17-910483.jpg
     roi_enu_m: [[-3.6, -2.3], [-90, -2.3], [-90, -90], [-3.6, -90]]
+# Exclusion zones: ground no road user can be on, where a detection is a false alarm (the real footage
+# has weak boxes on the central island's lawn, about 7 m from its centre). The central island of the
+# lane map (map.geojson: radius 10.8 m around ENU (-3.56, -2.41) m) less 0.8 m, so a truck whose rear
+# wheels use the truck apron (10.8-15.3 m) is never inside: a 24-gon of radius 10 m.
+exclusion_zones:
+  - name: central-island
+    polygon_enu_m: [[-3.56, 7.59], [-0.97, 7.25], [1.44, 6.25], [3.51, 4.66], [5.1, 2.59], [6.1, 0.18], [6.44, -2.41], [6.1, -5.0], [5.1, -7.41], [3.51, -9.48], [1.44, -11.07], [-0.97, -12.07], [-3.56, -12.41], [-6.15, -12.07], [-8.56, -11.07], [-10.63, -9.48], [-12.22, -7.41], [-13.22, -5.0], [-13.56, -2.41], [-13.22, 0.18], [-12.22, 2.59], [-10.63, 4.66], [-8.56, 6.25], [-6.15, 7.25]]
 rsus:
   - {name: rsu-1, host: 127.0.0.1, port: 1516}

@@ -146,6 +146,37 @@ def test_weak_detections_continue_tracks_but_start_none() -> None:
     assert out.vehicle_list.objects == [] and tracker.n_targets == 0
 
 
+ISLAND = np.array([[-8.0, -8.0], [8.0, -8.0], [8.0, 8.0], [-8.0, 8.0]])  # inside the ring of _ring (18 m)
+
+
+@pytest.mark.parametrize("zones", [True, False])
+def test_detections_in_an_exclusion_zone_start_no_track_and_tracks_are_not_reported_there(zones) -> None:  # noqa: ANN001
+    """A steady false alarm on the island (a sign post) and a car driving across it: with the zone, no
+    object is ever reported inside it (the false alarm is dropped before fusion, the car's track
+    coasts across unreported), the ring traffic is unaffected; without it, both show up there."""
+    models = _models()
+    world = {"now": _ring(0.0)}
+    tracker, _ = build_tracker("cv")
+    pipe = Pipeline("state-ellsworth", ENU, models, ProjectingDetector(models, world), tracker, all_camera_ids=list(QUARTERS),
+                    exclusion_zones=[ISLAND] if zones else ())  # fmt: skip
+    base = 1_700_000_000 * S
+    inside_reports, ring_counts = 0, []
+    for k in range(14):
+        t = k * 0.4
+        car = np.array([[-14.0 + 4.0 * t, 1.0]])  # 10 m/s west to east: inside the island for k = 4..8
+        world["now"] = np.vstack([_ring(t), [[2.0, 3.0]], car if car[0, 0] < 8.0 else np.zeros((0, 2))])
+        out = pipe.step(_frames(models, base + int(t * S)), seq=k)
+        xy = np.array([(o.x_m, o.y_m) for o in out.vehicle_list.objects]).reshape(-1, 2)
+        inside_reports += int(points_in_polygon(xy, ISLAND).sum())
+        ring_counts.append(int((np.hypot(xy[:, 0], xy[:, 1]) > 15.0).sum()))
+    assert ring_counts[-1] == 6, "the ring's six vehicles are tracked either way"
+    if zones:
+        assert inside_reports == 0
+        assert pipe.counters.detections_excluded >= 14 and pipe.counters.reports_excluded >= 1
+    else:
+        assert inside_reports >= 10 and pipe.counters.detections_excluded == 0
+
+
 class HidingDetector(ProjectingDetector):
     """As ProjectingDetector, but one camera misses the road users in ``hidden`` (their indices)."""
 

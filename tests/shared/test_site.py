@@ -20,6 +20,7 @@ def test_repository_site_loads():
     site = load_site(REPO / "sites" / "state-ellsworth" / "site.yaml")
     assert site.id == "state-ellsworth" and {c.id for c in site.cameras} == {"NE", "NW", "SE", "SW"}
     assert site.enu.lat0_deg == pytest.approx(42.22941)
+    assert [z.name for z in site.exclusion_zones] == ["central-island"]
 
 
 @pytest.mark.parametrize(
@@ -35,6 +36,10 @@ def test_repository_site_loads():
         ("id: [unclosed", "line", "YAML"),
         ("- just\n- a list\n", "<root>", "mapping"),
         (GOOD.replace("    roi_enu_m", "    calibration: nowhere.json\n    roi_enu_m"), "cameras[0].calibration", "path"),
+        (GOOD + "exclusion_zones:\n  - polygon_enu_m: [[0, 0], [5, 0], [10, 0]]\n", "exclusion_zones[0].polygon_enu_m", ""),
+        (GOOD + "exclusion_zones:\n  - polygon_enu_m: [[0, 0], [5, 0]]\n", "exclusion_zones[0].polygon_enu_m", ""),
+        (GOOD + "exclusion_zones:\n  - polygon_enu_m: [[0, 0], [.inf, 0], [0, 5]]\n", "exclusion_zones[0].polygon_enu_m", ""),
+        (GOOD + "exclusion_zones:\n  - polygon_enu_m: [[0, 0], [2e4, 0], [0, 5]]\n", "exclusion_zones[0].polygon_enu_m", ""),
     ],
 )
 def test_bad_site_files_name_file_field_and_fix(tmp_path, text, field, fix):

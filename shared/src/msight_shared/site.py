@@ -17,6 +17,18 @@ from msight_shared.contracts import ID_PATTERN, MAX_CAMERAS
 from msight_shared.geodesy import EnuFrame
 
 Point2 = tuple[float, float]
+# Site ENU metres for polygons a user types: finite, and within 10 km of the origin (a site is an
+# intersection; a far value is a typo or a unit mix-up, not a place).
+SitePoint2 = tuple[
+    Annotated[float, Field(ge=-1e4, le=1e4, allow_inf_nan=False)],
+    Annotated[float, Field(ge=-1e4, le=1e4, allow_inf_nan=False)],
+]
+
+
+def polygon_area_m2(poly: list[Point2] | list[SitePoint2]) -> float:
+    """Shoelace area of a simple polygon (m^2); NaN for non-finite vertices."""
+    xy = np.asarray(poly, dtype=float)
+    return float(0.5 * abs(np.dot(xy[:, 0], np.roll(xy[:, 1], 1)) - np.dot(xy[:, 1], np.roll(xy[:, 0], 1))))
 
 
 class Origin(BaseModel):
@@ -48,10 +60,25 @@ class CameraConfig(BaseModel):
     @field_validator("roi_enu_m")
     @classmethod
     def _roi_has_area(cls, poly: list[Point2]) -> list[Point2]:
-        xy = np.asarray(poly, dtype=float)
-        area = 0.5 * abs(np.dot(xy[:, 0], np.roll(xy[:, 1], 1)) - np.dot(xy[:, 1], np.roll(xy[:, 0], 1)))
-        if not area > 1.0:
+        if not polygon_area_m2(poly) > 1.0:
             raise ValueError("region of interest has (almost) no area: give >= 3 non-collinear points")
+        return poly
+
+
+class ExclusionZone(BaseModel):
+    """Ground where no road user can be (a central island's lawn, a building): a detection there is
+    a false alarm of the detector (a lamp post, a sign, a bush), so the edge drops it, and a track
+    coasting across it is not reported there."""
+
+    model_config = ConfigDict(extra="forbid")
+    name: str = Field(default="", max_length=64)
+    polygon_enu_m: list[SitePoint2] = Field(min_length=3, max_length=256)
+
+    @field_validator("polygon_enu_m")
+    @classmethod
+    def _has_area(cls, poly: list[SitePoint2]) -> list[SitePoint2]:
+        if not polygon_area_m2(poly) > 1.0:
+            raise ValueError("exclusion zone has (almost) no area: give >= 3 non-collinear points")
         return poly
 
 
@@ -72,6 +99,7 @@ class SiteConfig(BaseModel):
     cameras: list[CameraConfig] = Field(min_length=1)
     rsus: list[RsuEndpoint] = Field(default_factory=list)
     map: Path | None = None  # GeoJSON lane map (digital twin)
+    exclusion_zones: list[ExclusionZone] = Field(default_factory=list, max_length=64)
     root: Path = Path(".")  # folder of the site file; set by load_site
 
     @field_validator("cameras")

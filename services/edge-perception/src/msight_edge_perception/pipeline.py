@@ -19,6 +19,10 @@ Detection windows: the detector looks only at the part of each frame that holds 
 cycle can use from that camera (its region and fusion band, the fallback range: ``WindowPlanner``),
 planned for the cameras present, when the model's input size is free. ``detection_windows=False``
 looks at whole frames.
+
+Exclusion zones (the site's ``exclusion_zones``): ground no road user can be on. Detections there
+are dropped before fusion (regular and low-score ones), so they neither start nor continue a track,
+and a track whose reported position lies in one (one coasting across it) is left out of the list.
 """
 
 from __future__ import annotations
@@ -37,7 +41,13 @@ from numpy.typing import NDArray
 from msight_edge_perception.detection.detections import Detections
 from msight_edge_perception.detection.detector import FrameResult, ModelError
 from msight_edge_perception.detection.letterbox import DetectionWindow, fit_windows
-from msight_edge_perception.geometry.fusion import CameraDetections, FusedDetections, FusionSettings, fuse
+from msight_edge_perception.geometry.fusion import (
+    CameraDetections,
+    FusedDetections,
+    FusionSettings,
+    fuse,
+    points_in_polygon,
+)
 from msight_edge_perception.geometry.localize import CameraLocalizer
 from msight_edge_perception.geometry.windows import frame_bounds_px, ground_samples
 from msight_edge_perception.sources import Frame
@@ -271,6 +281,8 @@ class PipelineCounters:
     clock_bumps: int = 0  # cycles whose capture time did not increase (bumped by 1 ms)
     tracker_resets: int = 0
     objects_truncated: int = 0
+    detections_excluded: int = 0  # dropped before fusion: on ground of an exclusion zone
+    reports_excluded: int = 0  # tracks not reported because their position is in an exclusion zone
 
 
 def _ms(t0: float, t1: float) -> float:
@@ -323,12 +335,15 @@ class Pipeline:
     clock_ns: Callable[[], int] = time.time_ns
     # Detect only the part of each frame that holds usable ground (module docstring); False: whole frames.
     detection_windows: bool = True
+    # Polygons (V, 2) in site ENU metres where no road user can be (module docstring).
+    exclusion_zones: Sequence[FloatArray] = ()
 
     def __post_init__(self) -> None:
         self.regions = RegionPlanner(self.cameras, self.all_camera_ids or list(self.cameras))
         self.windows = WindowPlanner(self.cameras, self.regions, self.detector if self.detection_windows else None,
                                      self.fusion.margin_m, self.fallback_range_m)  # fmt: skip
         self.counters = PipelineCounters()
+        self.exclusion_zones = [np.asarray(z, dtype=np.float64).reshape(-1, 2) for z in self.exclusion_zones]
         self._last_t_ns: int | None = None
         self._timed = self.tracker.predictor if isinstance(self.tracker.predictor, TimedPredictor) else None
 
@@ -354,6 +369,8 @@ class Pipeline:
         stages = {"detect": detect_ms}
         t = time.perf_counter()
         per_camera, low = self._localize(results, alignments or {})
+        if self.exclusion_zones:
+            per_camera, low = self._outside_zones(per_camera), self._outside_zones(low)
         t_loc = time.perf_counter()
         present = sorted(per_camera)
         regions = self.regions.regions(present)
@@ -432,6 +449,22 @@ class Pipeline:
             regular[cam] = dedup_ground(dets, self.dedup_vehicle_m, self.dedup_vru_m)
         return regular, low
 
+    def _in_zones(self, xy: FloatArray) -> np.ndarray:
+        inside = np.zeros(len(xy), dtype=bool)
+        for zone in self.exclusion_zones:
+            inside |= points_in_polygon(xy, zone)
+        return inside
+
+    def _outside_zones(self, per_camera: dict[str, CameraDetections]) -> dict[str, CameraDetections]:
+        out = {}
+        for cam, dets in per_camera.items():
+            inside = self._in_zones(dets.enu_m) if len(dets) else np.zeros(0, dtype=bool)
+            if inside.any():
+                self.counters.detections_excluded += int(inside.sum())
+                dets = dets.take(np.nonzero(~inside)[0])
+            out[cam] = dets
+        return out
+
     def _tracker_time(self, capture_ns: int | None) -> int:
         """The tracker's clock: the cycle's capture time, forced to increase; a long gap resets,
         also one back in time (a camera clock set back: 1 ms steps would freeze the tracker)."""
@@ -449,6 +482,11 @@ class Pipeline:
 
     def _vehicle_list(self, tracks: TrackSet, frames: Mapping[str, Frame], present: list[str], seq: int,
                       capture_ns: int | None, stages: dict[str, float], t_track: float) -> VehicleList:  # fmt: skip
+        if self.exclusion_zones and len(tracks):
+            inside = self._in_zones(tracks.xy_enu_m)
+            if inside.any():
+                self.counters.reports_excluded += int(inside.sum())
+                tracks = tracks.take(np.nonzero(~inside)[0])
         objects = tracks.to_detected_objects(self.enu)
         if len(objects) > MAX_OBJECTS:
             self.counters.objects_truncated += len(objects) - MAX_OBJECTS
@@ -468,6 +506,11 @@ class Pipeline:
         return VehicleList(site_id=self.site_id, seq=seq, capture_time_ns=max(cap, 0), perception_done_ns=done_ns,
                            publish_time_ns=publish_ns, cameras=present, objects=objects,
                            stages_ms={k: round(v, 3) for k, v in stages.items()})  # fmt: skip
+
+
+def exclusion_polygons(site) -> list[FloatArray]:  # noqa: ANN001 - msight_shared.site.SiteConfig
+    """The site's exclusion zones as (V, 2) arrays for ``Pipeline.exclusion_zones``."""
+    return [np.asarray(z.polygon_enu_m, dtype=np.float64) for z in site.exclusion_zones]
 
 
 def confidence_split(confidence: float, low_confidence: float) -> tuple[float, float]:

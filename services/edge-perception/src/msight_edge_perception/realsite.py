@@ -96,7 +96,14 @@ def _read(path: Path) -> np.ndarray | None:
 def run_realsite(args: argparse.Namespace) -> dict:
     from msight_edge_perception.geometry.fusion import FusionSettings
     from msight_edge_perception.geometry.paths import resolve_site
-    from msight_edge_perception.pipeline import Pipeline, build_detector, build_tracker, camera_model, confidence_split
+    from msight_edge_perception.pipeline import (
+        Pipeline,
+        build_detector,
+        build_tracker,
+        camera_model,
+        confidence_split,
+        exclusion_polygons,
+    )
     from msight_edge_perception.service import build_aligner, default_data_root, resolve_calibration
     from msight_edge_perception.sources import Frame
     from msight_shared.camera import load_calibration
@@ -140,7 +147,7 @@ def run_realsite(args: argparse.Namespace) -> dict:
             alignments[cam_id] = ba.current() if st.converged else None
     tracker, pred_name = build_tracker()
     pipe = Pipeline(site.id, site.enu, models, detector, tracker, FusionSettings(), all_camera_ids=[c.id for c in site.cameras],
-                    high_confidence=high)  # fmt: skip
+                    high_confidence=high, exclusion_zones=exclusion_polygons(site))  # fmt: skip
     args.out.mkdir(parents=True, exist_ok=True)
     per_cam = {c: [] for c in frames}
     tracks: dict[int, list[tuple[float, float]]] = {}
@@ -170,7 +177,7 @@ def run_realsite(args: argparse.Namespace) -> dict:
         "site": site.id, "cycles": len(plan), "rate_hz": args.rate, "detector": det_name, "predictor": pred_name,
         "cameras_localized": sorted(models), "cameras_missing": missing, "alignment": align_report,
         "detections_per_frame": {c: float(np.mean(v)) if v else None for c, v in per_cam.items()},
-        "tracks": len(tracks), "track_lengths_cycles": lengths[:20],
+        "tracks": len(tracks), "track_lengths_cycles": lengths[:20], "pipeline_counters": vars(pipe.counters).copy(),
         "stage_ms_median": {k: float(np.median(v)) for k, v in stage.items() if k not in ("latency", "frame_age")},
         "figure": str(figure) if figure else None, "vehicle_lists": str(args.out / "vehicle_lists.jsonl"),
         "windows_figure": str(windows_figure) if windows_figure else None,
@@ -211,7 +218,8 @@ def draw_windows(frames: dict, windows: dict, detections: dict, confidence: floa
 
 
 def draw_tracks(site, data_root: Path, tracks: dict[int, list[tuple[float, float]]], models: dict, path: Path) -> Path | None:  # noqa: ANN001
-    """Tracks (one colour per id, dot at the last position) and camera positions over the basemap."""
+    """Tracks (one colour per id, dot at the last position), camera positions and the site's
+    exclusion zones (dashed grey outline) over the basemap."""
     import cv2
 
     from msight_edge_perception.geometry.landmarks import load_basemap_georef
@@ -224,6 +232,11 @@ def draw_tracks(site, data_root: Path, tracks: dict[int, list[tuple[float, float
         return None
     georef = load_basemap_georef(basemap_path)
     img = cv2.addWeighted(img, 0.75, np.full_like(img, 255), 0.25, 0)
+    for zone in site.exclusion_zones:
+        ring = enu_to_basemap(georef, site.enu, np.asarray(zone.polygon_enu_m + zone.polygon_enu_m[:1], dtype=np.float64))
+        for k in range(0, len(ring) - 1, 2):  # every other edge: a dashed outline
+            cv2.line(img, tuple(int(v) for v in np.round(ring[k])), tuple(int(v) for v in np.round(ring[k + 1])),
+                     (90, 90, 90), 1, cv2.LINE_AA)  # fmt: skip
     rng = np.random.default_rng(3)
     for _tid, pts in sorted(tracks.items()):
         if len(pts) < 2:

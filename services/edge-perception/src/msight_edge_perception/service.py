@@ -37,6 +37,7 @@ from msight_edge_perception.pipeline import (
     build_tracker,
     camera_model,
     confidence_split,
+    exclusion_polygons,
 )
 from msight_edge_perception.settings import EdgeSettings
 from msight_edge_perception.sources import ClockGuard, FolderSource, Frame, Source, SourceCounters, open_source
@@ -363,7 +364,8 @@ class EdgeService:
                                  all_camera_ids=[c.id for c in self.site.cameras],
                                  reset_gap_s=settings.clock.tracker_reset_gap_s, clock_ns=clock_ns,
                                  fallback_range_m=settings.fusion.fallback_range_m,
-                                 high_confidence=high, detection_windows=d.windows)  # fmt: skip
+                                 high_confidence=high, detection_windows=d.windows,
+                                 exclusion_zones=exclusion_polygons(self.site))  # fmt: skip
         if self.detector is None:
             for cid in cams:
                 self.workers[cid].problems["detector"] = self.detector_name

@@ -30,7 +30,7 @@ from msight_edge_perception.metrics import (
     evaluate_trips,
     frames_from_vehicle_lists,
 )
-from msight_edge_perception.pipeline import Pipeline, build_tracker, camera_model, confidence_split
+from msight_edge_perception.pipeline import Pipeline, build_tracker, camera_model, confidence_split, exclusion_polygons
 from msight_edge_perception.settings import CONFIDENCE_THRESHOLD
 from msight_edge_perception.sources import Frame
 from msight_shared.contracts import VehicleList
@@ -120,7 +120,8 @@ def replay(cap: Capture, cameras: Sequence[str], detector: str, *, predictor: st
     for w_i, window in enumerate(cap.windows):
         tracker, out.predictor = build_tracker(predictor, predictor_model)
         pipe = Pipeline(site.id, site.enu, models, None, tracker, fusion or FusionSettings(), all_camera_ids=list(CAMERAS),
-                        fallback_range_m=fallback_range_m, high_confidence=high)  # fmt: skip
+                        fallback_range_m=fallback_range_m, high_confidence=high,
+                        exclusion_zones=exclusion_polygons(site))  # fmt: skip
         lists = []
         for k in range(len(window.times_s)):
             frames, results, aligns = {}, {}, {}

@@ -59,7 +59,8 @@ def write_twin_site(site_yaml: Path, clip_dir: Path, out_dir: Path, seed: int, c
                         "roi_enu_m": [list(p) for p in cam.roi_enu_m]})  # fmt: skip
     doc = {"schema_version": 1, "id": site.id, "name": f"{site.name} (twin clip, seed {seed})",
            "origin": {"lat_deg": site.origin.lat_deg, "lon_deg": site.origin.lon_deg, "h_m": site.origin.h_m},
-           "evaluation_radius_m": site.evaluation_radius_m, "cameras": entries}  # fmt: skip
+           "evaluation_radius_m": site.evaluation_radius_m, "cameras": entries,
+           "exclusion_zones": [z.model_dump(mode="json") for z in site.exclusion_zones]}  # fmt: skip
     path = out_dir / "site.yaml"
     path.write_text(yaml.safe_dump(doc, sort_keys=False), encoding="utf-8")
     return path
