@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import resource
+import signal
 import time
 
+import pytest
 from cloudkit import SITE_A, make_list
 
 from msight_archiver.store import HourStore
@@ -25,4 +28,30 @@ def test_a_list_with_a_bare_cr_survives_the_journal(tmp_path):
     again = HourStore(tmp_path, prefix="p", writer="test", object_exists=lambda key: False)
     entries = again.recover()
     assert sorted(seq for _, seq, _ in entries) == [1, 2]
+    again.close()
+
+
+def test_a_list_after_a_full_disk_survives_the_journal(tmp_path):
+    """A write that fails half way (disk full) left half a line in the journal; the next list was
+    appended to it, so both read back as one unreadable line and a list counted as archived
+    vanished at the next start. The file-size limit gives a real short write, as a full disk does."""
+    t_ns = (time.time_ns() // 3_600_000_000_000) * 3_600_000_000_000 + 10**9
+    lists = [make_list(SITE_A, s, n_objects=3, t_ns=t_ns + s * 10**8) for s in range(3)]
+    store = HourStore(tmp_path, prefix="p", writer="test", object_exists=lambda key: False)
+    store.add(lists[0], lists[0].to_wire())
+    line = len(lists[0].to_wire()) + 1
+    soft, hard = resource.getrlimit(resource.RLIMIT_FSIZE)
+    old_handler = signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # EFBIG instead of a killed process
+    try:
+        resource.setrlimit(resource.RLIMIT_FSIZE, (line + line // 2, hard))
+        with pytest.raises(OSError):
+            store.add(lists[1], lists[1].to_wire())
+    finally:
+        resource.setrlimit(resource.RLIMIT_FSIZE, (soft, hard))
+        signal.signal(signal.SIGXFSZ, old_handler)
+    store.add(lists[2], lists[2].to_wire())  # the disk has room again
+    store.close()
+
+    again = HourStore(tmp_path, prefix="p", writer="test", object_exists=lambda key: False)
+    assert sorted(seq for _, seq, _ in again.recover()) == [0, 2]
     again.close()

@@ -111,8 +111,15 @@ class HourStore:
         """Journal one (new, validated) list and add its points to its hour."""
         h = self._hour(vl.site_id, hour_of(vl.capture_time_ns))
         data = memoryview(payload + b"\n")
-        while data:
-            data = data[os.write(h.fd, data) :]
+        start = os.fstat(h.fd).st_size  # O_APPEND: where this line begins
+        try:
+            while data:
+                data = data[os.write(h.fd, data) :]
+        except OSError:
+            # A short write (disk full) must not leave half a line: the next list would be glued
+            # to it and both read back as one unreadable line.
+            os.ftruncate(h.fd, start)
+            raise
         h.buffer.add(vl)
         h.index.extend((vl.seq, vl.capture_time_ns))
         h.dirty = True
