@@ -55,3 +55,51 @@ def test_a_list_after_a_full_disk_survives_the_journal(tmp_path):
     again = HourStore(tmp_path, prefix="p", writer="test", object_exists=lambda key: False)
     assert sorted(seq for _, seq, _ in again.recover()) == [0, 2]
     again.close()
+
+
+def _closed_hour(tmp_path, n: int = 3) -> tuple[HourStore, list[VehicleList]]:
+    """A store with one hour of ``n`` lists that ended hours ago and is written out."""
+    t_ns = (time.time_ns() // 3_600_000_000_000 - 3) * 3_600_000_000_000
+    lists = [make_list(SITE_A, s, n_objects=2, t_ns=t_ns + s * 10**8) for s in range(n)]
+    store = HourStore(tmp_path, prefix="p", writer="test", object_exists=lambda key: False)
+    for vl in lists:
+        store.add(vl, vl.to_wire())
+    for h in store.dirty():
+        h.dirty = False  # as after a flush
+    return store, lists
+
+
+def test_a_full_disk_while_closing_an_hour_keeps_it_and_the_next_start(tmp_path):
+    """Closing an hour writes its index; a disk full there left a torn index (the next start then
+    stopped at a ValueError, every start after it too) and dropped the hour from memory although
+    its journal stayed in open/."""
+    store, lists = _closed_hour(tmp_path)
+    soft, hard = resource.getrlimit(resource.RLIMIT_FSIZE)
+    old_handler = signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+    try:
+        resource.setrlimit(resource.RLIMIT_FSIZE, (20, hard))  # the 48-byte index does not fit
+        with pytest.raises(OSError):
+            store.evict_closed(now_ns=time.time_ns(), grace_s=0.0)
+    finally:
+        resource.setrlimit(resource.RLIMIT_FSIZE, (soft, hard))
+        signal.signal(signal.SIGXFSZ, old_handler)
+    assert store.evict_closed(now_ns=time.time_ns(), grace_s=0.0) == 1  # retried once there is room
+    store.close()
+
+    again = HourStore(tmp_path, prefix="p", writer="test", object_exists=lambda key: False)
+    assert sorted(seq for _, seq, _ in again.recover()) == [vl.seq for vl in lists]
+    again.close()
+
+
+def test_a_torn_or_empty_index_is_rebuilt_from_its_journal(tmp_path):
+    """An index torn (or empty) by a crash stopped the next start (ValueError), or, empty, let a
+    replayed list of that hour in a second time."""
+    store, lists = _closed_hour(tmp_path)
+    assert store.evict_closed(now_ns=time.time_ns(), grace_s=0.0) == 1
+    store.close()
+    (idx,) = (tmp_path / "done").glob("*.idx")
+    for damaged in (idx.read_bytes()[:20], b""):
+        idx.write_bytes(damaged)
+        again = HourStore(tmp_path, prefix="p", writer="test", object_exists=lambda key: False)
+        assert sorted(seq for _, seq, _ in again.recover()) == [vl.seq for vl in lists]
+        again.close()

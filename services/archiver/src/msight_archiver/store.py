@@ -58,6 +58,25 @@ def _parse_stem(stem: str) -> tuple[str, int, str]:
     return site, hour, part
 
 
+def _read_index(idx: Path) -> array:
+    """(seq, capture_ns) pairs of a closed hour; from its journal when the index is torn or empty
+    (written by an older version without fsync, or damaged)."""
+    raw = idx.read_bytes()
+    journal = idx.with_suffix(".jsonl")
+    data = array("q")
+    if (not raw or len(raw) % 16) and journal.exists():
+        log.warning("index %s is damaged: rebuilt from its journal", idx.name)
+        for line in journal.read_bytes().split(b"\n"):
+            try:
+                vl = VehicleList.from_wire(line)
+            except ValidationError:
+                continue
+            data.extend((vl.seq, vl.capture_time_ns))
+        return data
+    data.frombytes(raw[: len(raw) - len(raw) % 16])
+    return data
+
+
 class HourStore:
     """Called from the archiver's one worker thread only."""
 
@@ -75,8 +94,7 @@ class HourStore:
         entries: list[tuple[str, int, int]] = []
         for idx in sorted(self.done_dir.glob("*.idx"), key=lambda p: p.stat().st_mtime):
             site = _parse_stem(idx.stem)[0]
-            data = array("q")
-            data.frombytes(idx.read_bytes())
+            data = _read_index(idx)
             entries.extend((site, s, c) for s, c in zip(data[0::2], data[1::2], strict=True))
         for path in sorted(self.open_dir.glob("*.jsonl")):
             site, hour, part = _parse_stem(path.stem)
@@ -161,13 +179,20 @@ class HourStore:
             if not h.dirty and not h.writing and now_ns >= (h.hour + 1) * HOUR_NS + int(grace_s * 1e9)
         ]
         for key in over:
-            h = self._hours.pop(key)
+            h = self._hours[key]
             os.fsync(h.fd)
-            os.close(h.fd)
+            # The index is whole on disk before its journal moves to done/: a torn or empty one
+            # (disk full, power cut) would stop the next start or let a replayed list in twice.
             idx = self.done_dir / f"{h.journal.stem}.idx"
-            with open(idx, "wb") as fh:
+            tmp = idx.with_name(idx.name + ".tmp")
+            with open(tmp, "wb") as fh:
                 h.index.tofile(fh)
+                fh.flush()
+                os.fsync(fh.fileno())
+            os.replace(tmp, idx)
             os.replace(h.journal, self.done_dir / h.journal.name)
+            del self._hours[key]  # only now: a failure above leaves the hour open, retried next flush
+            os.close(h.fd)
         return len(over)
 
     def prune(self, *, retention_s: float) -> int:
