@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import resource
 import signal
 import time
@@ -103,3 +104,27 @@ def test_a_torn_or_empty_index_is_rebuilt_from_its_journal(tmp_path):
         again = HourStore(tmp_path, prefix="p", writer="test", object_exists=lambda key: False)
         assert sorted(seq for _, seq, _ in again.recover()) == [vl.seq for vl in lists]
         again.close()
+
+
+def test_other_files_in_the_journal_folders_are_left_alone(tmp_path):
+    """A file there that the archiver did not write (an operator's copy, a note) stopped every
+    start (ValueError from its name), and an old folder in done/ stopped the journal worker's
+    pruning with IsADirectoryError, which ended that thread: nothing was archived after it."""
+    store, lists = _closed_hour(tmp_path)
+    store.close()
+    (tmp_path / "open" / "notes.jsonl").write_text("copied by hand\n")
+    (tmp_path / "open" / "site-a.jsonl").write_text("{}\n")
+    (tmp_path / "done" / "backup.idx").write_bytes(b"\0" * 16)
+    (tmp_path / "done" / "site-a.20000101T00.part-x-0.jsonl").mkdir()
+    old = tmp_path / "done" / "old-folder"
+    old.mkdir()
+    os.utime(old, (0, 0))
+    os.utime(tmp_path / "done" / "site-a.20000101T00.part-x-0.jsonl", (0, 0))
+
+    again = HourStore(tmp_path, prefix="p", writer="test", object_exists=lambda key: False)
+    assert sorted(seq for _, seq, _ in again.recover()) == [vl.seq for vl in lists]
+    assert again.prune(retention_s=3600.0) == 0
+    late = make_list(SITE_A, 99, n_objects=1, t_ns=946_684_800 * 10**9 + 10**9)  # 2000-01-01T00, beside the folder
+    again.add(late, late.to_wire())
+    again.close()
+    assert (tmp_path / "open" / "notes.jsonl").read_text() == "copied by hand\n"

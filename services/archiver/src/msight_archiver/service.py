@@ -153,8 +153,11 @@ class Archiver:
                     log.error("journal write failed, list not archived: %s", exc)
             now = time.monotonic()
             if now - last_prune >= 600.0:
-                with self._lock:
-                    self.store.prune(retention_s=self.settings.journal_retention_h * 3600.0)
+                try:
+                    with self._lock:
+                        self.store.prune(retention_s=self.settings.journal_retention_h * 3600.0)
+                except OSError as exc:  # the worker must outlive its housekeeping
+                    log.error("pruning the journal failed: %s", exc)
                 last_prune = now
             if now - last_report >= 60.0:
                 log.info("archiver stats: %s", self.stats)

@@ -58,6 +58,16 @@ def _parse_stem(stem: str) -> tuple[str, int, str]:
     return site, hour, part
 
 
+def _ours(path: Path) -> bool:
+    """A journal or index this store wrote; anything else there (a copy, a note) is left alone."""
+    try:
+        _parse_stem(path.stem)
+    except ValueError:
+        log.warning("%s: not an archiver journal, ignored", path)
+        return False
+    return path.is_file()
+
+
 def _read_index(idx: Path) -> array:
     """(seq, capture_ns) pairs of a closed hour; from its journal when the index is torn or empty
     (written by an older version without fsync, or damaged)."""
@@ -92,11 +102,12 @@ class HourStore:
     def recover(self) -> list[tuple[str, int, int]]:
         """Reload open hours from their journals; return every known (site, seq, capture_ns)."""
         entries: list[tuple[str, int, int]] = []
-        for idx in sorted(self.done_dir.glob("*.idx"), key=lambda p: p.stat().st_mtime):
+        indexes = [p for p in self.done_dir.glob("*.idx") if _ours(p)]
+        for idx in sorted(indexes, key=lambda p: p.stat().st_mtime):
             site = _parse_stem(idx.stem)[0]
             data = _read_index(idx)
             entries.extend((site, s, c) for s, c in zip(data[0::2], data[1::2], strict=True))
-        for path in sorted(self.open_dir.glob("*.jsonl")):
+        for path in sorted(p for p in self.open_dir.glob("*.jsonl") if _ours(p)):
             site, hour, part = _parse_stem(path.stem)
             h = self._load(site, hour, part, path)
             entries.extend((site, s, c) for s, c in zip(h.index[0::2], h.index[1::2], strict=True))
@@ -146,7 +157,7 @@ class HourStore:
         h = self._hours.get((site, hour))
         if h is not None:
             return h
-        done = sorted(self.done_dir.glob(f"{site}.{hour_label(hour)}.*.jsonl"))
+        done = sorted(p for p in self.done_dir.glob(f"{site}.{hour_label(hour)}.*.jsonl") if _ours(p))
         if done:  # late data for an evicted hour: reopen it and rewrite its object
             path = done[-1]
             os.replace(path, self.open_dir / path.name)
@@ -199,9 +210,12 @@ class HourStore:
         cutoff = time.time() - retention_s
         removed = 0
         for path in self.done_dir.iterdir():
-            if path.stat().st_mtime < cutoff:
-                path.unlink(missing_ok=True)
-                removed += 1
+            try:
+                if path.is_file() and path.stat().st_mtime < cutoff:
+                    path.unlink(missing_ok=True)
+                    removed += 1
+            except OSError as exc:  # one that cannot go must not stop the others (nor the worker)
+                log.warning("cannot prune %s: %s", path.name, exc)
         return removed
 
     def close(self) -> None:
