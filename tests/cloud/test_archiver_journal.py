@@ -21,12 +21,12 @@ def test_a_list_with_a_bare_cr_survives_the_journal(tmp_path):
     t_ns = (time.time_ns() // 3_600_000_000_000) * 3_600_000_000_000 + 10**9
     plain = make_list(SITE_A, 1, t_ns=t_ns)
     with_cr = make_list(SITE_A, 2, t_ns=t_ns + 10**9).to_wire().replace(b',"seq"', b',\r"seq"')
-    store = HourStore(tmp_path, prefix="p", writer="test", object_exists=lambda key: False)
+    store = HourStore(tmp_path, writer="test")
     store.add(plain, plain.to_wire())
     store.add(VehicleList.from_wire(with_cr), with_cr)
     store.close()
 
-    again = HourStore(tmp_path, prefix="p", writer="test", object_exists=lambda key: False)
+    again = HourStore(tmp_path, writer="test")
     entries = again.recover()
     assert sorted(seq for _, seq, _ in entries) == [1, 2]
     again.close()
@@ -38,7 +38,7 @@ def test_a_list_after_a_full_disk_survives_the_journal(tmp_path):
     vanished at the next start. The file-size limit gives a real short write, as a full disk does."""
     t_ns = (time.time_ns() // 3_600_000_000_000) * 3_600_000_000_000 + 10**9
     lists = [make_list(SITE_A, s, n_objects=3, t_ns=t_ns + s * 10**8) for s in range(3)]
-    store = HourStore(tmp_path, prefix="p", writer="test", object_exists=lambda key: False)
+    store = HourStore(tmp_path, writer="test")
     store.add(lists[0], lists[0].to_wire())
     line = len(lists[0].to_wire()) + 1
     soft, hard = resource.getrlimit(resource.RLIMIT_FSIZE)
@@ -53,7 +53,7 @@ def test_a_list_after_a_full_disk_survives_the_journal(tmp_path):
     store.add(lists[2], lists[2].to_wire())  # the disk has room again
     store.close()
 
-    again = HourStore(tmp_path, prefix="p", writer="test", object_exists=lambda key: False)
+    again = HourStore(tmp_path, writer="test")
     assert sorted(seq for _, seq, _ in again.recover()) == [0, 2]
     again.close()
 
@@ -62,7 +62,7 @@ def _closed_hour(tmp_path, n: int = 3) -> tuple[HourStore, list[VehicleList]]:
     """A store with one hour of ``n`` lists that ended hours ago and is written out."""
     t_ns = (time.time_ns() // 3_600_000_000_000 - 3) * 3_600_000_000_000
     lists = [make_list(SITE_A, s, n_objects=2, t_ns=t_ns + s * 10**8) for s in range(n)]
-    store = HourStore(tmp_path, prefix="p", writer="test", object_exists=lambda key: False)
+    store = HourStore(tmp_path, writer="test")
     for vl in lists:
         store.add(vl, vl.to_wire())
     for h in store.dirty():
@@ -87,7 +87,7 @@ def test_a_full_disk_while_closing_an_hour_keeps_it_and_the_next_start(tmp_path)
     assert store.evict_closed(now_ns=time.time_ns(), grace_s=0.0) == 1  # retried once there is room
     store.close()
 
-    again = HourStore(tmp_path, prefix="p", writer="test", object_exists=lambda key: False)
+    again = HourStore(tmp_path, writer="test")
     assert sorted(seq for _, seq, _ in again.recover()) == [vl.seq for vl in lists]
     again.close()
 
@@ -101,7 +101,7 @@ def test_a_torn_or_empty_index_is_rebuilt_from_its_journal(tmp_path):
     (idx,) = (tmp_path / "done").glob("*.idx")
     for damaged in (idx.read_bytes()[:20], b""):
         idx.write_bytes(damaged)
-        again = HourStore(tmp_path, prefix="p", writer="test", object_exists=lambda key: False)
+        again = HourStore(tmp_path, writer="test")
         assert sorted(seq for _, seq, _ in again.recover()) == [vl.seq for vl in lists]
         again.close()
 
@@ -121,7 +121,7 @@ def test_other_files_in_the_journal_folders_are_left_alone(tmp_path):
     os.utime(old, (0, 0))
     os.utime(tmp_path / "done" / "site-a.20000101T00.part-x-0.jsonl", (0, 0))
 
-    again = HourStore(tmp_path, prefix="p", writer="test", object_exists=lambda key: False)
+    again = HourStore(tmp_path, writer="test")
     assert sorted(seq for _, seq, _ in again.recover()) == [vl.seq for vl in lists]
     assert again.prune(retention_s=3600.0) == 0
     late = make_list(SITE_A, 99, n_objects=1, t_ns=946_684_800 * 10**9 + 10**9)  # 2000-01-01T00, beside the folder

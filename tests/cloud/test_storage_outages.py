@@ -4,15 +4,19 @@ from __future__ import annotations
 
 import io
 import signal
+import socket
 import time
 from urllib.parse import urlsplit
 
 import httpx
 import pyarrow.parquet as pq
 import pytest
-from cloudkit import EDGE_KEY_A, SITE_A, HangingLink, Service, Weed, list_objects, make_list, ndjson
+from cloudkit import EDGE_KEY_A, SITE_A, SITE_B, HangingLink, Service, Weed, list_objects, make_list, ndjson
 
+from msight_archiver.service import Archiver, make_s3_client
+from msight_archiver.settings import Settings
 from msight_cli.ports import free_ports
+from msight_shared import keys
 from msight_shared.presence import is_alive
 
 HOUR_NS = 3600 * 10**9
@@ -115,6 +119,29 @@ def test_archiver_stops_in_time_and_keeps_points_when_storage_hangs(gateway_fact
         assert wait_for(lambda: rows(own_weed, "hang") == 100)
     finally:
         restarted.stop()
+
+
+def test_the_journal_does_not_wait_on_a_hanging_storage_for_a_new_hour(zenoh_client, tmp_path):
+    """The first list of a site-hour had the journal worker ask storage (under the store's lock)
+    whether part-0 was there; against a storage that takes connections and never answers that
+    held every list for 90 s per new site-hour, and a stop behind the lock until the hard exit."""
+    silent = socket.create_server(("127.0.0.1", 0))  # the kernel completes connections; no answer
+    s3 = {"endpoint": f"http://127.0.0.1:{silent.getsockname()[1]}", "access_key": "archiver-0123", "secret_key": "s3cr3t-0123"}
+    settings = Settings(s3=s3, spool_dir=tmp_path / "arch", flush_interval_s=0.2)  # the writer hangs too
+    archiver = Archiver(settings, s3=make_s3_client(settings))
+    t = (time.time_ns() // HOUR_NS - 1) * HOUR_NS
+    try:
+        archiver.subscribe(zenoh_client)
+        for k, site in enumerate((SITE_A, SITE_B)):  # two new site-hours
+            zenoh_client.put(keys.cloud_vehicles(site), make_list(site, 1, n_objects=2, t_ns=t - k * HOUR_NS).to_wire())
+        assert wait_for(lambda: archiver.stats.archived == 2, timeout_s=10), f"journal stalled: {archiver.stats}"
+        assert _journaled(tmp_path / "arch") == 2
+    finally:
+        started = time.monotonic()
+        archiver.close(timeout_s=1.0)
+        stop_s = time.monotonic() - started
+        silent.close()
+    assert stop_s < 3.0, f"the stop waited {stop_s:.0f} s on storage"
 
 
 def test_trajectory_api_answers_503_while_storage_is_down(own_weed, tmp_path):

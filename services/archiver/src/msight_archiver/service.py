@@ -88,8 +88,7 @@ class Archiver:
         self._queue: queue.Queue[bytes] = queue.Queue(maxsize=settings.queue_max)
         self._stop = threading.Event()
         self._seen = SeenWindow(settings.dedup_window_lists)
-        self.store = HourStore(settings.spool_dir, prefix=settings.s3.prefix, writer=settings.writer_id,
-                               object_exists=self._object_exists)  # fmt: skip
+        self.store = HourStore(settings.spool_dir, writer=settings.writer_id)
         for site, seq, capture_ns in self.store.recover():
             self._seen.add(site, seq, capture_ns)
         # Guards the store: the worker adds to hours while the writer snapshots and evicts them.
@@ -97,20 +96,6 @@ class Archiver:
         self._worker = threading.Thread(target=self._run, name="archiver-journal", daemon=True)
         self._writer = threading.Thread(target=self._write_loop, name="archiver-writer", daemon=True)
         self._subscriber: Any = None
-
-    def _object_exists(self, key: str) -> bool:
-        """True when ``key`` exists, and also when storage cannot say (so a new part is used:
-        an extra object at worst, never one overwritten)."""
-        from botocore.exceptions import BotoCoreError, ClientError
-
-        try:
-            self._s3.head_object(Bucket=self.settings.s3.bucket, Key=key)
-            return True
-        except ClientError as exc:
-            return exc.response.get("Error", {}).get("Code") not in ("404", "NoSuchKey", "NotFound")
-        except BotoCoreError as exc:
-            log.warning("cannot check %s (%s): starting a new part", key, exc)
-            return True
 
     # --- zenoh side -------------------------------------------------------------------------
     def subscribe(self, session: Any) -> None:

@@ -18,7 +18,6 @@ import logging
 import os
 import time
 from array import array
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -90,12 +89,11 @@ def _read_index(idx: Path) -> array:
 class HourStore:
     """Called from the archiver's one worker thread only."""
 
-    def __init__(self, root: Path, *, prefix: str, writer: str, object_exists: Callable[[str], bool]) -> None:
-        self.prefix, self.writer = prefix, writer
+    def __init__(self, root: Path, *, writer: str) -> None:
+        self.writer = writer
         self.open_dir, self.done_dir = root / "open", root / "done"
         for d in (self.open_dir, self.done_dir):
             d.mkdir(parents=True, exist_ok=True)
-        self._object_exists = object_exists
         self._hours: dict[tuple[str, int], Hour] = {}
 
     # --- start-up -------------------------------------------------------------------------
@@ -165,10 +163,10 @@ class HourStore:
             _, _, part = _parse_stem(path.stem)
             log.info("reopening %s for late lists", path.name)
             return self._load(site, hour, part, self.open_dir / path.name)
-        part = f"part-{self.writer}-0"
-        probe = Hour(site, hour, part, Path(), -1)
-        if self._object_exists(probe.object_key(self.prefix)):  # journal pruned, object there: new part
-            part = f"part-{self.writer}-{time.time_ns() // 1_000_000}"
+        # A new hour (or one whose journal was pruned): a part name of its own, so an object that
+        # is there already is never overwritten, without asking storage, which the journal worker
+        # must not wait on (a storage that hangs held it 90 s per new site-hour, the lock too).
+        part = f"part-{self.writer}-{time.time_ns() // 1_000_000}"
         path = self.open_dir / f"{_stem(site, hour, part)}.jsonl"
         fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o640)
         h = Hour(site, hour, part, path, fd)
