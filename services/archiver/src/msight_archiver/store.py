@@ -18,7 +18,6 @@ import logging
 import os
 import time
 from array import array
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -58,27 +57,55 @@ def _parse_stem(stem: str) -> tuple[str, int, str]:
     return site, hour, part
 
 
+def _ours(path: Path) -> bool:
+    """A journal or index this store wrote; anything else there (a copy, a note) is left alone."""
+    try:
+        _parse_stem(path.stem)
+    except ValueError:
+        log.warning("%s: not an archiver journal, ignored", path)
+        return False
+    return path.is_file()
+
+
+def _read_index(idx: Path) -> array:
+    """(seq, capture_ns) pairs of a closed hour; from its journal when the index is torn or empty
+    (written by an older version without fsync, or damaged)."""
+    raw = idx.read_bytes()
+    journal = idx.with_suffix(".jsonl")
+    data = array("q")
+    if (not raw or len(raw) % 16) and journal.exists():
+        log.warning("index %s is damaged: rebuilt from its journal", idx.name)
+        for line in journal.read_bytes().split(b"\n"):
+            try:
+                vl = VehicleList.from_wire(line)
+            except ValidationError:
+                continue
+            data.extend((vl.seq, vl.capture_time_ns))
+        return data
+    data.frombytes(raw[: len(raw) - len(raw) % 16])
+    return data
+
+
 class HourStore:
     """Called from the archiver's one worker thread only."""
 
-    def __init__(self, root: Path, *, prefix: str, writer: str, object_exists: Callable[[str], bool]) -> None:
-        self.prefix, self.writer = prefix, writer
+    def __init__(self, root: Path, *, writer: str) -> None:
+        self.writer = writer
         self.open_dir, self.done_dir = root / "open", root / "done"
         for d in (self.open_dir, self.done_dir):
             d.mkdir(parents=True, exist_ok=True)
-        self._object_exists = object_exists
         self._hours: dict[tuple[str, int], Hour] = {}
 
     # --- start-up -------------------------------------------------------------------------
     def recover(self) -> list[tuple[str, int, int]]:
         """Reload open hours from their journals; return every known (site, seq, capture_ns)."""
         entries: list[tuple[str, int, int]] = []
-        for idx in sorted(self.done_dir.glob("*.idx"), key=lambda p: p.stat().st_mtime):
+        indexes = [p for p in self.done_dir.glob("*.idx") if _ours(p)]
+        for idx in sorted(indexes, key=lambda p: p.stat().st_mtime):
             site = _parse_stem(idx.stem)[0]
-            data = array("q")
-            data.frombytes(idx.read_bytes())
+            data = _read_index(idx)
             entries.extend((site, s, c) for s, c in zip(data[0::2], data[1::2], strict=True))
-        for path in sorted(self.open_dir.glob("*.jsonl")):
+        for path in sorted(p for p in self.open_dir.glob("*.jsonl") if _ours(p)):
             site, hour, part = _parse_stem(path.stem)
             h = self._load(site, hour, part, path)
             entries.extend((site, s, c) for s, c in zip(h.index[0::2], h.index[1::2], strict=True))
@@ -111,8 +138,15 @@ class HourStore:
         """Journal one (new, validated) list and add its points to its hour."""
         h = self._hour(vl.site_id, hour_of(vl.capture_time_ns))
         data = memoryview(payload + b"\n")
-        while data:
-            data = data[os.write(h.fd, data) :]
+        start = os.fstat(h.fd).st_size  # O_APPEND: where this line begins
+        try:
+            while data:
+                data = data[os.write(h.fd, data) :]
+        except OSError:
+            # A short write (disk full) must not leave half a line: the next list would be glued
+            # to it and both read back as one unreadable line.
+            os.ftruncate(h.fd, start)
+            raise
         h.buffer.add(vl)
         h.index.extend((vl.seq, vl.capture_time_ns))
         h.dirty = True
@@ -121,7 +155,7 @@ class HourStore:
         h = self._hours.get((site, hour))
         if h is not None:
             return h
-        done = sorted(self.done_dir.glob(f"{site}.{hour_label(hour)}.*.jsonl"))
+        done = sorted(p for p in self.done_dir.glob(f"{site}.{hour_label(hour)}.*.jsonl") if _ours(p))
         if done:  # late data for an evicted hour: reopen it and rewrite its object
             path = done[-1]
             os.replace(path, self.open_dir / path.name)
@@ -129,10 +163,10 @@ class HourStore:
             _, _, part = _parse_stem(path.stem)
             log.info("reopening %s for late lists", path.name)
             return self._load(site, hour, part, self.open_dir / path.name)
-        part = f"part-{self.writer}-0"
-        probe = Hour(site, hour, part, Path(), -1)
-        if self._object_exists(probe.object_key(self.prefix)):  # journal pruned, object there: new part
-            part = f"part-{self.writer}-{time.time_ns() // 1_000_000}"
+        # A new hour (or one whose journal was pruned): a part name of its own, so an object that
+        # is there already is never overwritten, without asking storage, which the journal worker
+        # must not wait on (a storage that hangs held it 90 s per new site-hour, the lock too).
+        part = f"part-{self.writer}-{time.time_ns() // 1_000_000}"
         path = self.open_dir / f"{_stem(site, hour, part)}.jsonl"
         fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o640)
         h = Hour(site, hour, part, path, fd)
@@ -154,22 +188,32 @@ class HourStore:
             if not h.dirty and not h.writing and now_ns >= (h.hour + 1) * HOUR_NS + int(grace_s * 1e9)
         ]
         for key in over:
-            h = self._hours.pop(key)
+            h = self._hours[key]
             os.fsync(h.fd)
-            os.close(h.fd)
+            # The index is whole on disk before its journal moves to done/: a torn or empty one
+            # (disk full, power cut) would stop the next start or let a replayed list in twice.
             idx = self.done_dir / f"{h.journal.stem}.idx"
-            with open(idx, "wb") as fh:
+            tmp = idx.with_name(idx.name + ".tmp")
+            with open(tmp, "wb") as fh:
                 h.index.tofile(fh)
+                fh.flush()
+                os.fsync(fh.fileno())
+            os.replace(tmp, idx)
             os.replace(h.journal, self.done_dir / h.journal.name)
+            del self._hours[key]  # only now: a failure above leaves the hour open, retried next flush
+            os.close(h.fd)
         return len(over)
 
     def prune(self, *, retention_s: float) -> int:
         cutoff = time.time() - retention_s
         removed = 0
         for path in self.done_dir.iterdir():
-            if path.stat().st_mtime < cutoff:
-                path.unlink(missing_ok=True)
-                removed += 1
+            try:
+                if path.is_file() and path.stat().st_mtime < cutoff:
+                    path.unlink(missing_ok=True)
+                    removed += 1
+            except OSError as exc:  # one that cannot go must not stop the others (nor the worker)
+                log.warning("cannot prune %s: %s", path.name, exc)
         return removed
 
     def close(self) -> None:
