@@ -42,6 +42,14 @@ def test_page_json_round_trips_values_nulls_and_majority_class():
     assert t7["points"]["speed_mps"][0] is None
 
 
+def test_a_heading_that_rounds_to_360_is_sent_as_north():
+    rows = [(3, "car", 100, 42.0, -83.0, 0.0, 0.0, 359.96, 1.0), (3, "car", 200, 42.0, -83.0, 0.0, 0.0, 359.94, 1.0),
+            (3, "car", 300, 42.0, -83.0, 0.0, 0.0, None, 1.0)]  # fmt: skip
+    page, _ = paginate(points(rows), after_track=None, limit=1)
+    doc = json.loads(page_json(site="s", start_ns=0, end_ns=1000, page=page, next_cursor=None))
+    assert doc["trajectories"][0]["points"]["heading_deg"] == [0.0, 359.9, None]
+
+
 @pytest.mark.parametrize(("after", "limit", "ids", "more"), [
     (None, 1, [7], 7), (7, 1, [9], 9), (9, 1, [12], None), (None, 2, [7, 9], 9), (12, 5, [], None), (8, 5, [9, 12], None),
 ])  # fmt: skip

@@ -269,6 +269,8 @@ def _number_text(column: pa.ChunkedArray, name: str) -> pa.Array:
     digits = DECIMALS.get(name)
     if digits is not None:
         column = pc.round(column.cast(pa.float64()), digits)
+    if name == "heading_deg":  # 359.96 rounds to 360.0 (so does a float32 359.99999): that is north, 0
+        column = pc.if_else(pc.greater_equal(column, 360.0), pc.subtract(column, 360.0), column)
     return pc.fill_null(pc.cast(column, pa.string()), "null").combine_chunks()
 
 
