@@ -194,3 +194,31 @@ def test_openapi_docs_health_and_metrics(gateway):
     assert httpx.get(f"{gateway.url}/healthz").json() == {"ready": True, "storage_up": True}
     post(gateway, SITE_A, ndjson([make_list(SITE_A, 7)]), EDGE_KEY_A)
     assert metric(gateway, "msight_gateway_lists_total", outcome="accepted", site=SITE_A) == 1.0
+
+
+def test_websocket_a_failed_store_is_an_error_ack_and_the_socket_goes_on(gateway, zenoh_client, tmp_path):
+    """The spool cannot open a segment (its folder gone, as on a full disk): the list is acked as a
+    500 error, like the HTTP route's 500, and its resend on the same socket is stored once. (The
+    ack writer died on the exception: no ack ever came, and the reader hung on its full queue.)"""
+    import shutil
+
+    seen = Collector()
+    sub = zenoh_client.declare_subscriber(keys.cloud_vehicles(SITE_A), seen)
+    time.sleep(0.5)
+    open_dir = tmp_path / "spool" / "open"
+    shutil.rmtree(open_dir)
+    with ws_connect(f"ws://127.0.0.1:{gateway.port}/v1/ingest", additional_headers={"X-API-Key": EDGE_KEY_A}) as ws:
+        vl = make_list(SITE_A, 1)
+        ws.send(vl.to_wire())
+        failed = json.loads(ws.recv(timeout=5))
+        assert (failed["seq"], failed["status"], failed["code"]) == (1, "error", 500)
+        assert post(gateway, SITE_A, ndjson([vl]), EDGE_KEY_A).status_code == 500  # the same on HTTP
+        open_dir.mkdir()  # space again: the resend is stored
+        ws.send(vl.to_wire())
+        assert json.loads(ws.recv(timeout=5)) == {"seq": 1, "status": "accepted"}
+        ws.send(vl.to_wire())
+        assert json.loads(ws.recv(timeout=5)) == {"seq": 1, "status": "duplicate"}
+    assert wait_for(lambda: seen.count() == 1)
+    time.sleep(0.3)
+    assert seen.count() == 1
+    sub.undeclare()

@@ -121,8 +121,9 @@ async def ws_ingest(websocket: WebSocket, state: StateDep) -> None:
     """One VehicleList per message (text or binary); one JSON ack per message, in order.
 
     Ack: ``{"seq": n, "status": "accepted" | "duplicate"}``, or ``{"seq": n|null,
-    "status": "error", "code": 403 | 422, "detail": ...}`` for a refused message (the connection
-    stays open; ``"reason": "clock_skew"`` when the list is fine but stamped in the future). A
+    "status": "error", "code": 403 | 422 | 5xx, "detail": ...}`` for a refused message (the
+    connection stays open; ``"reason": "clock_skew"`` when the list is fine but stamped in the
+    future; 5xx: not stored, resend it). A
     message over ``max_ws_message_bytes`` closes the socket with 1009.
     """
     principal = state.keyring.lookup(websocket.headers.get(API_KEY_HEADER))
@@ -175,7 +176,11 @@ async def _ws_ack_in_order(websocket: WebSocket, pending: asyncio.Queue, state: 
     open_ = True
     while (entry := await pending.get()) is not None:
         future, received_ns = entry
-        ack = await _ws_handle(future, received_ns, state, site)
+        try:
+            ack = await _ws_handle(future, received_ns, state, site)
+        except Exception:  # noqa: BLE001 - a writer that died would leave the reader blocked on a full queue
+            log.exception("ingest: a WebSocket message failed")
+            ack = _ack(None, "error", 500, "the gateway could not handle this message; resend it")
         if open_:
             try:
                 await websocket.send_text(ack)
@@ -201,5 +206,9 @@ async def _ws_handle(future: asyncio.Future[list[Item]], received_ns: int, state
     except ClockSkewError as exc:
         state.metrics.rejected.labels("clock_skew").inc()
         return _ack(meta.seq, "error", 422, str(exc), reason="clock_skew")
-    result = gateway.accept([(meta, payload)], received_ns=received_ns)
+    try:
+        result = gateway.accept([(meta, payload)], received_ns=received_ns)
+    except Exception:  # noqa: BLE001 - e.g. the spool write failed (disk full): nothing stored, say so
+        log.exception("ingest: storing %s/%d failed", meta.site_id, meta.seq)
+        return _ack(meta.seq, "error", 500, "the gateway could not store this list; resend it")
     return _ack(meta.seq, result.results[0].status.value)
