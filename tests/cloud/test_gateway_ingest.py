@@ -2,8 +2,13 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
+import os
+import signal
 import time
+from collections.abc import Iterator
+from pathlib import Path
 
 import httpx
 import pytest
@@ -222,3 +227,54 @@ def test_websocket_a_failed_store_is_an_error_ack_and_the_socket_goes_on(gateway
     time.sleep(0.3)
     assert seen.count() == 1
     sub.undeclare()
+
+
+def validation_workers_of(gw) -> list[int]:
+    """The PIDs of the gateway's validation worker processes (its children)."""
+    pid = gw.service.proc.pid
+    return [int(c) for task in Path(f"/proc/{pid}/task").iterdir() for c in (task / "children").read_text().split()]
+
+
+@contextlib.contextmanager
+def paused(pid: int) -> Iterator[None]:
+    """The process is stopped (SIGSTOP) inside the block and continued (SIGCONT) at its end."""
+    os.kill(pid, signal.SIGSTOP)
+    try:
+        yield
+    finally:
+        os.kill(pid, signal.SIGCONT)
+
+
+def test_websocket_oversized_message_closes_only_after_the_acks_before_it(gateway_factory):
+    """Lists received before an oversized message are stored: their acks go out before the 1009
+    close (the close went out at once, ahead of the acks of lists still being validated). The
+    message is just over the limit: far over it (uvicorn's ws_max_size, 1 KiB more), the
+    WebSocket layer closes the socket itself before the route sees the message."""
+    limit = 16 * 1024
+    gw = gateway_factory(max_ws_message_bytes=limit, validation_workers=1)
+    (worker,) = validation_workers_of(gw)
+    url = f"ws://127.0.0.1:{gw.port}/v1/ingest"
+    with ws_connect(url, additional_headers={"X-API-Key": EDGE_KEY_A}, max_size=None) as ws:
+        with paused(worker):  # list 1 is still being validated when the oversized message comes
+            ws.send(make_list(SITE_A, 1).to_wire())
+            ws.send(make_list(SITE_A, 2, n_objects=0).to_wire().ljust(limit + 512))
+            time.sleep(0.5)
+        assert json.loads(ws.recv(timeout=5)) == {"seq": 1, "status": "accepted"}
+        with pytest.raises(ConnectionClosedError):
+            ws.recv(timeout=5)
+        assert ws.close_code == 1009
+
+
+def test_websocket_closed_mid_pipeline_is_counted_closed_even_when_its_acks_time_out(gateway_factory):
+    """The client leaves while its list is still being validated, longer than the 5 s the handler
+    waits for its acks: the connection gauge still goes back to 0 (the timeout escaped the
+    handler, skipping the decrement) and the gateway goes on."""
+    gw = gateway_factory(validation_workers=1)
+    (worker,) = validation_workers_of(gw)
+    with paused(worker):
+        with ws_connect(f"ws://127.0.0.1:{gw.port}/v1/ingest", additional_headers={"X-API-Key": EDGE_KEY_A}) as ws:
+            ws.send(make_list(SITE_A, 1).to_wire())
+            assert wait_for(lambda: metric(gw, "msight_gateway_ingest_ws_connections") == 1.0)
+        assert wait_for(lambda: metric(gw, "msight_gateway_ingest_ws_connections") == 0.0, timeout_s=15.0)
+    # Not acked, so not stored: the edge resends it, and it is accepted as new.
+    assert post(gw, SITE_A, ndjson([make_list(SITE_A, 1)]), EDGE_KEY_A).json()["accepted"] == 1

@@ -139,19 +139,30 @@ async def ws_ingest(websocket: WebSocket, state: StateDep) -> None:
     # lists are accepted and acked strictly in the order they were received.
     pending: asyncio.Queue[tuple[asyncio.Future[list[Item]], int] | None] = asyncio.Queue(maxsize=WS_PIPELINE)
     writer = asyncio.create_task(_ws_ack_in_order(websocket, pending, state, principal.site or ""))
+    too_large = None
     try:
-        await _ws_read(websocket, pending, state, validator)
+        too_large = await _ws_read(websocket, pending, state, validator)
     except WebSocketDisconnect:
         pass
     finally:
         with contextlib.suppress(asyncio.QueueFull):
             pending.put_nowait(None)
-        with contextlib.suppress(WebSocketDisconnect, RuntimeError, asyncio.CancelledError):
+        try:  # the acks of what was received go out before any close: those lists are stored
             await asyncio.wait_for(writer, timeout=5.0)
-        state.metrics.ingest_connections.dec()
+        except TimeoutError:  # cancelled: what it had not accepted is not acked either (the edge resends)
+            log.warning("ingest: gave up waiting 5 s for a closing WebSocket's acks")
+        except (WebSocketDisconnect, RuntimeError, asyncio.CancelledError):
+            pass
+        finally:
+            state.metrics.ingest_connections.dec()
+    if too_large is not None:
+        with contextlib.suppress(WebSocketDisconnect, RuntimeError, OSError):
+            await websocket.close(code=1009, reason=too_large)
 
 
-async def _ws_read(websocket: WebSocket, pending: asyncio.Queue, state: AppState, validator: Validator) -> None:
+async def _ws_read(websocket: WebSocket, pending: asyncio.Queue, state: AppState, validator: Validator) -> str | None:
+    """Queue each message for validation until the client leaves; the close reason when a message
+    is too large (the caller closes once the acks before it are out)."""
     limit = state.settings.max_ws_message_bytes
     while True:
         message = await websocket.receive()
@@ -164,10 +175,10 @@ async def _ws_read(websocket: WebSocket, pending: asyncio.Queue, state: AppState
         if len(raw) > limit:
             state.metrics.rejected.labels("too_large").inc()
             await pending.put(None)
-            await websocket.close(code=1009, reason=f"message exceeds {limit} B")
-            return
+            return f"message exceeds {limit} B"
         await pending.put((asyncio.ensure_future(validator.validate("one", raw, max_lists=1)), received_ns))
     await pending.put(None)
+    return None
 
 
 async def _ws_ack_in_order(websocket: WebSocket, pending: asyncio.Queue, state: AppState, site: str) -> None:
