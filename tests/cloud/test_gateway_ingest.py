@@ -278,3 +278,20 @@ def test_websocket_closed_mid_pipeline_is_counted_closed_even_when_its_acks_time
         assert wait_for(lambda: metric(gw, "msight_gateway_ingest_ws_connections") == 0.0, timeout_s=15.0)
     # Not acked, so not stored: the edge resends it, and it is accepted as new.
     assert post(gw, SITE_A, ndjson([make_list(SITE_A, 1)]), EDGE_KEY_A).json()["accepted"] == 1
+
+
+def test_batch_media_type_is_case_insensitive_and_a_compressed_body_is_415(gateway):
+    """Media types are case-insensitive (RFC 9110): ``Application/X-NDJSON`` was read as a JSON
+    batch and refused as malformed (422), which tells an uplink to drop good lists; so was a
+    gzip body, which is now a 415 that stores nothing and says what to change."""
+    import gzip
+
+    body = ndjson([make_list(SITE_A, 1), make_list(SITE_A, 2)])
+    r = post(gateway, SITE_A, body, EDGE_KEY_A, "Application/X-NDJSON; charset=UTF-8")
+    assert r.status_code == 200 and r.json()["accepted"] == 2, r.text
+    before = metric(gateway, "msight_gateway_rejected_total", reason="unsupported_encoding")
+    zipped = httpx.post(f"{gateway.url}/v1/sites/{SITE_A}/vehicle-lists", content=gzip.compress(body), timeout=10,
+                        headers={"X-API-Key": EDGE_KEY_A, "Content-Type": NDJSON["Content-Type"],
+                                 "Content-Encoding": "gzip"})  # fmt: skip
+    assert zipped.status_code == 415 and "uncompressed" in zipped.json()["detail"], zipped.text
+    assert metric(gateway, "msight_gateway_rejected_total", reason="unsupported_encoding") == before + 1

@@ -1,9 +1,9 @@
 """Edge ingest: the HTTP batch endpoint and the WebSocket stream. Only edge keys may use them.
 
 Refusals: unknown key 401; reader key, or an edge key for another site 403; body over
-``max_body_bytes`` (or more than ``max_batch_lists`` lists) 413; anything malformed 422, and a
-list stamped too far in the future 422 with ``X-MSight-Reason: clock_skew`` (resend it once the
-edge clock is fixed; do not drop it). A refusal stores nothing and is counted in
+``max_body_bytes`` (or more than ``max_batch_lists`` lists) 413; a compressed body
+(Content-Encoding) 415; anything malformed 422, and a list stamped too far in the future 422
+with ``X-MSight-Reason: clock_skew`` (resend it once the edge clock is fixed; do not drop it). A refusal stores nothing and is counted in
 ``msight_gateway_rejected_total{reason}``.
 """
 
@@ -69,7 +69,7 @@ async def read_limited(request: Request, limit: int) -> bytes:
     "/v1/sites/{site}/vehicle-lists",
     response_model=IngestResult,
     openapi_extra=_BATCH_BODY,
-    responses={401: {}, 403: {}, 413: {}, 422: {}},
+    responses={401: {}, 403: {}, 413: {}, 415: {}, 422: {}},
     summary="Ingest a batch of vehicle lists (idempotent on site and seq)",
 )
 async def post_vehicle_lists(
@@ -84,8 +84,13 @@ async def post_vehicle_lists(
         raise HTTPException(status.HTTP_403_FORBIDDEN, f"this key publishes for site {ingest.edge.site!r} only")
     s = state.settings
     try:
+        # A compressed body is not read as lists: its 422 ("malformed") would tell the edge to drop them.
+        coding = request.headers.get("content-encoding", "identity").strip().lower()
+        if coding not in ("", "identity"):
+            raise BadInput(415, "unsupported_encoding", f"Content-Encoding {coding!r}: send the body uncompressed")
         body = await read_limited(request, s.max_body_bytes)
-        kind = "ndjson" if request.headers.get("content-type", "").split(";")[0].strip() == NDJSON else "json"
+        media_type = request.headers.get("content-type", "").split(";")[0].strip().lower()  # case-insensitive
+        kind = "ndjson" if media_type == NDJSON else "json"
         items = await validator.validate(kind, body, max_lists=s.max_batch_lists)
         for i, (vl, _) in enumerate(items):
             if vl.site_id != site:
