@@ -121,3 +121,34 @@ def test_a_slow_stream_client_loses_its_oldest_lists_only():
         client.offer(b"%d" % i)
     got = [client.queue.get_nowait() for _ in range(client.queue.qsize())]
     assert got == [b"2", b"3", b"4"] and client.dropped == 2 and len(drops) == 2
+
+
+def test_a_replacement_started_while_closing_does_not_outlive_aclose():
+    """A worker dies just before the gateway stops: its replacement, still starting when aclose
+    runs, is stopped too (it was left running, unseen by aclose, for as long as the gateway lived)."""
+    import os
+    import signal
+
+    async def go():
+        v = Validator(1)
+        await v.start()
+        (old,) = v.pids()
+        os.kill(old, signal.SIGKILL)
+        for _ in range(200):  # the replacement's process exists, still importing
+            if children(os.getpid()) - {old}:
+                break
+            await asyncio.sleep(0.01)
+        fresh = children(os.getpid()) - {old}
+        assert fresh, "no replacement was started"
+        await v.aclose()
+        return fresh
+
+    for pid in asyncio.run(go()):
+        with pytest.raises(ProcessLookupError):
+            os.kill(pid, 0)
+
+
+def children(pid: int) -> set[int]:
+    from pathlib import Path
+
+    return {int(c) for task in Path(f"/proc/{pid}/task").iterdir() for c in (task / "children").read_text().split()}

@@ -190,6 +190,9 @@ class Validator:
             log.error("could not start a validation worker: %s", exc)
             self._procs = [w for w in self._procs if w is not worker]
             return
+        if self._closing:  # aclose began while it started and did not see it: stop it here
+            await self._stop(fresh, 2.0)
+            return
         self._procs = [fresh if w is worker else w for w in self._procs]
 
     async def validate(self, kind: str, body: bytes, *, max_lists: int) -> list[Item]:
@@ -225,18 +228,22 @@ class Validator:
     async def aclose(self, timeout_s: float = 2.0) -> None:
         """Close the workers' stdin (they finish what they hold and exit); kill any that linger."""
         self._closing = True
-        for w in self._procs:
-            if w.proc.stdin is not None and not w.proc.stdin.is_closing():
-                w.proc.stdin.close()
-        for w in self._procs:
-            try:
-                await asyncio.wait_for(w.proc.wait(), timeout_s)
-            except TimeoutError:
-                w.proc.kill()
-                await w.proc.wait()
-            if w.reader is not None:
-                await w.reader
-        self._procs = []
+        procs, self._procs = self._procs, []
+        await asyncio.gather(*(self._stop(w, timeout_s) for w in procs))
+        # A replacement still starting stops itself (_replace); wait for it, so none outlives us.
+        await asyncio.gather(*self._respawns, return_exceptions=True)
+
+    @staticmethod
+    async def _stop(w: _Worker, timeout_s: float) -> None:
+        if w.proc.stdin is not None and not w.proc.stdin.is_closing():
+            w.proc.stdin.close()
+        try:
+            await asyncio.wait_for(w.proc.wait(), timeout_s)
+        except TimeoutError:
+            w.proc.kill()
+            await w.proc.wait()
+        if w.reader is not None:
+            await w.reader
 
 
 if __name__ == "__main__":
