@@ -217,3 +217,43 @@ def test_close_during_a_hanging_post_leaves_the_queue_to_the_sender(tmp_path):
         answer.set()
         server.shutdown()
         server.server_close()
+
+
+def test_a_smaller_batch_after_413_is_sent_at_once_not_after_a_backoff(tmp_path):
+    """A 413 for a batch means "send fewer", not "the gateway is down": the halved batch goes out
+    at once. (It waited the doubled retry backoff, so each halving stalled the uplink longer,
+    here 10 s, up to ``retry_max_s``.)"""
+    sizes: list[int] = []
+
+    class SmallGateway(BaseHTTPRequestHandler):
+        def do_POST(self) -> None:  # noqa: N802 - http.server's name
+            body = self.rfile.read(int(self.headers["Content-Length"]))
+            n = body.count(b"\n")
+            sizes.append(n)
+            status, out = (413, b'{"detail":"too many"}') if n > 1 else (200, json.dumps(
+                {"accepted": n, "duplicate": 0, "results": []}).encode())  # fmt: skip
+            self.send_response(status)
+            self.send_header("Content-Type", "application/json")
+            self.send_header("Content-Length", str(len(out)))
+            self.end_headers()
+            self.wfile.write(out)
+
+        def log_message(self, *args) -> None:  # quiet
+            pass
+
+    server = ThreadingHTTPServer(("127.0.0.1", 0), SmallGateway)
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    settings = UplinkSettings(url=f"http://127.0.0.1:{server.server_port}", api_key=EDGE_KEY_A,
+                              spool_dir=tmp_path / "q", retry_initial_s=5.0, retry_max_s=10.0)  # fmt: skip
+    up = Uplink(settings, site=SITE_A)
+    try:
+        for s in range(4):
+            up.submit(make_list(SITE_A, s, n_objects=1))
+        up.start()
+        assert wait_drained(up, 4.0), f"batch sizes sent: {sizes}"
+        assert up.stats.accepted == 4 and up.stats.dropped_too_large == 0
+        assert sizes[:3] == [4, 2, 1]
+    finally:
+        up.close()
+        server.shutdown()
+        server.server_close()

@@ -383,6 +383,8 @@ class Uplink:
             if delay is None:
                 backoff = self.settings.retry_initial_s
                 continue
+            if delay == 0.0:  # fewer lists at once (413, 422): now, the gateway is not failing
+                continue
             backoff = max(delay, min(backoff * 2.0, self.settings.retry_max_s))
             self._stop.wait(backoff)
 
