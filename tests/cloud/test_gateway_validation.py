@@ -130,15 +130,16 @@ def test_a_replacement_started_while_closing_does_not_outlive_aclose():
     import signal
 
     async def go():
+        others = children(os.getpid())  # e.g. the session's SeaweedFS
         v = Validator(1)
         await v.start()
         (old,) = v.pids()
         os.kill(old, signal.SIGKILL)
         for _ in range(200):  # the replacement's process exists, still importing
-            if children(os.getpid()) - {old}:
+            if children(os.getpid()) - others - {old}:
                 break
             await asyncio.sleep(0.01)
-        fresh = children(os.getpid()) - {old}
+        fresh = children(os.getpid()) - others - {old}
         assert fresh, "no replacement was started"
         await v.aclose()
         return fresh
