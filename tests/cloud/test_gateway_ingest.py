@@ -2,8 +2,13 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
+import os
+import signal
 import time
+from collections.abc import Iterator
+from pathlib import Path
 
 import httpx
 import pytest
@@ -194,3 +199,99 @@ def test_openapi_docs_health_and_metrics(gateway):
     assert httpx.get(f"{gateway.url}/healthz").json() == {"ready": True, "storage_up": True}
     post(gateway, SITE_A, ndjson([make_list(SITE_A, 7)]), EDGE_KEY_A)
     assert metric(gateway, "msight_gateway_lists_total", outcome="accepted", site=SITE_A) == 1.0
+
+
+def test_websocket_a_failed_store_is_an_error_ack_and_the_socket_goes_on(gateway, zenoh_client, tmp_path):
+    """The spool cannot open a segment (its folder gone, as on a full disk): the list is acked as a
+    500 error, like the HTTP route's 500, and its resend on the same socket is stored once. (The
+    ack writer died on the exception: no ack ever came, and the reader hung on its full queue.)"""
+    import shutil
+
+    seen = Collector()
+    sub = zenoh_client.declare_subscriber(keys.cloud_vehicles(SITE_A), seen)
+    time.sleep(0.5)
+    open_dir = tmp_path / "spool" / "open"
+    shutil.rmtree(open_dir)
+    with ws_connect(f"ws://127.0.0.1:{gateway.port}/v1/ingest", additional_headers={"X-API-Key": EDGE_KEY_A}) as ws:
+        vl = make_list(SITE_A, 1)
+        ws.send(vl.to_wire())
+        failed = json.loads(ws.recv(timeout=5))
+        assert (failed["seq"], failed["status"], failed["code"]) == (1, "error", 500)
+        assert post(gateway, SITE_A, ndjson([vl]), EDGE_KEY_A).status_code == 500  # the same on HTTP
+        open_dir.mkdir()  # space again: the resend is stored
+        ws.send(vl.to_wire())
+        assert json.loads(ws.recv(timeout=5)) == {"seq": 1, "status": "accepted"}
+        ws.send(vl.to_wire())
+        assert json.loads(ws.recv(timeout=5)) == {"seq": 1, "status": "duplicate"}
+    assert wait_for(lambda: seen.count() == 1)
+    time.sleep(0.3)
+    assert seen.count() == 1
+    sub.undeclare()
+
+
+def validation_workers_of(gw) -> list[int]:
+    """The PIDs of the gateway's validation worker processes (its children)."""
+    pid = gw.service.proc.pid
+    return [int(c) for task in Path(f"/proc/{pid}/task").iterdir() for c in (task / "children").read_text().split()]
+
+
+@contextlib.contextmanager
+def paused(pid: int) -> Iterator[None]:
+    """The process is stopped (SIGSTOP) inside the block and continued (SIGCONT) at its end."""
+    os.kill(pid, signal.SIGSTOP)
+    try:
+        yield
+    finally:
+        os.kill(pid, signal.SIGCONT)
+
+
+def test_websocket_oversized_message_closes_only_after_the_acks_before_it(gateway_factory):
+    """Lists received before an oversized message are stored: their acks go out before the 1009
+    close (the close went out at once, ahead of the acks of lists still being validated). The
+    message is just over the limit: far over it (uvicorn's ws_max_size, 1 KiB more), the
+    WebSocket layer closes the socket itself before the route sees the message."""
+    limit = 16 * 1024
+    gw = gateway_factory(max_ws_message_bytes=limit, validation_workers=1)
+    (worker,) = validation_workers_of(gw)
+    url = f"ws://127.0.0.1:{gw.port}/v1/ingest"
+    with ws_connect(url, additional_headers={"X-API-Key": EDGE_KEY_A}, max_size=None) as ws:
+        with paused(worker):  # list 1 is still being validated when the oversized message comes
+            ws.send(make_list(SITE_A, 1).to_wire())
+            ws.send(make_list(SITE_A, 2, n_objects=0).to_wire().ljust(limit + 512))
+            time.sleep(0.5)
+        assert json.loads(ws.recv(timeout=5)) == {"seq": 1, "status": "accepted"}
+        with pytest.raises(ConnectionClosedError):
+            ws.recv(timeout=5)
+        assert ws.close_code == 1009
+
+
+def test_websocket_closed_mid_pipeline_is_counted_closed_even_when_its_acks_time_out(gateway_factory):
+    """The client leaves while its list is still being validated, longer than the 5 s the handler
+    waits for its acks: the connection gauge still goes back to 0 (the timeout escaped the
+    handler, skipping the decrement) and the gateway goes on."""
+    gw = gateway_factory(validation_workers=1)
+    (worker,) = validation_workers_of(gw)
+    with paused(worker):
+        with ws_connect(f"ws://127.0.0.1:{gw.port}/v1/ingest", additional_headers={"X-API-Key": EDGE_KEY_A}) as ws:
+            ws.send(make_list(SITE_A, 1).to_wire())
+            assert wait_for(lambda: metric(gw, "msight_gateway_ingest_ws_connections") == 1.0)
+        assert wait_for(lambda: metric(gw, "msight_gateway_ingest_ws_connections") == 0.0, timeout_s=15.0)
+    # Not acked, so not stored: the edge resends it, and it is accepted as new.
+    assert post(gw, SITE_A, ndjson([make_list(SITE_A, 1)]), EDGE_KEY_A).json()["accepted"] == 1
+
+
+def test_batch_media_type_is_case_insensitive_and_a_compressed_body_is_415(gateway):
+    """Media types are case-insensitive (RFC 9110): ``Application/X-NDJSON`` was read as a JSON
+    batch and refused as malformed (422), which tells an uplink to drop good lists; so was a
+    gzip body, which is now a 415 that stores nothing and says what to change."""
+    import gzip
+
+    body = ndjson([make_list(SITE_A, 1), make_list(SITE_A, 2)])
+    r = post(gateway, SITE_A, body, EDGE_KEY_A, "Application/X-NDJSON; charset=UTF-8")
+    assert r.status_code == 200 and r.json()["accepted"] == 2, r.text
+    before = metric(gateway, "msight_gateway_rejected_total", reason="unsupported_encoding")
+    zipped = httpx.post(f"{gateway.url}/v1/sites/{SITE_A}/vehicle-lists", content=gzip.compress(body), timeout=10,
+                        headers={"X-API-Key": EDGE_KEY_A, "Content-Type": NDJSON["Content-Type"],
+                                 "Content-Encoding": "gzip"})  # fmt: skip
+    assert zipped.status_code == 415 and "uncompressed" in zipped.json()["detail"], zipped.text
+    assert metric(gateway, "msight_gateway_rejected_total", reason="unsupported_encoding") == before + 1

@@ -1,9 +1,9 @@
 """Edge ingest: the HTTP batch endpoint and the WebSocket stream. Only edge keys may use them.
 
 Refusals: unknown key 401; reader key, or an edge key for another site 403; body over
-``max_body_bytes`` (or more than ``max_batch_lists`` lists) 413; anything malformed 422, and a
-list stamped too far in the future 422 with ``X-MSight-Reason: clock_skew`` (resend it once the
-edge clock is fixed; do not drop it). A refusal stores nothing and is counted in
+``max_body_bytes`` (or more than ``max_batch_lists`` lists) 413; a compressed body
+(Content-Encoding) 415; anything malformed 422, and a list stamped too far in the future 422
+with ``X-MSight-Reason: clock_skew`` (resend it once the edge clock is fixed; do not drop it). A refusal stores nothing and is counted in
 ``msight_gateway_rejected_total{reason}``.
 """
 
@@ -69,7 +69,7 @@ async def read_limited(request: Request, limit: int) -> bytes:
     "/v1/sites/{site}/vehicle-lists",
     response_model=IngestResult,
     openapi_extra=_BATCH_BODY,
-    responses={401: {}, 403: {}, 413: {}, 422: {}},
+    responses={401: {}, 403: {}, 413: {}, 415: {}, 422: {}},
     summary="Ingest a batch of vehicle lists (idempotent on site and seq)",
 )
 async def post_vehicle_lists(
@@ -84,8 +84,13 @@ async def post_vehicle_lists(
         raise HTTPException(status.HTTP_403_FORBIDDEN, f"this key publishes for site {ingest.edge.site!r} only")
     s = state.settings
     try:
+        # A compressed body is not read as lists: its 422 ("malformed") would tell the edge to drop them.
+        coding = request.headers.get("content-encoding", "identity").strip().lower()
+        if coding not in ("", "identity"):
+            raise BadInput(415, "unsupported_encoding", f"Content-Encoding {coding!r}: send the body uncompressed")
         body = await read_limited(request, s.max_body_bytes)
-        kind = "ndjson" if request.headers.get("content-type", "").split(";")[0].strip() == NDJSON else "json"
+        media_type = request.headers.get("content-type", "").split(";")[0].strip().lower()  # case-insensitive
+        kind = "ndjson" if media_type == NDJSON else "json"
         items = await validator.validate(kind, body, max_lists=s.max_batch_lists)
         for i, (vl, _) in enumerate(items):
             if vl.site_id != site:
@@ -121,8 +126,9 @@ async def ws_ingest(websocket: WebSocket, state: StateDep) -> None:
     """One VehicleList per message (text or binary); one JSON ack per message, in order.
 
     Ack: ``{"seq": n, "status": "accepted" | "duplicate"}``, or ``{"seq": n|null,
-    "status": "error", "code": 403 | 422, "detail": ...}`` for a refused message (the connection
-    stays open; ``"reason": "clock_skew"`` when the list is fine but stamped in the future). A
+    "status": "error", "code": 403 | 422 | 5xx, "detail": ...}`` for a refused message (the
+    connection stays open; ``"reason": "clock_skew"`` when the list is fine but stamped in the
+    future; 5xx: not stored, resend it). A
     message over ``max_ws_message_bytes`` closes the socket with 1009.
     """
     principal = state.keyring.lookup(websocket.headers.get(API_KEY_HEADER))
@@ -138,19 +144,30 @@ async def ws_ingest(websocket: WebSocket, state: StateDep) -> None:
     # lists are accepted and acked strictly in the order they were received.
     pending: asyncio.Queue[tuple[asyncio.Future[list[Item]], int] | None] = asyncio.Queue(maxsize=WS_PIPELINE)
     writer = asyncio.create_task(_ws_ack_in_order(websocket, pending, state, principal.site or ""))
+    too_large = None
     try:
-        await _ws_read(websocket, pending, state, validator)
+        too_large = await _ws_read(websocket, pending, state, validator)
     except WebSocketDisconnect:
         pass
     finally:
         with contextlib.suppress(asyncio.QueueFull):
             pending.put_nowait(None)
-        with contextlib.suppress(WebSocketDisconnect, RuntimeError, asyncio.CancelledError):
+        try:  # the acks of what was received go out before any close: those lists are stored
             await asyncio.wait_for(writer, timeout=5.0)
-        state.metrics.ingest_connections.dec()
+        except TimeoutError:  # cancelled: what it had not accepted is not acked either (the edge resends)
+            log.warning("ingest: gave up waiting 5 s for a closing WebSocket's acks")
+        except (WebSocketDisconnect, RuntimeError, asyncio.CancelledError):
+            pass
+        finally:
+            state.metrics.ingest_connections.dec()
+    if too_large is not None:
+        with contextlib.suppress(WebSocketDisconnect, RuntimeError, OSError):
+            await websocket.close(code=1009, reason=too_large)
 
 
-async def _ws_read(websocket: WebSocket, pending: asyncio.Queue, state: AppState, validator: Validator) -> None:
+async def _ws_read(websocket: WebSocket, pending: asyncio.Queue, state: AppState, validator: Validator) -> str | None:
+    """Queue each message for validation until the client leaves; the close reason when a message
+    is too large (the caller closes once the acks before it are out)."""
     limit = state.settings.max_ws_message_bytes
     while True:
         message = await websocket.receive()
@@ -163,10 +180,10 @@ async def _ws_read(websocket: WebSocket, pending: asyncio.Queue, state: AppState
         if len(raw) > limit:
             state.metrics.rejected.labels("too_large").inc()
             await pending.put(None)
-            await websocket.close(code=1009, reason=f"message exceeds {limit} B")
-            return
+            return f"message exceeds {limit} B"
         await pending.put((asyncio.ensure_future(validator.validate("one", raw, max_lists=1)), received_ns))
     await pending.put(None)
+    return None
 
 
 async def _ws_ack_in_order(websocket: WebSocket, pending: asyncio.Queue, state: AppState, site: str) -> None:
@@ -175,7 +192,11 @@ async def _ws_ack_in_order(websocket: WebSocket, pending: asyncio.Queue, state: 
     open_ = True
     while (entry := await pending.get()) is not None:
         future, received_ns = entry
-        ack = await _ws_handle(future, received_ns, state, site)
+        try:
+            ack = await _ws_handle(future, received_ns, state, site)
+        except Exception:  # noqa: BLE001 - a writer that died would leave the reader blocked on a full queue
+            log.exception("ingest: a WebSocket message failed")
+            ack = _ack(None, "error", 500, "the gateway could not handle this message; resend it")
         if open_:
             try:
                 await websocket.send_text(ack)
@@ -201,5 +222,9 @@ async def _ws_handle(future: asyncio.Future[list[Item]], received_ns: int, state
     except ClockSkewError as exc:
         state.metrics.rejected.labels("clock_skew").inc()
         return _ack(meta.seq, "error", 422, str(exc), reason="clock_skew")
-    result = gateway.accept([(meta, payload)], received_ns=received_ns)
+    try:
+        result = gateway.accept([(meta, payload)], received_ns=received_ns)
+    except Exception:  # noqa: BLE001 - e.g. the spool write failed (disk full): nothing stored, say so
+        log.exception("ingest: storing %s/%d failed", meta.site_id, meta.seq)
+        return _ack(meta.seq, "error", 500, "the gateway could not store this list; resend it")
     return _ack(meta.seq, result.results[0].status.value)
