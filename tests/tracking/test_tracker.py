@@ -153,6 +153,54 @@ def test_wire_objects_with_prediction():
     assert type(obj).from_wire(obj.to_wire()) == obj
 
 
+class _NanForFirstTarget:
+    """A predictor (a broken model file) whose answer for the first target is NaN, every call."""
+
+    name, n_past, n_future, dt_s = "nan", 6, 5, 0.4
+
+    def __init__(self, bad: float = np.nan) -> None:
+        self.inner, self.bad = ConstantVelocity(), bad
+
+    def predict(self, past):  # noqa: ANN001, ANN201
+        mean, var = self.inner.predict(past)
+        if len(mean):
+            mean[0] = self.bad
+        return mean, var
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf])
+def test_a_predictor_giving_nan_costs_that_prediction_not_the_track_or_the_list(bad):
+    """Before: the NaN path put the target at NaN (lost, reborn under a new id every few cycles),
+    its history then made the next call raise, and the NaN prediction made the list unsendable."""
+    from msight_shared.contracts import VehicleList
+
+    enu = EnuFrame(42.0, -83.0)
+    tracker = Tracker(TrackerConfig(min_hits=1, min_hits_predictor=2), predictor=_NanForFirstTarget(bad))
+    ids = []
+    for k in range(12):
+        dets = GroundDetections.from_arrays([[-20.0 + 4.0 * k, 0.0], [0.0, 30.0 - 4.0 * k]], length_m=4.6, width_m=1.9)
+        out = tracker.update(dets, T0 + k * DT_NS)
+        objs = out.to_detected_objects(enu)
+        VehicleList.from_wire(VehicleList(site_id="s", seq=k, capture_time_ns=1, perception_done_ns=1, publish_time_ns=1,
+                                          objects=objs).to_wire())  # fmt: skip
+        ids.append(sorted(o.track_id for o in objs))
+    assert ids[-1] == ids[1] and len(ids[-1]) == 2, "both targets keep their ids"
+    first = next(o for o in objs if o.track_id == out.track_id[0])
+    assert first.prediction is None, "the NaN row is sent without a prediction"
+    assert all(o.prediction is not None for o in objs if o is not first)
+    assert first.x_m == pytest.approx(-20.0 + 4.0 * 11, abs=0.5), "tracked on its Kalman prior"
+
+
+@pytest.mark.parametrize(("mean", "var"), [(2e7, 1.0), (0.0, 1e13)])
+def test_a_prediction_beyond_the_contract_bounds_is_left_out_not_the_list(mean, var):
+    tracker = Tracker(TrackerConfig(min_hits=1), predictor=ConstantVelocity())
+    out = tracker.update(GroundDetections.from_arrays([[0.0, 0.0], [10.0, 0.0]]), T0)
+    pm, pv = out.pred_mean_enu_m.copy(), out.pred_var_enu_m2.copy()
+    pm[0, -1], pv[0, -1] = mean, var
+    objs = dataclasses.replace(out, pred_mean_enu_m=pm, pred_var_enu_m2=pv).to_detected_objects(EnuFrame(42.0, -83.0))
+    assert objs[0].prediction is None and objs[1].prediction is not None
+
+
 def id_switches(assoc: str, predictor, seed: int, *, noise_m=0.5, p_drop=0.1, n_false=1.0, n=20, frames=75) -> tuple[int, float]:
     """ID switches (changes of the track id nearest each vehicle) and the share of vehicle-frames covered."""
     movers = roundabout(n, seed)

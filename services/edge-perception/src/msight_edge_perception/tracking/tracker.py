@@ -194,6 +194,7 @@ class Tracker:
         self._tg = _Targets.empty(self._n_future)
         self._t_ns: int | None = None
         self._t0_ns: int | None = None
+        self._warned_non_finite = False
 
     def reset(self) -> None:
         """Forget every target and the clock (ids keep counting)."""
@@ -378,8 +379,15 @@ class Tracker:
         tg, p = self._tg, self.predictor
         if p is None or len(tg) == 0:
             return
-        tg.pred_mean, tg.pred_var = p.predict(self.past_positions(t_s, p.n_past, p.dt_s))
-        tg.pred_t = np.full(len(tg), t_s)
+        mean, var = p.predict(self.past_positions(t_s, p.n_past, p.dt_s))
+        # A row with a NaN / inf (a broken model file) is no prediction: its path would put the
+        # target at NaN, lose it every cycle and poison the history (the next call refuses it).
+        ok = np.isfinite(mean).all(axis=(1, 2)) & np.isfinite(var).all(axis=(1, 2))
+        if not ok.all() and not self._warned_non_finite:
+            self._warned_non_finite = True  # once: a broken file would say it 2.5 times a second
+            log.warning("predictor gave non-finite output (%d of %d targets): their Kalman prior is used", int((~ok).sum()), len(ok))
+        tg.pred_mean, tg.pred_var = np.asarray(mean, dtype=np.float64), np.asarray(var, dtype=np.float64)
+        tg.pred_t = np.where(ok, t_s, np.nan)
 
     def _report(self, t_ns: int, rows: NDArray[np.int64]) -> TrackSet:
         tg = self._tg

@@ -22,6 +22,7 @@ from msight_shared.geodesy import EnuFrame
 
 FloatArray = NDArray[np.float64]
 _MAX_SPEED_MPS, _MAX_LENGTH_M, _MAX_WIDTH_M = 163.8, 40.0, 10.0
+_MAX_SITE_M, _MAX_VAR_M2 = 1e7, 1e12  # the contract's SiteMetres and Variance bounds
 
 
 def _wrap_deg(deg: float) -> float:
@@ -79,11 +80,17 @@ class TrackSet:
         classes = np.asarray(self.class_id).tolist()
         lat, lon = lat.tolist(), lon.tolist()
         xy = self.xy_enu_m.tolist()
+        if with_pred:
+            # A row the contract would refuse (non-finite, beyond its bounds) is sent without a
+            # prediction: it would cost the whole list otherwise.
+            pm, pv = self.pred_mean_enu_m, self.pred_var_enu_m2
+            pred_ok = (np.isfinite(pm).all(axis=(1, 2)) & np.isfinite(pv).all(axis=(1, 2))
+                       & (np.abs(pm) <= _MAX_SITE_M).all(axis=(1, 2)) & (pv <= _MAX_VAR_M2).all(axis=(1, 2))).tolist()  # fmt: skip
         out = []
         for i in range(len(self)):
             heading = headings[i]
             pred = None
-            if with_pred:
+            if with_pred and pred_ok[i]:
                 pred = Prediction(mean_enu_m=[tuple(p) for p in self.pred_mean_enu_m[i].tolist()],
                                   var_enu_m2=[tuple(v) for v in np.maximum(self.pred_var_enu_m2[i], 0.0).tolist()])  # fmt: skip
             out.append(DetectedObject(
