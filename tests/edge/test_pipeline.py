@@ -334,3 +334,48 @@ def test_dedup_ground_is_greedy_ground_nms_per_group() -> None:
         out = dedup_ground(dets, vehicle_m=2.5, vru_m=0.8)
         np.testing.assert_array_equal(out.enu_m, enu[keep])
         np.testing.assert_array_equal(out.confidence, score[keep])
+
+
+class _FixedTracks:
+    """Stands in for the tracker: every update returns the same ``TrackSet``."""
+
+    predictor = None
+
+    def __init__(self, tracks) -> None:  # noqa: ANN001
+        self.tracks = tracks
+
+    def update(self, detections, t_ns, low=None):  # noqa: ANN001, ANN201
+        return self.tracks
+
+    def reset(self) -> None: ...
+
+    def confirmed_xy(self) -> np.ndarray:
+        return np.zeros((0, 2))
+
+
+def _track_set(n: int, misses: np.ndarray):  # noqa: ANN202
+    from msight_edge_perception.tracking.tracks import TrackSet
+
+    xy = np.column_stack([np.arange(n) % 40 * 4.0 - 80.0, np.arange(n) // 40 * 4.0 - 80.0])
+    return TrackSet(0, np.arange(n, dtype=np.int64), xy, np.zeros((n, 2)), np.full(n, np.nan), np.full(n, 4.6),
+                    np.full(n, 1.9), np.zeros(n, np.int64), np.ones(n), np.tile([0.5, 0.0, 0.5], (n, 1)),
+                    np.asarray(misses, np.int64), np.zeros((n, 0, 2)), np.zeros((n, 0, 2)))  # fmt: skip
+
+
+def test_more_than_max_objects_keeps_the_tracks_detected_now_before_the_coasting_ones() -> None:
+    """Before: the first 1024 in the tracker's order, i.e. the older tracks coasting through a miss
+    (stale positions) were sent and tracks detected in this very cycle were dropped."""
+    from msight_shared.contracts import MAX_OBJECTS
+
+    n = MAX_OBJECTS + 100
+    misses = np.zeros(n, np.int64)
+    misses[:300] = [1, 2] * 150  # the oldest 300 coast
+    pipe = Pipeline("state-ellsworth", ENU, _models(), None, _FixedTracks(_track_set(n, misses)),  # type: ignore[arg-type]
+                    all_camera_ids=list(QUARTERS))  # fmt: skip
+    vl = pipe.step_detections(_frames(["NE"], 1_700_000_000 * S), {}, seq=0).vehicle_list
+    ids = [o.track_id for o in vl.objects]
+    assert len(ids) == MAX_OBJECTS and pipe.counters.objects_truncated == 100
+    assert set(range(300, n)) <= set(ids), "every track detected in this cycle is sent"
+    assert set(ids) - set(range(300, n)) == set(range(0, 300, 2)) | set(range(1, 100, 2)), "then the fewest misses, oldest first"
+    assert ids == sorted(ids), "in the tracker's order"
+

@@ -487,10 +487,13 @@ class Pipeline:
             if inside.any():
                 self.counters.reports_excluded += int(inside.sum())
                 tracks = tracks.take(np.nonzero(~inside)[0])
+        if len(tracks) > MAX_OBJECTS:
+            # Keep the tracks seen in this cycle before those coasting (fewest misses first, ties
+            # in the tracker's order, oldest first): "the first N" kept stale positions and
+            # dropped fresh ones. Before the conversion: the dropped ones cost nothing.
+            self.counters.objects_truncated += len(tracks) - MAX_OBJECTS
+            tracks = tracks.take(np.sort(np.argsort(tracks.misses, kind="stable")[:MAX_OBJECTS]))
         objects = tracks.to_detected_objects(self.enu)
-        if len(objects) > MAX_OBJECTS:
-            self.counters.objects_truncated += len(objects) - MAX_OBJECTS
-            objects = objects[:MAX_OBJECTS]
         done_ns = self.clock_ns()
         publish_ns = self.clock_ns()
         stages["encode"] = _ms(t_track, time.perf_counter())
