@@ -379,3 +379,11 @@ def test_more_than_max_objects_keeps_the_tracks_detected_now_before_the_coasting
     assert set(ids) - set(range(300, n)) == set(range(0, 300, 2)) | set(range(1, 100, 2)), "then the fewest misses, oldest first"
     assert ids == sorted(ids), "in the tracker's order"
 
+
+def test_a_wall_clock_stepped_back_between_done_and_publish_still_gives_a_valid_list() -> None:
+    t = 1_700_000_000 * S
+    clock = iter([t + 10_000, t + 5_000])  # done, then publish: NTP stepped the clock back in between
+    models = _models(("NE",))
+    pipe = Pipeline("state-ellsworth", ENU, models, None, build_tracker("cv")[0], clock_ns=lambda: next(clock))
+    vl = pipe.step_detections(_frames(["NE"], t), {}, seq=0).vehicle_list
+    assert vl.capture_time_ns <= vl.perception_done_ns <= vl.publish_time_ns

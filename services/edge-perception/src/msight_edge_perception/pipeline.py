@@ -495,7 +495,7 @@ class Pipeline:
             tracks = tracks.take(np.sort(np.argsort(tracks.misses, kind="stable")[:MAX_OBJECTS]))
         objects = tracks.to_detected_objects(self.enu)
         done_ns = self.clock_ns()
-        publish_ns = self.clock_ns()
+        publish_ns = max(self.clock_ns(), done_ns)  # a wall clock stepped back (NTP) must not break done <= publish
         stages["encode"] = _ms(t_track, time.perf_counter())
         newest_arrival = max((f.arrival_ns for f in frames.values()), default=None)
         oldest_arrival = min((f.arrival_ns for f in frames.values()), default=None)
