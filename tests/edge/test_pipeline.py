@@ -387,3 +387,22 @@ def test_a_wall_clock_stepped_back_between_done_and_publish_still_gives_a_valid_
     pipe = Pipeline("state-ellsworth", ENU, models, None, build_tracker("cv")[0], clock_ns=lambda: next(clock))
     vl = pipe.step_detections(_frames(["NE"], t), {}, seq=0).vehicle_list
     assert vl.capture_time_ns <= vl.perception_done_ns <= vl.publish_time_ns
+
+
+def test_a_camera_outside_the_regions_square_still_gets_a_region_for_any_subset() -> None:
+    """B stands 100 m up the north approach, behind C, outside the square the regions span (60 m):
+    with D down, its nearest-camera cell within that square was empty and fusion raised on it."""
+    from types import SimpleNamespace
+
+    from msight_edge_perception.geometry.fusion import FusionSettings, fuse
+
+    def cam(x: float, y: float, roi) -> SimpleNamespace:  # noqa: ANN001
+        return SimpleNamespace(position_enu_m=np.array([x, y]), roi_enu_m=np.asarray(roi, dtype=np.float64))
+
+    cams = {"A": cam(0, 0, [[-30, -30], [30, -30], [30, 30], [-30, 30]]), "B": cam(0, 100, [[-10, 40], [10, 40], [10, 60], [-10, 60]]),
+            "C": cam(0, 50, [[-20, 30], [20, 30], [20, 60], [-20, 60]]), "D": cam(-40, 0, [[-60, -30], [-30, -30], [-30, 30], [-60, 30]])}  # fmt: skip
+    regions = RegionPlanner(cams, list(cams)).regions(["A", "B", "C"])  # type: ignore[arg-type]
+    assert all(len(r) >= 3 for r in regions.values())
+    assert points_in_polygon(np.array([[0.0, 90.0]]), regions["B"])[0]
+    det = CameraDetections(np.array([[0.0, 90.0]]), np.array([[0.5, 0.0, 0.5]]), np.array([0]), np.array([0.9]))
+    assert len(fuse({"B": det}, {"B": regions["B"]}, FusionSettings())) == 1

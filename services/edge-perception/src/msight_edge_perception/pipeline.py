@@ -134,6 +134,9 @@ class RegionPlanner:
         self.all_ids = frozenset(all_camera_ids)
         rois = [c.roi_enu_m for c in cameras.values()]
         self.extent_m = float(max(np.abs(r).max() for r in rois)) if rois else 90.0
+        # ... and every camera: one outside the regions' square, behind another camera, got an
+        # empty cell, and an empty polygon made fusion raise (every cycle of that subset lost).
+        self.extent_m = max([self.extent_m, *(float(np.abs(c.position_enu_m).max()) + 1.0 for c in cameras.values())])
         self._cache: dict[frozenset[str], dict[str, FloatArray]] = {}
 
     def regions(self, present: Sequence[str]) -> dict[str, FloatArray]:
