@@ -118,6 +118,16 @@ def test_a_heading_a_hair_west_of_north_is_sent_as_north_not_360():
     assert obj.heading_deg == 0.0
 
 
+@pytest.mark.parametrize("cov", [(-1e-12, 1e-3, 1.0), (-1e-3, 1e-3, -1e-3), (0.0, 1e-9, 0.0)])
+def test_a_covariance_a_rounding_off_psd_is_sent_clamped_not_refused(cov):
+    tracker = Tracker(TrackerConfig(association="kalman", min_hits=1))
+    out = drive_east(tracker, 3)
+    out = dataclasses.replace(out, cov_enu_m2=np.array([cov]))
+    (obj,) = out.to_detected_objects(EnuFrame(42.0, -83.0))
+    var_e, cov_en, var_n = obj.cov_enu_m2
+    assert var_e >= 0.0 and var_n >= 0.0 and cov_en * cov_en <= var_e * var_n
+
+
 def test_id_counter_is_shared_and_survives_reset():
     ids = IdCounter(start=100)
     a = Tracker(TrackerConfig(association="kalman", min_hits=1), id_counter=ids)

@@ -68,9 +68,12 @@ class TrackSet:
         with_pred = self.pred_mean_enu_m.shape[1] == PREDICTION_STEPS and abs(self.pred_dt_s - PREDICTION_DT_S) < 1e-6
         # The clamps as whole columns (numpy on one scalar at a time was most of this loop).
         cov = np.asarray(self.cov_enu_m2, dtype=np.float64)
-        bound = np.sqrt(cov[:, 0] * cov[:, 2])
+        ve, vn = np.maximum(cov[:, 0], 0.0), np.maximum(cov[:, 2], 0.0)
+        # The bound from the clipped variances: from the raw ones, a variance a rounding below 0
+        # gave sqrt(< 0) = NaN, and the contract refused the object and the whole list with it.
+        bound = np.sqrt(ve * vn)
         cov_en = np.clip(cov[:, 1], -bound, bound).tolist()
-        var_e, var_n = np.maximum(cov[:, 0], 0.0).tolist(), np.maximum(cov[:, 2], 0.0).tolist()
+        var_e, var_n = ve.tolist(), vn.tolist()
         class_conf = np.clip(self.class_confidence, 0.0, 1.0).tolist()
         length = np.clip(self.length_m, 0.01, _MAX_LENGTH_M).tolist()
         width = np.clip(self.width_m, 0.01, _MAX_WIDTH_M).tolist()
