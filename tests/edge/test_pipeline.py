@@ -334,3 +334,75 @@ def test_dedup_ground_is_greedy_ground_nms_per_group() -> None:
         out = dedup_ground(dets, vehicle_m=2.5, vru_m=0.8)
         np.testing.assert_array_equal(out.enu_m, enu[keep])
         np.testing.assert_array_equal(out.confidence, score[keep])
+
+
+class _FixedTracks:
+    """Stands in for the tracker: every update returns the same ``TrackSet``."""
+
+    predictor = None
+
+    def __init__(self, tracks) -> None:  # noqa: ANN001
+        self.tracks = tracks
+
+    def update(self, detections, t_ns, low=None):  # noqa: ANN001, ANN201
+        return self.tracks
+
+    def reset(self) -> None: ...
+
+    def confirmed_xy(self) -> np.ndarray:
+        return np.zeros((0, 2))
+
+
+def _track_set(n: int, misses: np.ndarray):  # noqa: ANN202
+    from msight_edge_perception.tracking.tracks import TrackSet
+
+    xy = np.column_stack([np.arange(n) % 40 * 4.0 - 80.0, np.arange(n) // 40 * 4.0 - 80.0])
+    return TrackSet(0, np.arange(n, dtype=np.int64), xy, np.zeros((n, 2)), np.full(n, np.nan), np.full(n, 4.6),
+                    np.full(n, 1.9), np.zeros(n, np.int64), np.ones(n), np.tile([0.5, 0.0, 0.5], (n, 1)),
+                    np.asarray(misses, np.int64), np.zeros((n, 0, 2)), np.zeros((n, 0, 2)))  # fmt: skip
+
+
+def test_more_than_max_objects_keeps_the_tracks_detected_now_before_the_coasting_ones() -> None:
+    """Before: the first 1024 in the tracker's order, i.e. the older tracks coasting through a miss
+    (stale positions) were sent and tracks detected in this very cycle were dropped."""
+    from msight_shared.contracts import MAX_OBJECTS
+
+    n = MAX_OBJECTS + 100
+    misses = np.zeros(n, np.int64)
+    misses[:300] = [1, 2] * 150  # the oldest 300 coast
+    pipe = Pipeline("state-ellsworth", ENU, _models(), None, _FixedTracks(_track_set(n, misses)),  # type: ignore[arg-type]
+                    all_camera_ids=list(QUARTERS))  # fmt: skip
+    vl = pipe.step_detections(_frames(["NE"], 1_700_000_000 * S), {}, seq=0).vehicle_list
+    ids = [o.track_id for o in vl.objects]
+    assert len(ids) == MAX_OBJECTS and pipe.counters.objects_truncated == 100
+    assert set(range(300, n)) <= set(ids), "every track detected in this cycle is sent"
+    assert set(ids) - set(range(300, n)) == set(range(0, 300, 2)) | set(range(1, 100, 2)), "then the fewest misses, oldest first"
+    assert ids == sorted(ids), "in the tracker's order"
+
+
+def test_a_wall_clock_stepped_back_between_done_and_publish_still_gives_a_valid_list() -> None:
+    t = 1_700_000_000 * S
+    clock = iter([t + 10_000, t + 5_000])  # done, then publish: NTP stepped the clock back in between
+    models = _models(("NE",))
+    pipe = Pipeline("state-ellsworth", ENU, models, None, build_tracker("cv")[0], clock_ns=lambda: next(clock))
+    vl = pipe.step_detections(_frames(["NE"], t), {}, seq=0).vehicle_list
+    assert vl.capture_time_ns <= vl.perception_done_ns <= vl.publish_time_ns
+
+
+def test_a_camera_outside_the_regions_square_still_gets_a_region_for_any_subset() -> None:
+    """B stands 100 m up the north approach, behind C, outside the square the regions span (60 m):
+    with D down, its nearest-camera cell within that square was empty and fusion raised on it."""
+    from types import SimpleNamespace
+
+    from msight_edge_perception.geometry.fusion import FusionSettings, fuse
+
+    def cam(x: float, y: float, roi) -> SimpleNamespace:  # noqa: ANN001
+        return SimpleNamespace(position_enu_m=np.array([x, y]), roi_enu_m=np.asarray(roi, dtype=np.float64))
+
+    cams = {"A": cam(0, 0, [[-30, -30], [30, -30], [30, 30], [-30, 30]]), "B": cam(0, 100, [[-10, 40], [10, 40], [10, 60], [-10, 60]]),
+            "C": cam(0, 50, [[-20, 30], [20, 30], [20, 60], [-20, 60]]), "D": cam(-40, 0, [[-60, -30], [-30, -30], [-30, 30], [-60, 30]])}  # fmt: skip
+    regions = RegionPlanner(cams, list(cams)).regions(["A", "B", "C"])  # type: ignore[arg-type]
+    assert all(len(r) >= 3 for r in regions.values())
+    assert points_in_polygon(np.array([[0.0, 90.0]]), regions["B"])[0]
+    det = CameraDetections(np.array([[0.0, 90.0]]), np.array([[0.5, 0.0, 0.5]]), np.array([0]), np.array([0.9]))
+    assert len(fuse({"B": det}, {"B": regions["B"]}, FusionSettings())) == 1

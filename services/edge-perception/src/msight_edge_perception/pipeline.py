@@ -134,6 +134,9 @@ class RegionPlanner:
         self.all_ids = frozenset(all_camera_ids)
         rois = [c.roi_enu_m for c in cameras.values()]
         self.extent_m = float(max(np.abs(r).max() for r in rois)) if rois else 90.0
+        # ... and every camera: one outside the regions' square, behind another camera, got an
+        # empty cell, and an empty polygon made fusion raise (every cycle of that subset lost).
+        self.extent_m = max([self.extent_m, *(float(np.abs(c.position_enu_m).max()) + 1.0 for c in cameras.values())])
         self._cache: dict[frozenset[str], dict[str, FloatArray]] = {}
 
     def regions(self, present: Sequence[str]) -> dict[str, FloatArray]:
@@ -487,12 +490,15 @@ class Pipeline:
             if inside.any():
                 self.counters.reports_excluded += int(inside.sum())
                 tracks = tracks.take(np.nonzero(~inside)[0])
+        if len(tracks) > MAX_OBJECTS:
+            # Keep the tracks seen in this cycle before those coasting (fewest misses first, ties
+            # in the tracker's order, oldest first): "the first N" kept stale positions and
+            # dropped fresh ones. Before the conversion: the dropped ones cost nothing.
+            self.counters.objects_truncated += len(tracks) - MAX_OBJECTS
+            tracks = tracks.take(np.sort(np.argsort(tracks.misses, kind="stable")[:MAX_OBJECTS]))
         objects = tracks.to_detected_objects(self.enu)
-        if len(objects) > MAX_OBJECTS:
-            self.counters.objects_truncated += len(objects) - MAX_OBJECTS
-            objects = objects[:MAX_OBJECTS]
         done_ns = self.clock_ns()
-        publish_ns = self.clock_ns()
+        publish_ns = max(self.clock_ns(), done_ns)  # a wall clock stepped back (NTP) must not break done <= publish
         stages["encode"] = _ms(t_track, time.perf_counter())
         newest_arrival = max((f.arrival_ns for f in frames.values()), default=None)
         oldest_arrival = min((f.arrival_ns for f in frames.values()), default=None)

@@ -22,6 +22,7 @@ from msight_shared.geodesy import EnuFrame
 
 FloatArray = NDArray[np.float64]
 _MAX_SPEED_MPS, _MAX_LENGTH_M, _MAX_WIDTH_M = 163.8, 40.0, 10.0
+_MAX_SITE_M, _MAX_VAR_M2 = 1e7, 1e12  # the contract's SiteMetres and Variance bounds
 
 
 def _wrap_deg(deg: float) -> float:
@@ -67,9 +68,12 @@ class TrackSet:
         with_pred = self.pred_mean_enu_m.shape[1] == PREDICTION_STEPS and abs(self.pred_dt_s - PREDICTION_DT_S) < 1e-6
         # The clamps as whole columns (numpy on one scalar at a time was most of this loop).
         cov = np.asarray(self.cov_enu_m2, dtype=np.float64)
-        bound = np.sqrt(cov[:, 0] * cov[:, 2])
+        ve, vn = np.maximum(cov[:, 0], 0.0), np.maximum(cov[:, 2], 0.0)
+        # The bound from the clipped variances: from the raw ones, a variance a rounding below 0
+        # gave sqrt(< 0) = NaN, and the contract refused the object and the whole list with it.
+        bound = np.sqrt(ve * vn)
         cov_en = np.clip(cov[:, 1], -bound, bound).tolist()
-        var_e, var_n = np.maximum(cov[:, 0], 0.0).tolist(), np.maximum(cov[:, 2], 0.0).tolist()
+        var_e, var_n = ve.tolist(), vn.tolist()
         class_conf = np.clip(self.class_confidence, 0.0, 1.0).tolist()
         length = np.clip(self.length_m, 0.01, _MAX_LENGTH_M).tolist()
         width = np.clip(self.width_m, 0.01, _MAX_WIDTH_M).tolist()
@@ -79,11 +83,17 @@ class TrackSet:
         classes = np.asarray(self.class_id).tolist()
         lat, lon = lat.tolist(), lon.tolist()
         xy = self.xy_enu_m.tolist()
+        if with_pred:
+            # A row the contract would refuse (non-finite, beyond its bounds) is sent without a
+            # prediction: it would cost the whole list otherwise.
+            pm, pv = self.pred_mean_enu_m, self.pred_var_enu_m2
+            pred_ok = (np.isfinite(pm).all(axis=(1, 2)) & np.isfinite(pv).all(axis=(1, 2))
+                       & (np.abs(pm) <= _MAX_SITE_M).all(axis=(1, 2)) & (pv <= _MAX_VAR_M2).all(axis=(1, 2))).tolist()  # fmt: skip
         out = []
         for i in range(len(self)):
             heading = headings[i]
             pred = None
-            if with_pred:
+            if with_pred and pred_ok[i]:
                 pred = Prediction(mean_enu_m=[tuple(p) for p in self.pred_mean_enu_m[i].tolist()],
                                   var_enu_m2=[tuple(v) for v in np.maximum(self.pred_var_enu_m2[i], 0.0).tolist()])  # fmt: skip
             out.append(DetectedObject(
