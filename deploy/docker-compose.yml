@@ -1,6 +1,11 @@
 # The same stack as `msight up`, one container per part. Build context is the repository root.
 #   cp deploy/.env.example deploy/.env   # then put real secrets in deploy/.env (never commit it)
+#   docker compose -f deploy/docker-compose.yml --env-file deploy/.env up -d seaweedfs   # first start only:
+#   printf 's3.bucket.create -name msight-raw\ns3.bucket.create -name msight-trajectories\n' \
+#     | docker compose -f deploy/docker-compose.yml --env-file deploy/.env exec -T seaweedfs weed shell
 #   docker compose -f deploy/docker-compose.yml --env-file deploy/.env up
+# Nothing else creates the two buckets (`msight up` does, as its admin identity): the services' own
+# S3 identities may not, and the trajectory API stays unhealthy without its bucket.
 # Settings come from the YAML files in deploy/config (mounted read-only at /config); secrets come
 # from deploy/.env by variable substitution, and each container receives only its own secrets as
 # MSIGHT_<SERVICE>_<FIELD> variables (nested with __). No secret is written in this file.
