@@ -1,11 +1,8 @@
 # The same stack as `msight up`, one container per part. Build context is the repository root.
 #   cp deploy/.env.example deploy/.env   # then put real secrets in deploy/.env (never commit it)
-#   docker compose -f deploy/docker-compose.yml --env-file deploy/.env up -d seaweedfs   # first start only:
-#   printf 's3.bucket.create -name msight-raw\ns3.bucket.create -name msight-trajectories\n' \
-#     | docker compose -f deploy/docker-compose.yml --env-file deploy/.env exec -T seaweedfs weed shell
 #   docker compose -f deploy/docker-compose.yml --env-file deploy/.env up
-# Nothing else creates the two buckets (`msight up` does, as its admin identity): the services' own
-# S3 identities may not, and the trajectory API stays unhealthy without its bucket.
+# The two buckets are made by the one-shot `seaweedfs-buckets` (the services' own S3 identities may
+# not create them; `msight up` does it with its admin identity): the cloud services start after it.
 # Settings come from the YAML files in deploy/config (mounted read-only at /config); secrets come
 # from deploy/.env by variable substitution, and each container receives only its own secrets as
 # MSIGHT_<SERVICE>_<FIELD> variables (nested with __). No secret is written in this file.
@@ -53,6 +50,23 @@ services:
       retries: 24
     restart: unless-stopped
 
+  # One-shot at every start: creates the buckets that are missing (weed shell, which needs no S3
+  # identity). It shares seaweedfs's network, so the master and filer are on its loopback.
+  seaweedfs-buckets:
+    image: chrislusf/seaweedfs:4.48
+    network_mode: "service:seaweedfs"
+    entrypoint: ["/bin/sh", "-c"]
+    command:
+      - >-
+        shell() { timeout 60 weed shell -master=127.0.0.1:9333 -filer=127.0.0.1:8888; };
+        have=$$(echo s3.bucket.list | shell) || exit 1;
+        for b in msight-raw msight-trajectories; do
+        echo "$$have" | grep -q "^ *$$b[[:space:]]" || echo "s3.bucket.create -name $$b" | shell || exit 1;
+        done
+    depends_on:
+      seaweedfs: {condition: service_healthy}
+    restart: "no"
+
   cloud-gateway:
     <<: *service
     build: {context: .., dockerfile: services/cloud-gateway/Dockerfile}
@@ -67,7 +81,7 @@ services:
       - gateway-spool:/var/lib/msight/spool
     depends_on:
       zenoh-cloud: {condition: service_healthy}
-      seaweedfs: {condition: service_healthy}
+      seaweedfs-buckets: {condition: service_completed_successfully}
     healthcheck:
       test: ["CMD", "python", "-c", "import urllib.request,sys; sys.exit(urllib.request.urlopen('http://127.0.0.1:8080/healthz').status != 200)"]
       interval: 5s
@@ -87,7 +101,7 @@ services:
       - archiver-spool:/var/lib/msight/spool
     depends_on:
       zenoh-cloud: {condition: service_healthy}
-      seaweedfs: {condition: service_healthy}
+      seaweedfs-buckets: {condition: service_completed_successfully}
     healthcheck:
       test: ["CMD", "msight-archiver", "--config", "/config/archiver.yaml", "--healthcheck"]
       interval: 10s
@@ -103,7 +117,7 @@ services:
       MSIGHT_TRAJECTORY_API_S3__SECRET_KEY: ${TRAJECTORY_API_S3_SECRET_KEY:?set in deploy/.env}
     ports: ["8081:8081"]
     depends_on:
-      seaweedfs: {condition: service_healthy}
+      seaweedfs-buckets: {condition: service_completed_successfully}
     healthcheck:
       test: ["CMD", "python", "-c", "import urllib.request,sys; sys.exit(urllib.request.urlopen('http://127.0.0.1:8081/healthz').status != 200)"]
       interval: 5s

@@ -12,7 +12,8 @@ import yaml
 
 REPO = Path(__file__).resolve().parents[2]
 DEPLOY = REPO / "deploy"
-EXPECTED = {"zenoh-edge", "zenoh-cloud", "seaweedfs", "cloud-gateway", "archiver", "trajectory-api", "rsu-bridge", "rsu-emulator", "edge-perception"}
+ONE_SHOT = {"seaweedfs-buckets"}  # runs to completion at each start; the others wait for it
+EXPECTED = {"zenoh-edge", "zenoh-cloud", "seaweedfs", "seaweedfs-buckets", "cloud-gateway", "archiver", "trajectory-api", "rsu-bridge", "rsu-emulator", "edge-perception"}
 
 
 def _console_scripts() -> set[str]:
@@ -61,10 +62,24 @@ def test_dockerfiles_and_entry_points_exist(resolved):
 
 def test_healthchecks_and_ordering(resolved):
     for name, svc in resolved["services"].items():
-        assert "healthcheck" in svc, f"{name} has no healthcheck"
+        if name in ONE_SHOT:
+            assert svc.get("restart", "no") == "no", f"{name} must not restart: it is done when it exits"
+        else:
+            assert "healthcheck" in svc, f"{name} has no healthcheck"
         for dep, cond in svc.get("depends_on", {}).items():
-            assert cond == {"condition": "service_healthy"}, f"{name} -> {dep}"
+            want = "service_completed_successfully" if dep in ONE_SHOT else "service_healthy"
+            assert cond.get("condition") == want, f"{name} -> {dep}"
             assert dep in resolved["services"]
+
+
+def test_the_cloud_services_start_after_their_buckets_exist(resolved):
+    services = resolved["services"]
+    for name in ("cloud-gateway", "archiver", "trajectory-api"):
+        assert "seaweedfs-buckets" in services[name].get("depends_on", {}), name
+    script = " ".join(services["seaweedfs-buckets"]["command"])
+    for config in ("cloud-gateway", "archiver", "trajectory-api"):
+        bucket = yaml.safe_load((DEPLOY / "config" / f"{config}.yaml").read_text())["s3"]["bucket"]
+        assert bucket in script, f"{config} uses bucket {bucket!r}, which seaweedfs-buckets does not create"
 
 
 def test_config_files_exist_and_no_secret_in_compose(resolved):
