@@ -46,6 +46,10 @@ class StreamSource(BaseModel):
     uri: str = Field(min_length=1)
     fps: Annotated[float, Field(gt=0.0, le=60.0)] = 5.0
     loop: bool = True
+    # url only: opening the stream / waiting for its next frame longer than this reconnects
+    # (FFmpeg's own limit is 30 s each). Longer rides out a slow link; shorter finds a stall sooner.
+    open_timeout_s: Annotated[float, Field(gt=0.0, le=60.0)] = 10.0
+    read_timeout_s: Annotated[float, Field(gt=0.0, le=60.0)] = 5.0
 
 
 class CameraConfig(BaseModel):

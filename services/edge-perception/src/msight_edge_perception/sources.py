@@ -14,7 +14,8 @@ Source kinds (``msight_shared.site.StreamSource.kind``):
   across loops, so a looping replay looks like one continuous stream.
 * ``video``: ``uri`` a video file, paced at ``fps``; capture time = arrival time.
 * ``url``: ``uri`` an RTSP/HTTP(S) stream through OpenCV's FFmpeg backend, read as fast as it
-  comes (the worker keeps the newest frames); reconnects after failures.
+  comes (the worker keeps the newest frames); reconnects after failures, and when opening or a
+  read takes longer than ``open_timeout_s`` / ``read_timeout_s`` (a camera that stalled).
 * ``twin``: the digital twin rendered live (``msight-sim`` must be installed); ``uri`` is
   ``seed=N[,start=S][,calibration=auto|plausible][,drift_days=D]``.
 """
@@ -307,10 +308,14 @@ class _CaptureSource:
         self.camera_id, self.uri, self.fps, self.expected_hw = camera_id, uri, fps, expected_hw
         self.counters = SourceCounters()
 
+    def _open_params(self) -> list[int]:
+        """``cv2.VideoCapture`` open parameters (property, value, ...)."""
+        return []
+
     def _open(self):  # noqa: ANN202 - cv2.VideoCapture
         import cv2
 
-        cap = cv2.VideoCapture(self.uri, cv2.CAP_FFMPEG)
+        cap = cv2.VideoCapture(self.uri, cv2.CAP_FFMPEG, self._open_params())
         if not cap.isOpened():
             cap.release()
             raise OSError(f"cannot open {self._safe_uri()}")
@@ -429,7 +434,24 @@ class VideoSource(_CaptureSource):
 
 
 class UrlSource(_CaptureSource):
-    """An RTSP/HTTP stream; frames are taken as they come (the camera sets the pace)."""
+    """An RTSP/HTTP stream; frames are taken as they come (the camera sets the pace).
+
+    Opening gives up after ``open_timeout_s``, a read after ``read_timeout_s``: FFmpeg's own limit
+    is 30 s each, so a camera that kept its connection open but stopped sending froze the reader
+    (and the service's stop) for 30 s before it reconnected.
+    """
+
+    def __init__(self, camera_id: str, uri: str, fps: float, expected_hw: tuple[int, int] | None = None,
+                 open_timeout_s: float = 10.0, read_timeout_s: float = 5.0) -> None:  # fmt: skip
+        super().__init__(camera_id, uri, fps, expected_hw)
+        self.open_timeout_s, self.read_timeout_s = open_timeout_s, read_timeout_s
+
+    def _open_params(self) -> list[int]:
+        import cv2
+
+        return [cv2.CAP_PROP_OPEN_TIMEOUT_MSEC, max(1, round(self.open_timeout_s * 1000)),
+                cv2.CAP_PROP_READ_TIMEOUT_MSEC, max(1, round(self.read_timeout_s * 1000))]  # fmt: skip
+
 
     def _pace(self, pacer: _Pacer, stop: threading.Event) -> None:
         return None
@@ -591,7 +613,7 @@ def open_source(camera_id: str, spec: StreamSource, resolve: Callable[[str], Pat
     if spec.kind == "url":
         if not re.match(r"^(rtsp|rtsps|http|https)://", spec.uri):
             raise ValueError(f"camera {camera_id}: url source must start with rtsp:// or http(s)://, got {spec.uri!r}")
-        return UrlSource(camera_id, spec.uri, spec.fps, expected_hw)
+        return UrlSource(camera_id, spec.uri, spec.fps, expected_hw, spec.open_timeout_s, spec.read_timeout_s)
     if spec.kind == "twin":
         if site_yaml is None:
             raise ValueError(f"camera {camera_id}: a twin source needs the site file")
