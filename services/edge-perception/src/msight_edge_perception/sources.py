@@ -333,6 +333,11 @@ class _CaptureSource:
     def _pace(self, pacer: _Pacer, stop: threading.Event) -> None:
         pacer.wait(stop)
 
+    def _image(self, img: np.ndarray) -> np.ndarray:
+        """The frame a read gave, checked (ValueError when it cannot be used)."""
+        check_frame(img, self.expected_hw)
+        return img
+
     def frames(self, stop: threading.Event) -> Iterator[Frame]:
         backoff = self.reopen_initial_s
         index = 0
@@ -346,25 +351,25 @@ class _CaptureSource:
                 stop.wait(backoff)
                 backoff = min(backoff * 2.0, self.reopen_max_s)
                 continue
-            got_frames = False
+            got_frames = read_any = False
             try:
                 while not stop.is_set():
                     ok, img = cap.read()
                     if not ok or img is None:
                         if self._end_of_stream(cap, got_frames):
-                            self._reopening(got_frames)
+                            self._reopening(read_any)
                             break
-                        got_frames = False  # rewound: a loop without a single frame reopens
+                        got_frames = False  # rewound or skipped: no frame since, the next failure reopens
                         continue
-                    got_frames = True
+                    got_frames = read_any = True
+                    now = time.time_ns()  # arrival: before our decoding, as a folder frame's
                     try:
-                        check_frame(img, self.expected_hw)
+                        img = self._image(img)
                     except ValueError as exc:
                         self.counters.skipped(str(exc))
                         self._pace(pacer, stop)  # a stream of wrong frames must not spin a core
                         continue
                     backoff = self.reopen_initial_s
-                    now = time.time_ns()
                     self.counters.delivered(now)
                     yield Frame(self.camera_id, img, now, now, index)
                     index += 1
@@ -438,13 +443,22 @@ class UrlSource(_CaptureSource):
 
     Opening gives up after ``open_timeout_s``, a read after ``read_timeout_s``: FFmpeg's own limit
     is 30 s each, so a camera that kept its connection open but stopped sending froze the reader
-    (and the service's stop) for 30 s before it reconnected.
+    (and the service's stop) for 30 s before it reconnected. A failed read right after a good one
+    is skipped and counted (FFmpeg fails the read of a part it cannot decode and reads the next one
+    fine; reconnecting for it lost 0.5 s of frames each time); a second failure in a row reopens
+    (after a timeout or a closed connection, the next read fails at once).
+
+    An MJPEG stream is read as its JPEG parts and decoded here (``decode_frame``): FFmpeg decodes a
+    part cut short with the rest of the picture left from the previous frame, and says nothing.
     """
+
+    raw_mjpeg = True  # False: let FFmpeg decode MJPEG too
 
     def __init__(self, camera_id: str, uri: str, fps: float, expected_hw: tuple[int, int] | None = None,
                  open_timeout_s: float = 10.0, read_timeout_s: float = 5.0) -> None:  # fmt: skip
         super().__init__(camera_id, uri, fps, expected_hw)
         self.open_timeout_s, self.read_timeout_s = open_timeout_s, read_timeout_s
+        self._raw = False
 
     def _open_params(self) -> list[int]:
         import cv2
@@ -452,6 +466,22 @@ class UrlSource(_CaptureSource):
         return [cv2.CAP_PROP_OPEN_TIMEOUT_MSEC, max(1, round(self.open_timeout_s * 1000)),
                 cv2.CAP_PROP_READ_TIMEOUT_MSEC, max(1, round(self.read_timeout_s * 1000))]  # fmt: skip
 
+    def _open(self):  # noqa: ANN202 - cv2.VideoCapture
+        import cv2
+
+        cap = super()._open()
+        mjpeg = int(cap.get(cv2.CAP_PROP_FOURCC)) == cv2.VideoWriter_fourcc(*"MJPG")
+        self._raw = self.raw_mjpeg and mjpeg and cap.set(cv2.CAP_PROP_FORMAT, -1)  # reads give the encoded part
+        return cap
+
+    def _image(self, img: np.ndarray) -> np.ndarray:
+        return decode_frame(img.tobytes(), self.expected_hw) if self._raw else super()._image(img)
+
+    def _end_of_stream(self, cap, got_frames: bool) -> bool:  # noqa: ANN001
+        if got_frames:
+            self.counters.skipped(f"{self._safe_uri()}: a frame could not be read, skipped")
+            return False
+        return True
 
     def _pace(self, pacer: _Pacer, stop: threading.Event) -> None:
         return None
