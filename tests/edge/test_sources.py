@@ -14,6 +14,7 @@ from msight_edge_perception.sources import (
     ClockGuard,
     FolderSource,
     TwinSpec,
+    UrlSource,
     VideoSource,
     capture_time_from_name,
     decode_frame,
@@ -375,3 +376,256 @@ def test_recorded_time_replay_that_fell_behind_counts_the_frames_it_drops(tmp_pa
     assert frames and frames[0].index > 0, "a late start drops frames like a live camera"
     assert len(frames) + src.counters.frames_skipped == 30, "each frame is delivered or counted"
     assert "behind" in src.counters.last_error
+
+
+# -- url sources against a real local MJPEG stream -------------------------------------------------
+
+
+class _MjpegServer:
+    """An HTTP camera on 127.0.0.1 serving ``multipart/x-mixed-replace`` JPEG parts at ``fps``.
+
+    ``mode``: ``ok``; ``stall`` (connections stay open, nothing more is sent; a new one gets its
+    headers, then nothing, until ``ok`` again); ``404``. ``bad_every``: every n-th part is
+    ``bad`` (``garbage``, ``header_cut``: cut in the JPEG header, ``scan_cut``: cut in the image
+    data). ``down()`` closes the listener and every connection (connections are refused),
+    ``up()`` listens on the same port again.
+    """
+
+    def __init__(self, hw: tuple[int, int] = (48, 64), fps: float = 25.0) -> None:
+        import http.server
+
+        self.hw, self.period, self.mode = hw, 1.0 / fps, "ok"
+        self.bad, self.bad_every = "garbage", 0
+        self.connections = 0
+        self._closing = threading.Event()
+        self._handlers: list[threading.Thread] = []
+        server = self
+
+        class Handler(http.server.BaseHTTPRequestHandler):
+            def log_message(self, *args) -> None:  # noqa: ANN002
+                return None
+
+            def do_GET(self) -> None:
+                server._handlers.append(threading.current_thread())
+                server.connections += 1
+                server._serve(self)
+
+        self._handler_cls = Handler
+        self.port = 0
+        self.up()
+
+    def up(self) -> None:
+        import http.server
+
+        self._closing.clear()
+        self._httpd = http.server.ThreadingHTTPServer(("127.0.0.1", self.port), self._handler_cls)
+        self._httpd.daemon_threads = True
+        self.port = self._httpd.server_address[1]
+        self._thread = threading.Thread(target=self._httpd.serve_forever, kwargs={"poll_interval": 0.05}, daemon=True)
+        self._thread.start()
+
+    def url(self, auth: str = "") -> str:
+        return f"http://{auth}127.0.0.1:{self.port}/stream.mjpg"
+
+    def _part(self, i: int) -> bytes:
+        img = np.full((*self.hw, 3), (30 * i) % 250, np.uint8)
+        data = cv2.imencode(".jpg", img)[1].tobytes()
+        if self.bad_every and i % self.bad_every == self.bad_every - 1:
+            data = {"garbage": b"not a jpeg " * 40, "header_cut": data[:200], "scan_cut": data[:-40]}[self.bad]
+        return b"--frame\r\nContent-Type: image/jpeg\r\nContent-Length: %d\r\n\r\n%s\r\n" % (len(data), data)
+
+    def _serve(self, h) -> None:  # noqa: ANN001 - BaseHTTPRequestHandler
+        if self.mode == "404":
+            h.send_error(404)
+            return
+        h.send_response(200)
+        h.send_header("Content-Type", "multipart/x-mixed-replace; boundary=frame")
+        h.end_headers()
+        i = 0
+        try:
+            while not self._closing.is_set():
+                if self.mode == "stall":
+                    h.wfile.flush()
+                    self._closing.wait(0.02)
+                    continue
+                h.wfile.write(self._part(i))
+                h.wfile.flush()
+                i += 1
+                self._closing.wait(self.period)
+        except OSError:  # the reader went away
+            pass
+
+    def down(self) -> None:
+        self._closing.set()
+        self._httpd.shutdown()
+        self._httpd.server_close()
+        self._thread.join(5)
+        for t in self._handlers:
+            t.join(5)
+        alive = [t.name for t in self._handlers if t.is_alive()] + ([self._thread.name] if self._thread.is_alive() else [])
+        self._handlers.clear()
+        assert not alive, f"MJPEG server threads did not stop: {alive}"
+
+
+class _Reader:
+    """Runs a source's ``frames()`` in a thread, noting each frame's monotonic arrival and shape."""
+
+    def __init__(self, source) -> None:  # noqa: ANN001
+        self.source, self.stop_event, self.got = source, threading.Event(), []
+        self.error: BaseException | None = None
+        self.thread = threading.Thread(target=self._run, name="url-reader", daemon=True)
+        self.thread.start()
+
+    def _run(self) -> None:
+        import time
+
+        try:
+            for f in self.source.frames(self.stop_event):
+                self.got.append((time.monotonic(), f.image_bgr.shape))
+        except BaseException as exc:  # noqa: BLE001 - reported by the test
+            self.error = exc
+
+    def wait_for(self, what: str, cond, timeout_s: float) -> float:  # noqa: ANN001
+        """Seconds until ``cond()`` held; fails naming ``what`` after ``timeout_s``."""
+        import time
+
+        t0 = time.monotonic()
+        while not cond():
+            assert self.error is None, f"the source raised: {self.error!r}"
+            assert time.monotonic() - t0 < timeout_s, f"{what}: not within {timeout_s} s ({self.source.counters})"
+            time.sleep(0.02)
+        return time.monotonic() - t0
+
+    def stop(self, within_s: float = 5.0) -> float:
+        import time
+
+        t0 = time.monotonic()
+        self.stop_event.set()
+        self.thread.join(within_s)
+        assert not self.thread.is_alive(), f"the source did not stop within {within_s} s"
+        assert self.error is None, f"the source raised: {self.error!r}"
+        return time.monotonic() - t0
+
+
+@pytest.fixture
+def mjpeg_server():  # noqa: ANN201
+    server = _MjpegServer()
+    yield server
+    server.down()
+
+
+def _url_source(server: _MjpegServer, **kw) -> UrlSource:  # noqa: ANN003
+    kw = {"open_timeout_s": 1.0, "read_timeout_s": 1.0} | kw
+    return UrlSource("NE", server.url("cam:s3cret@"), 5.0, (48, 64), **kw)
+
+
+def test_url_source_reads_an_http_mjpeg_stream(mjpeg_server: _MjpegServer) -> None:
+    reader = _Reader(_url_source(mjpeg_server))
+    try:
+        reader.wait_for("10 frames", lambda: len(reader.got) >= 10, 10.0)
+    finally:
+        reader.stop()
+    assert {shape for _, shape in reader.got} == {(48, 64, 3)}
+    c = reader.source.counters
+    assert c.frames_skipped == 0 and c.reconnects == 0 and mjpeg_server.connections == 1
+
+
+def test_url_source_reopens_a_stalled_stream_within_the_read_timeout(mjpeg_server: _MjpegServer) -> None:
+    import time
+
+    src = _url_source(mjpeg_server)
+    reader = _Reader(src)
+    try:
+        reader.wait_for("first frames", lambda: len(reader.got) >= 5, 10.0)
+        mjpeg_server.mode = "stall"  # the connection stays open, nothing more comes
+        stalled_at = time.monotonic()
+        took = reader.wait_for("reopen after the stall", lambda: src.counters.reconnects >= 1, 6.0)
+        last_frame = reader.got[-1][0]
+        assert took < 1.0 + 2.0, f"reopened {took:.1f} s into the stall; the read timeout is 1 s (FFmpeg's own: 30 s)"
+        assert "reopening" in src.counters.last_error and "s3cret" not in src.counters.last_error
+        # reopening a camera that answers but sends nothing gives up after the open timeout
+        reader.wait_for("a failed open", lambda: "cannot open" in src.counters.last_error, 6.0)
+        n = len(reader.got)
+        mjpeg_server.mode = "ok"
+        reader.wait_for("frames after the stall", lambda: len(reader.got) >= n + 5, 10.0)
+        assert reader.got[n][0] > stalled_at and last_frame - stalled_at < 0.5
+        mjpeg_server.mode = "stall"
+        time.sleep(0.3)
+        stop_s = reader.stop()  # a reader blocked in a stalled read stops within the read timeout
+        assert stop_s < 1.0 + 1.5, f"stopping took {stop_s:.1f} s"
+    finally:
+        reader.stop()
+    assert src.counters.reconnects >= 1
+
+
+@pytest.mark.parametrize("fault", ["404", "refused"])
+def test_url_source_that_cannot_connect_backs_off_and_says_why(mjpeg_server: _MjpegServer, fault: str,
+                                                               caplog: pytest.LogCaptureFixture,
+                                                               capfd: pytest.CaptureFixture) -> None:  # fmt: skip
+    if fault == "404":
+        mjpeg_server.mode = "404"
+    else:
+        mjpeg_server.down()
+    src = _url_source(mjpeg_server)
+    frames, cpu_s, _ = _run_for(src, 2.5)
+    if fault == "refused":
+        mjpeg_server.up()  # for the fixture's teardown
+    c = src.counters
+    assert frames == 0 and c.frames_in == 0
+    assert 2 <= c.frames_skipped <= 4, f"opens at 0, 0.5, 1.5 s (back-off 0.5, 1, 2 s), got {c.frames_skipped}"
+    assert c.last_error == f"cannot open {mjpeg_server.url('***@')}"
+    assert cpu_s < 0.5, f"{cpu_s:.2f} s of CPU in 2.5 s: it spins"
+    assert "cannot open http://***@127.0.0.1" in caplog.text
+    assert "s3cret" not in caplog.text + "".join(capfd.readouterr()), "credentials must stay out of the logs"
+
+
+def test_url_source_recovers_when_the_camera_comes_back(mjpeg_server: _MjpegServer) -> None:
+    src = _url_source(mjpeg_server)
+    reader = _Reader(src)
+    try:
+        reader.wait_for("first frames", lambda: len(reader.got) >= 5, 10.0)
+        mjpeg_server.down()
+        reader.wait_for("the break counted", lambda: src.counters.reconnects == 1, 5.0)
+        reader.wait_for("a refused reopen counted", lambda: "cannot open" in src.counters.last_error, 5.0)
+        n = len(reader.got)
+        mjpeg_server.up()
+        # the back-off is 0.5, 1, 2 s ... (at most 10 s) between opens
+        reader.wait_for("frames after the camera came back", lambda: len(reader.got) >= n + 5, 8.0)
+    finally:
+        reader.stop()
+    assert src.counters.reconnects == 1, "the break is one reconnect; the refused opens are skipped frames"
+    assert mjpeg_server.connections == 2
+
+
+@pytest.mark.parametrize(
+    ("bad", "raw_mjpeg"),
+    [
+        ("garbage", True),
+        ("header_cut", True),
+        ("scan_cut", True),  # FFmpeg decodes it with the missing rows left from the previous frame
+        ("garbage", False),  # FFmpeg fails that read and reads the next part fine
+        ("header_cut", False),
+    ],
+)
+def test_url_source_skips_and_counts_corrupt_parts(mjpeg_server: _MjpegServer, bad: str, raw_mjpeg: bool) -> None:
+    mjpeg_server.bad, mjpeg_server.bad_every = bad, 4
+    src = _url_source(mjpeg_server)
+    src.raw_mjpeg = raw_mjpeg
+    reader = _Reader(src)
+    try:
+        reader.wait_for("20 frames", lambda: len(reader.got) >= 20, 10.0)
+    finally:
+        reader.stop()
+    c = src.counters
+    assert c.reconnects == 0 and mjpeg_server.connections == 1, "a corrupt part is no reason to reconnect"
+    assert c.frames_skipped >= 5, f"one part in 4 is bad: {c}"
+    assert ("truncated JPEG" if bad == "scan_cut" else "") in c.last_error
+
+
+def test_open_source_gives_a_url_source_the_sites_timeouts(tmp_path: Path) -> None:
+    spec = StreamSource(kind="url", uri="rtsp://cam/live", open_timeout_s=3.0, read_timeout_s=2.0)
+    src = open_source("NE", spec, lambda p: tmp_path / p)
+    assert isinstance(src, UrlSource) and (src.open_timeout_s, src.read_timeout_s) == (3.0, 2.0)
+    assert src._open_params()[1::2] == [3000, 2000]
+    with pytest.raises(ValueError, match="read_timeout_s"):
+        StreamSource(kind="url", uri="rtsp://cam/live", read_timeout_s=0)
