@@ -177,6 +177,51 @@ def test_detections_in_an_exclusion_zone_start_no_track_and_tracks_are_not_repor
         assert inside_reports >= 10 and pipe.counters.detections_excluded == 0
 
 
+class LampHeadDetector(ProjectingDetector):
+    """As ProjectingDetector, plus one confident box at fixed pixels of NE's frame: its lamp head."""
+
+    LAMP_XYXY = (870.0, 570.0, 930.0, 600.0)  # its ground point is ~48 m out in the NE quarter, off the ring
+
+    def detect_frames(self, frames: Mapping[str, object]) -> dict[str, FrameResult]:
+        out = super().detect_frames(frames)
+        if "NE" in out:
+            d = out["NE"].detections
+            out["NE"] = FrameResult("NE", Detections(np.vstack([d.xyxy, [self.LAMP_XYXY]]), np.append(d.class_id, 0),
+                                                     np.append(d.confidence, 0.9)))  # fmt: skip
+        return out
+
+
+@pytest.mark.parametrize("masked", [True, False])
+def test_a_box_on_the_cameras_own_lamp_head_is_dropped_not_tracked(masked) -> None:  # noqa: ANN001
+    """The lamp head is boxed in every frame at the same pixels: a phantom vehicle at one ground
+    point for as long as the camera runs. With NE's clutter mask over it, no track there, and the
+    ring traffic is unaffected."""
+    import dataclasses
+
+    from msight_edge_perception.geometry.clutter import CameraClutter
+
+    models = _models()
+    x0, y0, x1, y1 = LampHeadDetector.LAMP_XYXY
+    ghost = models["NE"].localizer.pixels_to_enu(np.array([[(x0 + x1) / 2, y1]]), None).enu_m[0]
+    if masked:
+        lamp = [[x0 - 10, y0 - 10], [x1 + 10, y0 - 10], [x1 + 10, y1 + 10], [x0 - 10, y1 + 10]]
+        models["NE"] = dataclasses.replace(models["NE"], clutter=CameraClutter([lamp], 5, models["NE"].frame_hw))
+    world = {"now": _ring(0.0)}
+    tracker, _ = build_tracker("cv")
+    pipe = Pipeline("state-ellsworth", ENU, models, LampHeadDetector(models, world), tracker, all_camera_ids=list(QUARTERS))
+    base = 1_700_000_000 * S
+    for k in range(8):
+        world["now"] = _ring(k * 0.4)
+        out = pipe.step(_frames(models, base + int(k * 0.4 * S)), seq=k)
+    xy = np.array([(o.x_m, o.y_m) for o in out.vehicle_list.objects]).reshape(-1, 2)
+    at_ghost = int((np.hypot(*(xy - ghost).T) < 2.0).sum())
+    assert np.isfinite(ghost).all() and int((np.hypot(xy[:, 0], xy[:, 1]) > 15.0).sum()) >= 6
+    if masked:
+        assert at_ghost == 0 and pipe.counters.detections_on_clutter == 8
+    else:
+        assert at_ghost == 1 and pipe.counters.detections_on_clutter == 0
+
+
 class HidingDetector(ProjectingDetector):
     """As ProjectingDetector, but one camera misses the road users in ``hidden`` (their indices)."""
 

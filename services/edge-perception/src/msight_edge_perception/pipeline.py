@@ -41,6 +41,8 @@ from numpy.typing import NDArray
 from msight_edge_perception.detection.detections import Detections
 from msight_edge_perception.detection.detector import FrameResult, ModelError
 from msight_edge_perception.detection.letterbox import DetectionWindow, fit_windows
+from msight_edge_perception.geometry.clutter import MAX_SHARE as CLUTTER_MAX_SHARE
+from msight_edge_perception.geometry.clutter import CameraClutter, boxes_in_standard
 from msight_edge_perception.geometry.fusion import (
     CameraDetections,
     FusedDetections,
@@ -80,6 +82,7 @@ class CameraModel:
     localizer: CameraLocalizer
     roi_enu_m: FloatArray  # (K, 2) site ENU polygon from the site file
     source: str = ""  # where the geometry came from (calibration file, twin rig)
+    clutter: CameraClutter | None = None  # things fixed to the camera, whose boxes are dropped
 
     @property
     def position_enu_m(self) -> FloatArray:
@@ -285,6 +288,7 @@ class PipelineCounters:
     tracker_resets: int = 0
     objects_truncated: int = 0
     detections_excluded: int = 0  # dropped before fusion: on ground of an exclusion zone
+    detections_on_clutter: int = 0  # boxes lying mostly on a camera's own pole / lamp head
     reports_excluded: int = 0  # tracks not reported because their position is in an exclusion zone
 
 
@@ -443,9 +447,16 @@ class Pipeline:
         for cam, res in results.items():
             if res.detections is None or cam not in self.cameras:
                 continue
-            dets = localize_detections(self.cameras[cam].localizer, res.detections, alignments.get(cam))
+            model, boxes = self.cameras[cam], res.detections
+            if model.clutter is not None and len(boxes):
+                std = boxes_in_standard(boxes.xyxy, alignments.get(cam), model.localizer.camera)
+                on = model.clutter.share(std) >= CLUTTER_MAX_SHARE
+                if on.any():
+                    self.counters.detections_on_clutter += int(on.sum())
+                    boxes = boxes[~on]
+            dets = localize_detections(model.localizer, boxes, alignments.get(cam))
             if self.high_confidence > 0.0 and len(dets):
-                strong = res.detections.confidence >= self.high_confidence
+                strong = boxes.confidence >= self.high_confidence
                 if not strong.all():
                     low[cam] = dets.take(np.nonzero(~strong)[0])
                     dets = dets.take(np.nonzero(strong)[0])
@@ -658,6 +669,7 @@ def build_detector(model_path: Path | None, *, confidence: float = 0.3, nms_iou:
 
 
 def camera_model(camera_id: str, geometry: CalibrationModel | FisheyeCamera, roi_enu_m: Sequence[Sequence[float]],
-                 enu: EnuFrame, source: str = "") -> CameraModel:  # fmt: skip
+                 enu: EnuFrame, source: str = "", clutter: CameraClutter | None = None) -> CameraModel:  # fmt: skip
     """A camera for the pipeline from its calibration file (or the twin's camera model)."""
-    return CameraModel(camera_id, CameraLocalizer(geometry, enu=enu), np.asarray(roi_enu_m, dtype=np.float64), source)
+    return CameraModel(camera_id, CameraLocalizer(geometry, enu=enu), np.asarray(roi_enu_m, dtype=np.float64), source,
+                       clutter)  # fmt: skip

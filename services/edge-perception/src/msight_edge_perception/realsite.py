@@ -13,6 +13,7 @@ alignment state). Cameras without a calibration file are listed and left out.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import logging
 import sys
@@ -94,6 +95,7 @@ def _read(path: Path) -> np.ndarray | None:
 
 
 def run_realsite(args: argparse.Namespace) -> dict:
+    from msight_edge_perception.geometry.clutter import load_clutter
     from msight_edge_perception.geometry.fusion import FusionSettings
     from msight_edge_perception.geometry.paths import resolve_site
     from msight_edge_perception.pipeline import (
@@ -122,6 +124,8 @@ def run_realsite(args: argparse.Namespace) -> dict:
             continue
         calibs[cam.id] = load_calibration(path)
         models[cam.id] = camera_model(cam.id, calibs[cam.id], cam.roi_enu_m, site.enu, f"calibration:{path.name}")
+        clutter = load_clutter(site.root / "calibration" / f"{cam.id}.alignment.yaml", models[cam.id].frame_hw)
+        models[cam.id] = dataclasses.replace(models[cam.id], clutter=clutter)
     if not models:
         raise FileNotFoundError(f"no camera of site {site.id} has a calibration yet (run `msight calibrate`)")
     frames = camera_frames(site, list(models))
@@ -171,7 +175,7 @@ def run_realsite(args: argparse.Namespace) -> dict:
                 stage.setdefault(k, []).append(v)
     figure = draw_tracks(site, data_root, tracks, models, args.out / "tracks.png")
     windows_figure = draw_windows(fs, pipe.windows.windows(list(fs), alignments), out.detections, args.confidence,
-                                  args.out / "detection_windows.png") if plan else None  # fmt: skip
+                                  args.out / "detection_windows.png", models, alignments) if plan else None  # fmt: skip
     lengths = sorted((len(v) for v in tracks.values()), reverse=True)
     return {
         "site": site.id, "cycles": len(plan), "rate_hz": args.rate, "detector": det_name, "predictor": pred_name,
@@ -184,10 +188,15 @@ def run_realsite(args: argparse.Namespace) -> dict:
     }  # fmt: skip
 
 
-def draw_windows(frames: dict, windows: dict, detections: dict, confidence: float, path: Path) -> Path | None:  # noqa: ANN001
+def draw_windows(frames: dict, windows: dict, detections: dict, confidence: float, path: Path,  # noqa: ANN001
+                 models: dict | None = None, alignments: dict | None = None) -> Path | None:  # fmt: skip
     """The last frame set, 2 x 2 at half size: what lies outside each camera's detection window
-    dimmed, the window in yellow, that frame's boxes at the regular threshold in green."""
+    dimmed, the window in yellow, that frame's boxes at the regular threshold in green, those the
+    pipeline drops as the camera's own clutter (its lamp head, ``geometry/clutter.py``) in grey,
+    and the clutter polygons outlined in grey."""
     import cv2
+
+    from msight_edge_perception.geometry.clutter import MAX_SHARE, boxes_in_standard
 
     tiles = []
     for cam in sorted(frames)[:4]:
@@ -199,11 +208,23 @@ def draw_windows(frames: dict, windows: dict, detections: dict, confidence: floa
             img = (img * 0.35).astype(np.uint8)
             img[win.y0:win.y0 + fh, win.x0:win.x0 + fw] = inside
             cv2.rectangle(img, (win.x0, win.y0), (win.x0 + fw - 1, win.y0 + fh - 1), (0, 220, 255), 3)
+        model = (models or {}).get(cam)
+        clutter = None if model is None else model.clutter
+        if clutter is not None:
+            outline = (clutter.mask.astype(np.uint8) * 255)
+            contours, _ = cv2.findContours(outline, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+            cv2.drawContours(img, contours, -1, (150, 150, 150), 2)  # standard-image pixels: the frame's within the alignment's shift
         res = detections.get(cam)
         if res is not None and res.detections is not None:
-            for b, c in zip(res.detections.xyxy, res.detections.confidence, strict=True):
+            d = res.detections
+            dropped = np.zeros(len(d), bool)
+            if clutter is not None and len(d):
+                std = boxes_in_standard(d.xyxy, (alignments or {}).get(cam), model.localizer.camera)
+                dropped = clutter.share(std) >= MAX_SHARE
+            for b, c, gone in zip(d.xyxy, d.confidence, dropped, strict=True):
                 if c >= confidence:
-                    cv2.rectangle(img, (int(b[0]), int(b[1])), (int(b[2]), int(b[3])), (60, 220, 60), 2)
+                    colour = (150, 150, 150) if gone else (60, 220, 60)
+                    cv2.rectangle(img, (int(b[0]), int(b[1])), (int(b[2]), int(b[3])), colour, 2)
         label = f"{cam}: " + (f"window {win.input_hw[1]} x {win.input_hw[0]} from ({win.x0}, {win.y0})" if win else "whole frame")
         cv2.putText(img, label, (20, 50), cv2.FONT_HERSHEY_SIMPLEX, 1.3, (255, 255, 255), 3, cv2.LINE_AA)
         tiles.append(cv2.resize(img, (img.shape[1] // 2, img.shape[0] // 2), interpolation=cv2.INTER_AREA))

@@ -15,6 +15,7 @@ logged, counted, and the next one runs.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import threading
 import time
@@ -28,6 +29,7 @@ import numpy as np
 from msight_edge_perception import __version__
 from msight_edge_perception.detection.detector import FrameResult
 from msight_edge_perception.detection.letterbox import DetectionWindow
+from msight_edge_perception.geometry.clutter import load_clutter
 from msight_edge_perception.geometry.fusion import FusionSettings
 from msight_edge_perception.pipeline import (
     CameraModel,
@@ -396,6 +398,12 @@ class EdgeService:
             worker.problems["calibration"] = where
             return worker, None
         model = camera_model(cam.id, geom, cam.roi_enu_m, self.site.enu, where)  # type: ignore[arg-type]
+        try:
+            clutter = load_clutter(self.site.root / "calibration" / f"{cam.id}.alignment.yaml", model.frame_hw)
+            model = dataclasses.replace(model, clutter=clutter)
+        except (OSError, ValueError, ConfigError) as exc:  # the camera still works, with its lamp head's boxes
+            worker.problems["clutter"] = f"clutter mask off: {exc}"
+            log.error("camera %s: clutter mask off: %s", cam.id, exc)
         if source is not None and getattr(source, "expected_hw", ()) is None:
             source.expected_hw = model.frame_hw  # type: ignore[attr-defined]  # frames of another size break the calibration
         if self.settings.alignment.enabled:
