@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import shutil
 import signal
 import subprocess
@@ -151,6 +152,12 @@ def test_service_publishes_lists_reports_faults_and_stops_cleanly(service_setup,
             inbox.wait(lambda b: any("truncated JPEG" in s.message for s in b.status.get("SW", [])), 30, proc, log)
             inbox.wait(lambda b: any("clock jumped" in s.message for s in b.status.get("NW", [])), 30, proc, log)
             assert any(s.state == CameraState.DEGRADED and s.frames_skipped >= 1 for s in inbox.status["SE"])
+            # The service's own counters answer on its status key.
+            status = [json.loads(r.ok.payload.to_bytes()) for r in session.get("msight/state-ellsworth/status/edge-perception", timeout=5.0)
+                      if getattr(r, "ok", None) is not None]  # fmt: skip
+            assert len(status) == 1, "one edge-perception answers its status query"
+            assert status[0]["published"] >= 12 and status[0]["cycle_errors"] == 0
+            assert status[0]["cameras"]["SE"]["frames_skipped"] >= 1 and "detections_on_clutter" in status[0]["pipeline"]
 
             # A camera whose folder disappears goes down; the lists go on with the others.
             shutil.move(str(clip / "NE"), str(clip / "NE-gone"))

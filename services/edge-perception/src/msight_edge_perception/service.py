@@ -16,6 +16,7 @@ logged, counted, and the next one runs.
 from __future__ import annotations
 
 import dataclasses
+import json
 import logging
 import threading
 import time
@@ -439,10 +440,13 @@ class EdgeService:
             for t in threads:
                 t.start()
             presence = declare_presence(session, scope=self.site.id, service="edge-perception", version=__version__)
+            skey = keys.service_status(self.site.id, "edge-perception")
+            queryable = session.declare_queryable(skey, lambda query: query.reply(skey, json.dumps(self.status())))
             log.info("edge-perception running: %s at %.2f Hz", keys.vehicles(self.site.id), self.settings.cycle_hz)
             try:
                 self._cycle_loop(stop, lambda vl: self._publish(vehicles, uplink, vl))
             finally:
+                queryable.undeclare()
                 presence.undeclare()
                 stop.set()
                 with self._cond:
@@ -451,6 +455,24 @@ class EdgeService:
                     t.join(timeout=2.0)
                 if uplink is not None:
                     uplink.close()
+
+    def status(self) -> dict:
+        """The service's counters, the answer on ``msight/<site>/status/edge-perception``: cycles,
+        lists published, failed and overrun cycles, what the pipeline dropped (skewed frames, boxes
+        on a camera's own clutter, detections in exclusion zones, truncated lists), the mean time of
+        each stage, and per camera its source's counters (reconnects included)."""
+        c = self.counters
+        cameras = {}
+        for cid, w in self.workers.items():
+            with w.counters.lock:
+                sc = w.counters
+                cameras[cid] = {"frames_in": sc.frames_in, "frames_skipped": sc.frames_skipped,
+                                "reconnects": sc.reconnects, "last_error": sc.last_error}  # fmt: skip
+        return {"site": self.site.id, "detector": self.detector_name, "predictor": self.predictor_name,
+                "cycles": c.cycles, "published": c.published, "cycle_errors": c.cycle_errors, "overruns": c.overruns,
+                "frames_dropped_skew": c.frames_dropped_skew, "last_error": c.last_error,
+                "stage_mean_ms": {k: round(v / max(c.cycles, 1), 3) for k, v in c.stage_totals_ms.items()},
+                "pipeline": dataclasses.asdict(self.pipeline.counters), "cameras": cameras}  # fmt: skip
 
     def _notify(self) -> None:
         with self._cond:
