@@ -20,6 +20,9 @@ cycle can use from that camera (its region and fusion band, the fallback range: 
 planned for the cameras present, when the model's input size is free. ``detection_windows=False``
 looks at whole frames.
 
+Camera clutter (``geometry/clutter.py``): a box lying mostly on the camera's own pole, lamp head
+or sensor box is dropped before localization.
+
 Exclusion zones (the site's ``exclusion_zones``): ground no road user can be on. Detections there
 are dropped before fusion (regular and low-score ones), so they neither start nor continue a track,
 and a track whose reported position lies in one (one coasting across it) is left out of the list.
