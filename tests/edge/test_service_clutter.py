@@ -21,12 +21,17 @@ def test_every_real_camera_gets_its_clutter_mask():
         assert "clutter" not in svc.workers[cam].problems
 
 
-def test_a_malformed_alignment_file_costs_the_mask_not_the_camera(tmp_path):
+@pytest.mark.parametrize("alignment", ["clutter_polygons_px: 7\n",
+                                       # an empty polygon (and one of two points) made fillPoly raise cv2.error: no service
+                                       "clutter_polygons_px: [[[1, 2], [3, 4], [5, 9]], []]\n",
+                                       "clutter_polygons_px: [[[1, 2], [3, 4]]]\n",
+                                       "clutter_polygons_px: [[[1, 2], [3, .nan], [5, 9]]]\n"])
+def test_a_malformed_alignment_file_costs_the_mask_not_the_camera(tmp_path, alignment):
     site = tmp_path / "site"
     shutil.copytree(SITE, site, ignore=shutil.ignore_patterns("twin"))
     text = (site / "site.yaml").read_text().replace("../../../shared/", str(REPO.parent / "shared") + "/")
     (site / "site.yaml").write_text(text)
-    (site / "calibration" / "NW.alignment.yaml").write_text("clutter_polygons_px: 7\n")
+    (site / "calibration" / "NW.alignment.yaml").write_text(alignment)
     if not (REPO.parent / "shared" / "real-site").is_dir():
         pytest.skip("../shared/real-site is not beside the repository")
     svc = EdgeService(EdgeSettings(site=site / "site.yaml"))

@@ -32,7 +32,7 @@ from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Literal
+from typing import Annotated, Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -48,6 +48,10 @@ log = logging.getLogger(__name__)
 Motion = Literal["homography", "affine", "rotation", "rotation+centre"]
 RAY_MOTIONS = ("rotation", "rotation+centre")
 Image = NDArray[np.uint8]
+# A clutter polygon: at least 3 finite vertices (an empty one made fillPoly raise cv2.error, which
+# no caller expects: the service failed to start instead of losing that camera's mask).
+ClutterPoint = tuple[Annotated[float, Field(allow_inf_nan=False)], Annotated[float, Field(allow_inf_nan=False)]]
+ClutterPolygon = Annotated[list[ClutterPoint], Field(min_length=3)]
 
 
 class AlignmentConfig(BaseModel):
@@ -76,7 +80,7 @@ class AlignmentConfig(BaseModel):
     exclude_vegetation: bool = True
     contrast: Literal["lcn", "clahe", "none"] = "lcn"
     blur_px: int = 5
-    clutter_polygons_px: list[list[tuple[float, float]]] = Field(default_factory=list)
+    clutter_polygons_px: list[ClutterPolygon] = Field(default_factory=list)
     clutter_dilate_px: int = 15
     min_correlation: float = 0.5
     correlation_floor: float = 0.3
