@@ -441,7 +441,7 @@ class EdgeService:
                 t.start()
             presence = declare_presence(session, scope=self.site.id, service="edge-perception", version=__version__)
             skey = keys.service_status(self.site.id, "edge-perception")
-            queryable = session.declare_queryable(skey, lambda query: query.reply(skey, json.dumps(self.status())))
+            queryable = session.declare_queryable(skey, lambda query: self._answer_status(query, skey))
             log.info("edge-perception running: %s at %.2f Hz", keys.vehicles(self.site.id), self.settings.cycle_hz)
             try:
                 self._cycle_loop(stop, lambda vl: self._publish(vehicles, uplink, vl))
@@ -462,6 +462,7 @@ class EdgeService:
         on a camera's own clutter, detections in exclusion zones, truncated lists), the mean time of
         each stage, and per camera its source's counters (reconnects included)."""
         c = self.counters
+        totals = dict(c.stage_totals_ms)  # one copy (atomic): the cycle thread adds a stage's key when it first runs
         cameras = {}
         for cid, w in self.workers.items():
             with w.counters.lock:
@@ -471,8 +472,19 @@ class EdgeService:
         return {"site": self.site.id, "detector": self.detector_name, "predictor": self.predictor_name,
                 "cycles": c.cycles, "published": c.published, "cycle_errors": c.cycle_errors, "overruns": c.overruns,
                 "frames_dropped_skew": c.frames_dropped_skew, "last_error": c.last_error,
-                "stage_mean_ms": {k: round(v / max(c.cycles, 1), 3) for k, v in c.stage_totals_ms.items()},
+                "stage_mean_ms": {k: round(v / max(c.cycles, 1), 3) for k, v in totals.items()},
                 "pipeline": dataclasses.asdict(self.pipeline.counters), "cameras": cameras}  # fmt: skip
+
+    def _answer_status(self, query, key: str) -> None:  # noqa: ANN001 - zenoh.Query
+        """The status queryable's callback: a status that fails to build is answered as an error
+        (zenoh drops a query whose callback raises: the asker saw no edge-perception at all)."""
+        try:
+            payload = json.dumps(self.status())
+        except Exception as exc:
+            log.exception("status query failed")
+            query.reply_err(f"status failed: {exc}"[:300])
+            return
+        query.reply(key, payload)
 
     def _notify(self) -> None:
         with self._cond:
