@@ -24,6 +24,7 @@ from pathlib import Path
 from pydantic import ValidationError
 
 from msight_archiver.trajectories import HOUR_NS, PointBuffer, hour_label, hour_of, partition_prefix
+from msight_shared.appends import append_whole
 from msight_shared.contracts import VehicleList
 
 log = logging.getLogger(__name__)
@@ -137,16 +138,7 @@ class HourStore:
     def add(self, vl: VehicleList, payload: bytes) -> None:
         """Journal one (new, validated) list and add its points to its hour."""
         h = self._hour(vl.site_id, hour_of(vl.capture_time_ns))
-        data = memoryview(payload + b"\n")
-        start = os.fstat(h.fd).st_size  # O_APPEND: where this line begins
-        try:
-            while data:
-                data = data[os.write(h.fd, data) :]
-        except OSError:
-            # A short write (disk full) must not leave half a line: the next list would be glued
-            # to it and both read back as one unreadable line.
-            os.ftruncate(h.fd, start)
-            raise
+        append_whole(h.fd, payload + b"\n", os.fstat(h.fd).st_size)  # a failed one leaves no half line
         h.buffer.add(vl)
         h.index.extend((vl.seq, vl.capture_time_ns))
         h.dirty = True

@@ -30,6 +30,8 @@ from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
 
+from msight_shared.appends import TornAppend, append_whole
+
 log = logging.getLogger(__name__)
 
 MINUTE_NS = 60_000_000_000
@@ -82,12 +84,6 @@ class _OpenSegment:
     lines: int = 0
     last_write_mono: float = field(default_factory=time.monotonic)
     index: array = field(default_factory=lambda: array("q"))
-
-
-def _write_all(fd: int, data: bytes) -> None:
-    view = memoryview(data)
-    while view:
-        view = view[os.write(fd, view) :]
 
 
 def _write_index(path: Path, index: array) -> None:
@@ -245,18 +241,16 @@ class Spool:
     def _write_line(self, seg: _OpenSegment, line: bytes) -> None:
         """Write the whole line or nothing: the resend of a failed list must not stick to its torn bytes."""
         try:
-            _write_all(seg.fd, line)
-        except OSError as exc:
-            try:
-                os.ftruncate(seg.fd, seg.size_bytes)
-            except OSError as trunc_exc:  # the segment ends torn: retire it, later lists go to a new part
-                log.error("spool: cannot cut a failed write from %s: %s", seg.name.stem, trunc_exc)
-                self._open.pop((seg.name.site, seg.minute))
-                if seg.lines:
-                    self._finish(seg)
-                else:
-                    os.close(seg.fd)
-                raise exc from trunc_exc
+            append_whole(seg.fd, line, seg.size_bytes)
+        except TornAppend as exc:  # the segment ends torn: retire it, later lists go to a new part
+            log.error("spool: %s: %s", seg.name.stem, exc)
+            self._open.pop((seg.name.site, seg.minute))
+            if seg.lines:
+                self._finish(seg)
+            else:
+                os.close(seg.fd)
+            raise
+        except OSError:
             if not seg.lines:  # nothing of it is stored: no empty object later
                 self._open.pop((seg.name.site, seg.minute))
                 os.close(seg.fd)

@@ -33,6 +33,7 @@ from urllib.parse import urlsplit
 
 from pydantic import BaseModel, ConfigDict, Field, SecretStr
 
+from msight_shared.appends import append_whole
 from msight_shared.contracts import VehicleList, is_identifier
 
 log = logging.getLogger(__name__)
@@ -172,14 +173,7 @@ class DiskQueue:
                 self._sizes[n] = 0
                 self._tail_lines = 0
             size = self._sizes[self._segments[-1]]
-            view = memoryview(data)
-            try:
-                while view:
-                    view = view[os.write(self._fd, view) :]
-            except OSError:
-                # A torn line would be glued to the next list, spoiling both.
-                os.ftruncate(self._fd, size)
-                raise
+            append_whole(self._fd, data, size)  # a torn line would be glued to the next list
             self._sizes[self._segments[-1]] = size + len(data)
             self._tail_lines += 1
             return self._enforce_bound()
