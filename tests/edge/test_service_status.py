@@ -11,6 +11,7 @@ import pytest
 
 from msight_edge_perception.service import EdgeService
 from msight_edge_perception.settings import EdgeSettings
+from msight_shared.presence import answer_status
 
 SITE = Path(__file__).resolve().parents[2] / "sites" / "state-ellsworth" / "site.yaml"
 STAGES = ("detect", "localize", "fuse", "track", "predict", "encode", "latency", "frame_age", "skew")
@@ -66,16 +67,18 @@ class _Query:
     def reply_err(self, payload: str) -> None:
         self.err.append(payload)
 
+    def drop(self) -> None:
+        self.dropped = True
 
-def test_a_status_that_fails_is_answered_as_an_error(service: EdgeService, monkeypatch: pytest.MonkeyPatch) -> None:
+
+def test_a_status_that_fails_is_answered_as_an_error(service: EdgeService) -> None:
     q = _Query()
-    service._answer_status(q, "msight/s/status/edge-perception")
+    answer_status(q, "msight/s/status/edge-perception", service.status)
     assert len(q.ok) == 1 and json.loads(q.ok[0][1])["site"] == "state-ellsworth" and not q.err
 
     def broken() -> dict:
         raise RuntimeError("boom")
 
-    monkeypatch.setattr(service, "status", broken)
     q = _Query()
-    service._answer_status(q, "msight/s/status/edge-perception")  # zenoh dropped the query when this raised
+    answer_status(q, "msight/s/status/edge-perception", broken)  # zenoh dropped the query when this raised
     assert not q.ok and q.err == ["status failed: boom"]

@@ -16,7 +16,6 @@ logged, counted, and the next one runs.
 from __future__ import annotations
 
 import dataclasses
-import json
 import logging
 import threading
 import time
@@ -48,7 +47,7 @@ from msight_shared import keys
 from msight_shared.camera import CalibrationModel, ImageCircle, load_calibration
 from msight_shared.config_errors import ConfigError
 from msight_shared.contracts import AlignmentStatus, CameraState, CameraStatus, VehicleList
-from msight_shared.presence import declare_presence
+from msight_shared.presence import declare_presence, declare_status
 from msight_shared.site import CameraConfig, SiteConfig, load_site
 from msight_shared.zenoh_config import open_session
 
@@ -441,7 +440,7 @@ class EdgeService:
                 t.start()
             presence = declare_presence(session, scope=self.site.id, service="edge-perception", version=__version__)
             skey = keys.service_status(self.site.id, "edge-perception")
-            queryable = session.declare_queryable(skey, lambda query: self._answer_status(query, skey))
+            queryable = declare_status(session, skey, self.status)
             log.info("edge-perception running: %s at %.2f Hz", keys.vehicles(self.site.id), self.settings.cycle_hz)
             try:
                 self._cycle_loop(stop, lambda vl: self._publish(vehicles, uplink, vl))
@@ -474,17 +473,6 @@ class EdgeService:
                 "frames_dropped_skew": c.frames_dropped_skew, "last_error": c.last_error,
                 "stage_mean_ms": {k: round(v / max(c.cycles, 1), 3) for k, v in totals.items()},
                 "pipeline": dataclasses.asdict(self.pipeline.counters), "cameras": cameras}  # fmt: skip
-
-    def _answer_status(self, query, key: str) -> None:  # noqa: ANN001 - zenoh.Query
-        """The status queryable's callback: a status that fails to build is answered as an error
-        (zenoh drops a query whose callback raises: the asker saw no edge-perception at all)."""
-        try:
-            payload = json.dumps(self.status())
-        except Exception as exc:
-            log.exception("status query failed")
-            query.reply_err(f"status failed: {exc}"[:300])
-            return
-        query.reply(key, payload)
 
     def _notify(self) -> None:
         with self._cond:

@@ -64,7 +64,7 @@ def serve(settings: Settings, site: SiteConfig, stop: threading.Event) -> int:
 
     from msight_rsu_bridge.service import SERVICE, Bridge, status_key
     from msight_shared import keys
-    from msight_shared.presence import declare_presence
+    from msight_shared.presence import declare_presence, declare_status
     from msight_shared.zenoh_config import open_session
 
     bridge = Bridge(settings, site)
@@ -78,7 +78,7 @@ def serve(settings: Settings, site: SiteConfig, stop: threading.Event) -> int:
         key = keys.vehicles(site.id)
         subscriber = session.declare_subscriber(key, lambda sample: bridge.on_sample(sample.payload.to_bytes()))
         skey = status_key(site.id)
-        queryable = session.declare_queryable(skey, lambda query: query.reply(skey, json.dumps(bridge.status())))
+        queryable = declare_status(session, skey, bridge.status)
         presence = declare_presence(session, scope=site.id, service=SERVICE, version=_version())
         log.info("rsu-bridge ready: %s -> %s via %s", key, ",".join(settings.formats),
                  [f"{r.host}:{r.port}" for r in bridge.rsus] or "no RSU")  # fmt: skip
