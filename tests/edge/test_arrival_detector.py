@@ -92,3 +92,41 @@ def test_a_frame_of_a_closed_cycle_is_not_detected_into_the_next() -> None:
         worker.join(timeout=5)
     assert picked["NE"].index == 2 and set(done) == {"NE"}
     assert det.calls == [("NE", {})], "only cycle 1's frame, and cycle 1 has no window"
+
+
+class _PickedArrival:
+    """What ``ArrivalDetector`` hands the cycle when it closes: these frames, each detected."""
+
+    def __init__(self, frames: dict[str, Frame]) -> None:
+        self.cameras = set(frames)
+        self.picked = dict(frames)
+        self._frames = frames
+
+    def open(self, cycle: int, windows=None) -> None:  # noqa: ANN001
+        pass
+
+    def pending(self) -> set[str]:
+        return set()
+
+    def close(self):  # noqa: ANN201
+        return dict(self._frames), {c: (FrameResult(c, Detections.empty()), 1.0) for c in self._frames}
+
+
+def test_a_camera_captured_far_from_the_others_is_left_out_of_the_cycle() -> None:
+    """On-arrival mode took each camera's first frame of the cycle whatever its capture time: a
+    lagging stream's frame (3 s old here) was fused with the others'. It is dropped and counted,
+    as in the frame-set mode."""
+    from pathlib import Path
+
+    from msight_edge_perception.service import EdgeService
+    from msight_edge_perception.settings import EdgeSettings
+
+    site = Path(__file__).resolve().parents[2] / "sites" / "state-ellsworth" / "site.yaml"
+    svc = EdgeService(EdgeSettings(site=site))
+    t0 = 1_700_000_000_000_000_000
+    frames = {c: Frame(c, np.zeros((960, 1280, 3), np.uint8), t0 + k * 20_000_000, t0, 1) for k, c in enumerate(("NE", "NW", "SE"))}
+    frames["SW"] = Frame("SW", np.zeros((960, 1280, 3), np.uint8), t0 - 3_000_000_000, t0, 1)
+    svc.arrival = _PickedArrival(frames)
+    chosen, results, _ = svc.gather_detected()
+    assert set(chosen) == set(results) == {"NE", "NW", "SE"}
+    assert svc.counters.frames_dropped_skew == 1

@@ -622,7 +622,14 @@ class EdgeService:
                 self._cond.wait(min(0.05, max(0.001, (pick_deadline if now < pick_deadline else hard_deadline) - now)))
         frames, done = arrival.close()
         frames = {c: f for c, f in frames.items() if c in done}
-        return frames, {c: r for c, (r, _) in done.items()}, sum(ms for _, ms in done.values())
+        # The same skew rule as ``gather``: a camera whose first frame of the cycle was captured
+        # far from the others' (a lagging stream, a jumped clock) is left out, not fused with them.
+        frames, dropped = frame_set({c: [f] for c, f in frames.items()}, int(self.settings.clock.max_skew_s * NS_PER_S),
+                                    self._set_ref_ns)  # fmt: skip
+        self.counters.frames_dropped_skew += len(dropped)
+        if frames:
+            self._set_ref_ns = max(f.capture_ns for f in frames.values())
+        return frames, {c: done[c][0] for c in frames}, sum(ms for _, ms in done.values())
 
     def _status_loop(self, stop: threading.Event, pubs: dict) -> None:
         recent_s = max(10.0, 5 * self.settings.status_period_s)
