@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import base64
+import json
 import time
 
 import httpx
@@ -177,6 +179,19 @@ def test_cursor_of_another_query_is_refused(api):
     other = {**base, "end": iso(start + 120 * 10**9), "cursor": cursor}
     r = httpx.get(f"{api}/v1/trajectories", params=other)
     assert r.status_code == 422 and "another query" in r.text
+
+
+@pytest.mark.parametrize("after", [2**64, -1])
+def test_a_cursor_edited_to_a_track_id_out_of_range_is_a_422(api, after):
+    """The cursor's fingerprint binds the query, not the track id: a client that edited "a" to a
+    number beyond int64 got a 500 (the scan filter overflowed) for a window with data."""
+    start = H0 + 60 * 10**9
+    base = {"site": SITE_A, "start": iso(start), "end": iso(start + 60 * 10**9), "limit": 1}
+    cursor = httpx.get(f"{api}/v1/trajectories", params=base, timeout=20).json()["next_cursor"]
+    doc = json.loads(base64.urlsafe_b64decode(cursor + "=" * (-len(cursor) % 4)))
+    edited = base64.urlsafe_b64encode(json.dumps({**doc, "a": after}).encode()).decode().rstrip("=")
+    r = httpx.get(f"{api}/v1/trajectories", params={**base, "cursor": edited}, timeout=20)
+    assert r.status_code == 422 and "cursor" in r.text, r.text
 
 
 def test_partition_pruning_never_opens_other_hours(dataset, weed, api):
