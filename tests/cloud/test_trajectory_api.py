@@ -222,6 +222,30 @@ def test_partition_pruning_never_opens_other_hours(dataset, weed, api):
     assert skipped() == before + 1
 
 
+def _damaged(table: pa.Table, *, where: str) -> bytes:
+    """The object of ``table`` with bytes flipped in its footer's metadata or in its first data page."""
+    good = to_parquet_bytes(table, row_group_rows=4096)
+    meta_len = int.from_bytes(good[-8:-4], "little")
+    at = len(good) - 8 - meta_len + 10 if where == "footer" else 100
+    return good[:at] + bytes(b ^ 0xFF for b in good[at : at + 20]) + good[at + 20 :]
+
+
+def test_an_object_with_a_damaged_footer_is_skipped_not_a_503(api, dataset, weed):
+    """A footer whose metadata does not deserialize raises OSError, not ArrowInvalid: it was taken
+    for a storage outage, and every query of that site-hour was a 503 while /healthz said ready."""
+    prefix, _ = dataset
+    hour_ns = H0 - 30 * HOUR_NS  # outside the tracks endpoint's default 24 h
+    table = synth_hour_table(hour_start_ns=hour_ns, rate_hz=RATE, concurrent=CONCURRENT)
+    writer = weed.client("archiver")
+    head = partition_prefix(prefix, SITE_A, hour_ns // HOUR_NS)
+    writer.put_object(Bucket=BUCKET, Key=head + "part-a-0.parquet", Body=to_parquet_bytes(table, row_group_rows=4096))
+    writer.put_object(Bucket=BUCKET, Key=head + "part-b-0.parquet", Body=_damaged(table, where="footer"))
+    start, end = hour_ns + 60 * 10**9, hour_ns + 120 * 10**9
+    r = httpx.get(f"{api}/v1/trajectories", params={"site": SITE_A, "start": iso(start), "end": iso(end)}, timeout=30)
+    assert r.status_code == 200, r.text
+    assert sum(t["n_points"] for t in r.json()["trajectories"]) == expected([table], start, end)[0]
+
+
 def test_track_default_window_before_year_1_is_a_422(api):
     r = httpx.get(f"{api}/v1/tracks/{SITE_A}/3", params={"end": "0001-01-01T12:00:00"}, timeout=10)
     assert r.status_code == 422, r.text

@@ -212,13 +212,25 @@ class TrajectoryStore:
                     skipped += 1
                     continue
                 except OSError as exc:
-                    raise StorageUnavailable(str(exc)) from exc
+                    # A damaged footer is an OSError too ("Couldn't deserialize thrift"), as is an
+                    # object gone since the listing: skipped like the above if the storage answers.
+                    self._probe(entry[0], exc)
+                    log.error("skipping unreadable object %s: %s", entry[0], exc)
+                    skipped += 1
+                    continue
                 with self._lock:
                     if len(self._footer_cache) >= FOOTER_CACHE_MAX:
                         self._footer_cache.pop(next(iter(self._footer_cache)))
                     self._footer_cache[entry] = frag
             out.append(frag)
         return out, skipped
+
+    def _probe(self, path: str, exc: OSError) -> None:
+        """Raise StorageUnavailable (for ``exc``) unless the storage answers about ``path``."""
+        try:
+            self.fs.get_file_info(path)
+        except OSError:
+            raise StorageUnavailable(str(exc)) from exc
 
     def check(self) -> None:
         """Raise StorageUnavailable unless the bucket can be listed."""
