@@ -246,6 +246,20 @@ def test_an_object_with_a_damaged_footer_is_skipped_not_a_503(api, dataset, weed
     assert sum(t["n_points"] for t in r.json()["trajectories"]) == expected([table], start, end)[0]
 
 
+def test_an_object_with_damaged_data_is_a_502_not_storage_unavailable(api, dataset, weed):
+    """Data pages that do not decode failed the scan twice and were answered 503 'storage
+    unavailable' (for good: the object stays damaged) although the storage answered."""
+    prefix, _ = dataset
+    hour_ns = H0 - 31 * HOUR_NS
+    table = synth_hour_table(hour_start_ns=hour_ns, rate_hz=RATE, concurrent=CONCURRENT)
+    key = partition_prefix(prefix, SITE_A, hour_ns // HOUR_NS) + "part-a-0.parquet"
+    weed.client("archiver").put_object(Bucket=BUCKET, Key=key, Body=_damaged(table, where="data"))
+    params = {"site": SITE_A, "start": iso(hour_ns), "end": iso(hour_ns + 60 * 10**9)}
+    r = httpx.get(f"{api}/v1/trajectories", params=params, timeout=30)
+    assert r.status_code == 502 and "could not be read" in r.text, r.text
+    assert httpx.get(f"{api}/healthz").status_code == 200
+
+
 def test_track_default_window_before_year_1_is_a_422(api):
     r = httpx.get(f"{api}/v1/tracks/{SITE_A}/3", params={"end": "0001-01-01T12:00:00"}, timeout=10)
     assert r.status_code == 422, r.text

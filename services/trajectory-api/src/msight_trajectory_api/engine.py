@@ -44,6 +44,10 @@ class StorageUnavailable(RuntimeError):
     """The trajectories bucket could not be read (down, or credentials refused)."""
 
 
+class ObjectUnreadable(RuntimeError):
+    """The bucket answers, but an object of the query's hours does not decode (damaged data pages)."""
+
+
 @dataclass(frozen=True)
 class BBox:
     """WGS84 box in GeoJSON order: min_lon, min_lat, max_lon, max_lat (degrees)."""
@@ -177,7 +181,8 @@ class TrajectoryStore:
         try:
             return self._scan(query)
         except (OSError, pa.ArrowException) as exc:
-            raise StorageUnavailable(str(exc)) from exc
+            self.check()  # the bucket down: StorageUnavailable; it answers: the object is the fault
+            raise ObjectUnreadable(str(exc)) from exc
 
     def _scan(self, query: Query) -> tuple[pa.Table, int]:
         fragments, skipped = self._fragments(self.files_for(query))

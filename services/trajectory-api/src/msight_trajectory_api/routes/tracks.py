@@ -10,8 +10,8 @@ from fastapi import APIRouter, Header, HTTPException, Path, Response
 
 from msight_shared.contracts import ID_PATTERN
 from msight_trajectory_api.deps import FormatParam, OptTimeParam, StateDep, wants_geojson, window_ns
+from msight_trajectory_api.engine import ObjectUnreadable, StorageUnavailable, paginate
 from msight_trajectory_api.engine import Query as TrajQuery
-from msight_trajectory_api.engine import StorageUnavailable, paginate
 from msight_trajectory_api.render import GEOJSON, TrajectoryOut, track_geojson, track_json
 
 router = APIRouter(tags=["tracks"])
@@ -21,7 +21,7 @@ router = APIRouter(tags=["tracks"])
     "/v1/tracks/{site}/{track_id}",
     summary="One track's points in [start, end) (default: the last track_default_window_s)",
     response_model=TrajectoryOut,
-    responses={200: {"content": {GEOJSON: {}}}, 404: {}, 422: {}, 503: {}},
+    responses={200: {"content": {GEOJSON: {}}}, 404: {}, 422: {}, 502: {}, 503: {}},
 )
 def get_track(
     state: StateDep,
@@ -45,6 +45,9 @@ def get_track(
     except StorageUnavailable as exc:
         state.metrics.queries.labels("tracks", "unavailable").inc()
         raise HTTPException(503, f"trajectory storage unavailable: {exc}") from None
+    except ObjectUnreadable as exc:
+        state.metrics.queries.labels("tracks", "unreadable").inc()
+        raise HTTPException(502, f"an archived trajectory object could not be read: {exc}") from None
     if skipped:
         state.metrics.skipped.inc(skipped)
     page, _ = paginate(table, after_track=None, limit=1)

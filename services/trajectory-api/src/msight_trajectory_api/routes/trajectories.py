@@ -18,8 +18,8 @@ from msight_trajectory_api.deps import (
     wants_geojson,
     window_ns,
 )
+from msight_trajectory_api.engine import ObjectUnreadable, StorageUnavailable, paginate
 from msight_trajectory_api.engine import Query as TrajQuery
-from msight_trajectory_api.engine import StorageUnavailable, paginate
 from msight_trajectory_api.render import GEOJSON, TrajectoryPage, page_geojson, page_json
 
 router = APIRouter(tags=["trajectories"])
@@ -29,7 +29,7 @@ router = APIRouter(tags=["trajectories"])
     "/v1/trajectories",
     summary="Trajectories of one site in [start, end), paged by track id",
     response_model=TrajectoryPage,
-    responses={200: {"content": {GEOJSON: {}}}, 422: {}, 503: {}},
+    responses={200: {"content": {GEOJSON: {}}}, 422: {}, 502: {}, 503: {}},
 )
 def get_trajectories(
     state: StateDep,
@@ -62,6 +62,9 @@ def get_trajectories(
     except StorageUnavailable as exc:
         state.metrics.queries.labels("trajectories", "unavailable").inc()
         raise HTTPException(503, f"trajectory storage unavailable: {exc}") from None
+    except ObjectUnreadable as exc:
+        state.metrics.queries.labels("trajectories", "unreadable").inc()
+        raise HTTPException(502, f"an archived trajectory object could not be read: {exc}") from None
     if skipped:
         state.metrics.skipped.inc(skipped)
     page, last = paginate(table, after_track=after, limit=limit)
