@@ -34,6 +34,8 @@ BAD = [
     ("archiver", {"s3": {"endpoint": "ftp://x", "access_key": "a1", "secret_key": "b1"}}, "s3.endpoint"),
     ("trajectory-api", {"max_limit": 0}, "max_limit"),
     ("trajectory-api", {"http": "nope"}, "http"),
+    # A default above the maximum made every query that named no limit a 422 ("limit 500 exceeds").
+    ("trajectory-api", {"default_limit": 500, "max_limit": 100}, "max_limit"),
 ]
 
 

@@ -7,7 +7,7 @@ import os
 from pathlib import Path
 from typing import Annotated
 
-from pydantic import BaseModel, ConfigDict, Field, SecretStr, field_validator
+from pydantic import BaseModel, ConfigDict, Field, SecretStr, ValidationInfo, field_validator
 
 from msight_shared.config_errors import ConfigError, load_yaml_model
 
@@ -55,6 +55,15 @@ class Settings(BaseModel):
     # A partition listing is reused this long: new hours appear with this delay at most.
     listing_ttl_s: Annotated[float, Field(ge=0.0)] = 5.0
     log_level: str = "INFO"
+
+    @field_validator("max_limit")
+    @classmethod
+    def _not_below_default(cls, value: int, info: ValidationInfo) -> int:
+        # Else every query that names no limit is refused as over the maximum.
+        default = info.data.get("default_limit")
+        if default is not None and value < default:
+            raise ValueError(f"must be at least default_limit ({default})")
+        return value
 
 
 def load_settings(path: Path | str) -> Settings:
