@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import base64
+import json
 import time
 
 import httpx
@@ -179,6 +181,19 @@ def test_cursor_of_another_query_is_refused(api):
     assert r.status_code == 422 and "another query" in r.text
 
 
+@pytest.mark.parametrize("after", [2**64, -1])
+def test_a_cursor_edited_to_a_track_id_out_of_range_is_a_422(api, after):
+    """The cursor's fingerprint binds the query, not the track id: a client that edited "a" to a
+    number beyond int64 got a 500 (the scan filter overflowed) for a window with data."""
+    start = H0 + 60 * 10**9
+    base = {"site": SITE_A, "start": iso(start), "end": iso(start + 60 * 10**9), "limit": 1}
+    cursor = httpx.get(f"{api}/v1/trajectories", params=base, timeout=20).json()["next_cursor"]
+    doc = json.loads(base64.urlsafe_b64decode(cursor + "=" * (-len(cursor) % 4)))
+    edited = base64.urlsafe_b64encode(json.dumps({**doc, "a": after}).encode()).decode().rstrip("=")
+    r = httpx.get(f"{api}/v1/trajectories", params={**base, "cursor": edited}, timeout=20)
+    assert r.status_code == 422 and "cursor" in r.text, r.text
+
+
 def test_partition_pruning_never_opens_other_hours(dataset, weed, api):
     prefix, _ = dataset
     store = _store(weed, prefix, ttl_s=0.0)
@@ -205,6 +220,44 @@ def test_partition_pruning_never_opens_other_hours(dataset, weed, api):
     )
     assert r.status_code == 200 and r.json()["trajectories"] == []
     assert skipped() == before + 1
+
+
+def _damaged(table: pa.Table, *, where: str) -> bytes:
+    """The object of ``table`` with bytes flipped in its footer's metadata or in its first data page."""
+    good = to_parquet_bytes(table, row_group_rows=4096)
+    meta_len = int.from_bytes(good[-8:-4], "little")
+    at = len(good) - 8 - meta_len + 10 if where == "footer" else 100
+    return good[:at] + bytes(b ^ 0xFF for b in good[at : at + 20]) + good[at + 20 :]
+
+
+def test_an_object_with_a_damaged_footer_is_skipped_not_a_503(api, dataset, weed):
+    """A footer whose metadata does not deserialize raises OSError, not ArrowInvalid: it was taken
+    for a storage outage, and every query of that site-hour was a 503 while /healthz said ready."""
+    prefix, _ = dataset
+    hour_ns = H0 - 30 * HOUR_NS  # outside the tracks endpoint's default 24 h
+    table = synth_hour_table(hour_start_ns=hour_ns, rate_hz=RATE, concurrent=CONCURRENT)
+    writer = weed.client("archiver")
+    head = partition_prefix(prefix, SITE_A, hour_ns // HOUR_NS)
+    writer.put_object(Bucket=BUCKET, Key=head + "part-a-0.parquet", Body=to_parquet_bytes(table, row_group_rows=4096))
+    writer.put_object(Bucket=BUCKET, Key=head + "part-b-0.parquet", Body=_damaged(table, where="footer"))
+    start, end = hour_ns + 60 * 10**9, hour_ns + 120 * 10**9
+    r = httpx.get(f"{api}/v1/trajectories", params={"site": SITE_A, "start": iso(start), "end": iso(end)}, timeout=30)
+    assert r.status_code == 200, r.text
+    assert sum(t["n_points"] for t in r.json()["trajectories"]) == expected([table], start, end)[0]
+
+
+def test_an_object_with_damaged_data_is_a_502_not_storage_unavailable(api, dataset, weed):
+    """Data pages that do not decode failed the scan twice and were answered 503 'storage
+    unavailable' (for good: the object stays damaged) although the storage answered."""
+    prefix, _ = dataset
+    hour_ns = H0 - 31 * HOUR_NS
+    table = synth_hour_table(hour_start_ns=hour_ns, rate_hz=RATE, concurrent=CONCURRENT)
+    key = partition_prefix(prefix, SITE_A, hour_ns // HOUR_NS) + "part-a-0.parquet"
+    weed.client("archiver").put_object(Bucket=BUCKET, Key=key, Body=_damaged(table, where="data"))
+    params = {"site": SITE_A, "start": iso(hour_ns), "end": iso(hour_ns + 60 * 10**9)}
+    r = httpx.get(f"{api}/v1/trajectories", params=params, timeout=30)
+    assert r.status_code == 502 and "could not be read" in r.text, r.text
+    assert httpx.get(f"{api}/healthz").status_code == 200
 
 
 def test_track_default_window_before_year_1_is_a_422(api):
