@@ -58,3 +58,15 @@ def test_a_stop_during_start_up_ends_the_readiness_wait_and_stops_the_started_ch
     stack.stop(grace_s=2)
     assert [c.name for c in stack.children] == ["first", "never"]
     assert not any(pid_exists(c.pid) for c in stack.children)
+
+
+def test_a_started_child_that_dies_while_a_later_one_starts_is_named_at_once(tmp_path):
+    stack = Stack()
+    stack.start(_child(tmp_path, "router", "import sys, time; time.sleep(1); print('router gone', flush=True); sys.exit(4)"))
+    t0 = time.monotonic()
+    with pytest.raises(ChildFailed, match=r"router exited with status 4[\s\S]*router gone"):
+        # Waiting on the router, this one would never be ready: the wait must not outlast the router.
+        stack.start(_child(tmp_path, "client", "import time; time.sleep(60)", ready=lambda: False), timeout_s=30)
+    assert time.monotonic() - t0 < 10
+    stack.stop(grace_s=2)
+    assert not any(pid_exists(c.pid) for c in stack.children)

@@ -89,9 +89,12 @@ class Stack:
         log.info("started %s (pid %d)", child.name, child.proc.pid)
         deadline = time.monotonic() + timeout_s
         while True:
-            code = child.proc.poll()
-            if code is not None:
-                raise ChildFailed(child.name, f"exited with status {code} while starting", child.log_path)
+            # The ones started before too: a router that dies now would leave this one waiting on it
+            # until its timeout, named as the one at fault.
+            dead = self.first_dead()
+            if dead is not None:
+                during = "starting" if dead is child else f"{child.name} was starting"
+                raise ChildFailed(dead.name, f"exited with status {dead.proc.returncode} while {during}", dead.log_path)
             try:
                 if child.ready():
                     log.info("%s is ready%s", child.name, f": {child.listens}" if child.listens else "")
