@@ -70,3 +70,14 @@ def test_a_started_child_that_dies_while_a_later_one_starts_is_named_at_once(tmp
     assert time.monotonic() - t0 < 10
     stack.stop(grace_s=2)
     assert not any(pid_exists(c.pid) for c in stack.children)
+
+
+def test_a_child_that_cannot_be_executed_is_named_and_the_started_ones_still_stop(tmp_path):
+    stack = Stack()
+    first = _child(tmp_path, "first", "import time; time.sleep(60)")
+    stack.start(first)
+    missing = Child("archiver", [str(tmp_path / "no-such-msight-archiver")], lambda: True, tmp_path / "archiver.log")
+    with pytest.raises(ChildFailed, match=r"archiver could not be started: .*no-such-msight-archiver"):
+        stack.start(missing)
+    stack.stop(grace_s=2)
+    assert not pid_exists(first.pid)

@@ -76,15 +76,18 @@ class Stack:
         """
         child.log_path.parent.mkdir(parents=True, exist_ok=True)
         with open(child.log_path, "ab") as logf:
-            child.proc = subprocess.Popen(
-                child.argv,
-                stdin=subprocess.DEVNULL,
-                stdout=logf,
-                stderr=subprocess.STDOUT,
-                start_new_session=True,
-                preexec_fn=functools.partial(_die_with_parent, os.getpid()),
-                env={**os.environ, **(child.env or {})},
-            )
+            try:
+                child.proc = subprocess.Popen(
+                    child.argv,
+                    stdin=subprocess.DEVNULL,
+                    stdout=logf,
+                    stderr=subprocess.STDOUT,
+                    start_new_session=True,
+                    preexec_fn=functools.partial(_die_with_parent, os.getpid()),
+                    env={**os.environ, **(child.env or {})},
+                )
+            except OSError as exc:  # a console script not installed, not executable: name it, no traceback
+                raise ChildFailed(child.name, f"could not be started: {exc}", child.log_path) from None
         self.children.append(child)
         log.info("started %s (pid %d)", child.name, child.proc.pid)
         deadline = time.monotonic() + timeout_s
