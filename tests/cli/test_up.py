@@ -63,3 +63,31 @@ def test_a_short_run_writes_every_credentials_file_0600_and_releases_its_folder(
     private = [tmp_path / "endpoints.json", *sorted((tmp_path / "config").iterdir())]
     assert {p.name: p.stat().st_mode & 0o777 for p in private} == {p.name: 0o600 for p in private}
     os.close(lock_run_dir(tmp_path))  # the lock went with the process
+
+
+# The handler is called at the n-th line that runs inside stop.wait(), as the interpreter would run a
+# signal handler there; faulthandler ends a process that hangs.
+_SIGNAL_INSIDE_WAIT = """
+import faulthandler, signal, sys
+from msight_cli.up import _stop_on_signals
+faulthandler.dump_traceback_later(10, exit=True)
+for n in range(1, 40):
+    stop, lines = _stop_on_signals(), 0
+    def tracer(frame, event, arg):
+        global lines
+        if event == "line":
+            lines += 1
+            if lines == n:
+                signal.getsignal(signal.SIGTERM)(signal.SIGTERM, frame)
+        return tracer
+    sys.settrace(tracer)
+    stop.wait(0.01)
+    sys.settrace(None)
+    assert stop.is_set() or lines < n, n
+print("ok")
+"""
+
+
+def test_a_signal_at_any_point_of_the_stop_wait_sets_the_flag_and_never_hangs():
+    res = subprocess.run([sys.executable, "-c", _SIGNAL_INSIDE_WAIT], capture_output=True, text=True, timeout=60)
+    assert res.returncode == 0 and res.stdout == "ok\n", res.stderr[-3000:]

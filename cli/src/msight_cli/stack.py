@@ -63,13 +63,37 @@ class Child:
         return self.proc.pid if self.proc else None
 
 
+class StopFlag:
+    """``threading.Event``'s ``set``/``is_set``/``wait`` without its lock, for a signal handler to set.
+
+    A handler runs in the main thread between two lines, also inside ``Event.wait`` while that
+    thread holds the Event's lock (not reentrant): ``Event.set`` in the handler then waits on it
+    forever, and ``msight up`` hangs with the whole stack running. A plain attribute takes no lock.
+    """
+
+    def __init__(self) -> None:
+        self._set = False
+
+    def set(self) -> None:
+        self._set = True
+
+    def is_set(self) -> bool:
+        return self._set
+
+    def wait(self, timeout_s: float) -> bool:
+        deadline = time.monotonic() + timeout_s
+        while not self._set and (left := deadline - time.monotonic()) > 0:
+            time.sleep(min(left, 0.05))  # a signal ends the sleep early only to run its handler
+        return self._set
+
+
 class Stack:
     """An ordered set of children: ``start`` each and wait until it is ready; ``stop`` all."""
 
     def __init__(self) -> None:
         self.children: list[Child] = []
 
-    def start(self, child: Child, timeout_s: float = 60.0, stop: threading.Event | None = None) -> bool:
+    def start(self, child: Child, timeout_s: float = 60.0, stop: threading.Event | StopFlag | None = None) -> bool:
         """Start ``child`` and wait until it is ready: True; False as soon as ``stop`` is set.
 
         Either way the child is in ``children``, for ``stop()`` to stop with the others.

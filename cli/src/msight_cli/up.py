@@ -21,7 +21,6 @@ import os
 import secrets
 import signal
 import sys
-import threading
 import time
 from datetime import UTC, datetime
 from importlib.metadata import entry_points
@@ -32,7 +31,7 @@ import yaml
 
 from msight_cli.ports import DuplicatePortError, PortInUseError, check_free, free_ports, is_listening
 from msight_cli.seaweed import PORT_NAMES, RAW_BUCKET, TRAJECTORY_BUCKET, SeaweedPlan, create_buckets, s3_ready
-from msight_cli.stack import Child, ChildFailed, Stack
+from msight_cli.stack import Child, ChildFailed, Stack, StopFlag
 from msight_shared import cli_args
 from msight_shared.site import SiteConfig, find_site, load_site
 
@@ -208,9 +207,7 @@ def _run_locked(args: argparse.Namespace, site: SiteConfig, site_path: Path, por
     for d in (logs, conf, run_dir / "spool"):
         d.mkdir(parents=True, exist_ok=True)
 
-    stop = threading.Event()
-    signal.signal(signal.SIGTERM, lambda *_: stop.set())
-    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    stop = _stop_on_signals()
 
     py = sys.executable
     bindir = Path(py).parent
@@ -310,6 +307,14 @@ def _run_locked(args: argparse.Namespace, site: SiteConfig, site_path: Path, por
         stack.stop()
     sys.stdout.write(f"stack stopped; logs in {logs}\n")
     return status
+
+
+def _stop_on_signals() -> StopFlag:
+    """A flag that SIGTERM and SIGINT (Ctrl-C) set: the stack then stops in order."""
+    stop = StopFlag()
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    return stop
 
 
 def _cloud_router_config(conf: Path, site_id: str, endpoint: str, logins: dict[str, str]) -> Path:
