@@ -91,3 +91,29 @@ print("ok")
 def test_a_signal_at_any_point_of_the_stop_wait_sets_the_flag_and_never_hangs():
     res = subprocess.run([sys.executable, "-c", _SIGNAL_INSIDE_WAIT], capture_output=True, text=True, timeout=60)
     assert res.returncode == 0 and res.stdout == "ok\n", res.stderr[-3000:]
+
+
+def test_the_cloud_router_logins_are_0600_also_in_a_reused_run_folder(tmp_path):
+    from msight_cli.up import _cloud_router_config
+
+    for name in ("zenoh-cloud-users.txt", "zenoh-cloud.json5"):  # left by an earlier run, or copied
+        (tmp_path / name).write_text("old")
+        (tmp_path / name).chmod(0o644)
+    path = _cloud_router_config(tmp_path, "state-ellsworth", "tcp/127.0.0.1:7448", {"gateway": "pw-gateway"})
+    users = tmp_path / "zenoh-cloud-users.txt"
+    assert users.read_text() == "gateway:pw-gateway\n" and "zenoh-cloud-users.txt" in path.read_text()
+    assert {p.name: p.stat().st_mode & 0o777 for p in (users, path)} == {users.name: 0o600, path.name: 0o600}
+
+
+def test_the_s3_keys_file_is_0600_from_its_creation(tmp_path, monkeypatch):
+    from msight_cli.seaweed import SeaweedPlan
+
+    # A chmod after the write leaves the keys readable by anyone until it runs: without it
+    # (as in that moment), the file must still be 0600.
+    monkeypatch.setattr(os, "chmod", lambda *a, **k: None)
+    old = os.umask(0o022)
+    try:
+        path = SeaweedPlan(tmp_path / "s3" / "data", 1, {}).write_config()
+    finally:
+        os.umask(old)
+    assert path.stat().st_mode & 0o777 == 0o600 and "secretKey" in path.read_text()

@@ -13,6 +13,8 @@ import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from msight_cli.private import write_private
+
 RAW_BUCKET = "msight-raw"
 TRAJECTORY_BUCKET = "msight-trajectories"
 
@@ -61,10 +63,7 @@ class SeaweedPlan:
                 for name, c in self.identities.items()
             ]
         }
-        path = self.data_dir.parent / "s3.json"
-        path.write_text(json.dumps(doc, indent=2))
-        path.chmod(0o600)
-        return path
+        return write_private(self.data_dir.parent / "s3.json", json.dumps(doc, indent=2))
 
     def argv(self, s3_config: Path) -> list[str]:
         p = self.other_ports

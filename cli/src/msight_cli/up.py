@@ -30,6 +30,7 @@ from typing import Any
 import yaml
 
 from msight_cli.ports import DuplicatePortError, PortInUseError, check_free, free_ports, is_listening
+from msight_cli.private import write_private
 from msight_cli.seaweed import PORT_NAMES, RAW_BUCKET, TRAJECTORY_BUCKET, SeaweedPlan, create_buckets, s3_ready
 from msight_cli.stack import Child, ChildFailed, Stack, StopFlag
 from msight_shared import cli_args
@@ -139,15 +140,6 @@ def _http_ok(url: str) -> bool:
 
 def _sha256(text: str) -> str:
     return hashlib.sha256(text.encode()).hexdigest()
-
-
-def write_private(path: Path, text: str) -> Path:
-    """Write a file that holds credentials: mode 0600 from its creation (never readable by others)."""
-    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
-    os.fchmod(fd, 0o600)  # an existing file keeps its mode through O_CREAT
-    with os.fdopen(fd, "w") as f:
-        f.write(text)
-    return path
 
 
 def _write_yaml(path: Path, doc: dict[str, Any]) -> Path:
@@ -321,16 +313,11 @@ def _cloud_router_config(conf: Path, site_id: str, endpoint: str, logins: dict[s
     """The cloud router's configuration (auth + ACL, as compose's) and its users file, both 0600."""
     import subprocess
 
-    users = conf / "zenoh-cloud-users.txt"
-    users.touch(mode=0o600)
-    users.write_text("".join(f"{user}:{password}\n" for user, password in logins.items()))
+    users = write_private(conf / "zenoh-cloud-users.txt", "".join(f"{user}:{password}\n" for user, password in logins.items()))
     argv = [str(Path(sys.executable).parent / "msight"), "gateway", "zenoh-acl", "--site", site_id,
             "--third-party", THIRD_PARTY_USER, "--listen", endpoint, "--users-file", str(users)]  # fmt: skip
     out = subprocess.run(argv, capture_output=True, text=True, check=True).stdout
-    path = conf / "zenoh-cloud.json5"
-    path.touch(mode=0o600)
-    path.write_text(out)
-    return path
+    return write_private(conf / "zenoh-cloud.json5", out)
 
 
 def _print_ready(
