@@ -1,6 +1,8 @@
 import os
+import signal
 import subprocess
 import sys
+import time
 from datetime import UTC, datetime
 from pathlib import Path
 
@@ -117,3 +119,33 @@ def test_the_s3_keys_file_is_0600_from_its_creation(tmp_path, monkeypatch):
     finally:
         os.umask(old)
     assert path.stat().st_mode & 0o777 == 0o600 and "secretKey" in path.read_text()
+
+
+def _child_running(parent: int, word: str) -> int | None:
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            ppid = int(stat.read_text().rsplit(")", 1)[1].split()[1])
+            if ppid == parent and word in (stat.parent / "cmdline").read_text():
+                return int(stat.parent.name)
+        except (OSError, ValueError, IndexError):
+            continue
+    return None
+
+
+def test_ctrl_c_while_the_cloud_router_config_is_made_stops_cleanly(tmp_path):
+    # A terminal's Ctrl-C goes to its whole foreground process group: msight up's own session here.
+    proc = subprocess.Popen([MSIGHT, "up", "--run-dir", str(tmp_path), "--for", "30"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)  # fmt: skip
+    try:
+        deadline = time.monotonic() + 60
+        while _child_running(proc.pid, "zenoh-acl") is None:
+            assert proc.poll() is None and time.monotonic() < deadline, proc.stderr.read() if proc.stderr else ""
+            time.sleep(0.005)
+        os.killpg(proc.pid, signal.SIGINT)
+        out, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 0 and "Traceback" not in err, err[-3000:]
+    assert "stack stopped" in out and "MSight is up" not in out

@@ -316,7 +316,8 @@ def _cloud_router_config(conf: Path, site_id: str, endpoint: str, logins: dict[s
     users = write_private(conf / "zenoh-cloud-users.txt", "".join(f"{user}:{password}\n" for user, password in logins.items()))
     argv = [str(Path(sys.executable).parent / "msight"), "gateway", "zenoh-acl", "--site", site_id,
             "--third-party", THIRD_PARTY_USER, "--listen", endpoint, "--users-file", str(users)]  # fmt: skip
-    out = subprocess.run(argv, capture_output=True, text=True, check=True).stdout
+    # Its own session, as the children's: a Ctrl-C now is for msight up (a clean stop), not for it.
+    out = subprocess.run(argv, capture_output=True, text=True, check=True, start_new_session=True).stdout
     return write_private(conf / "zenoh-cloud.json5", out)
 
 
