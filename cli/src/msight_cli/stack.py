@@ -63,35 +63,65 @@ class Child:
         return self.proc.pid if self.proc else None
 
 
+class StopFlag:
+    """``threading.Event``'s ``set``/``is_set``/``wait`` without its lock, for a signal handler to set.
+
+    A handler runs in the main thread between two lines, also inside ``Event.wait`` while that
+    thread holds the Event's lock (not reentrant): ``Event.set`` in the handler then waits on it
+    forever, and ``msight up`` hangs with the whole stack running. A plain attribute takes no lock.
+    """
+
+    def __init__(self) -> None:
+        self._set = False
+
+    def set(self) -> None:
+        self._set = True
+
+    def is_set(self) -> bool:
+        return self._set
+
+    def wait(self, timeout_s: float) -> bool:
+        deadline = time.monotonic() + timeout_s
+        while not self._set and (left := deadline - time.monotonic()) > 0:
+            time.sleep(min(left, 0.05))  # a signal ends the sleep early only to run its handler
+        return self._set
+
+
 class Stack:
     """An ordered set of children: ``start`` each and wait until it is ready; ``stop`` all."""
 
     def __init__(self) -> None:
         self.children: list[Child] = []
 
-    def start(self, child: Child, timeout_s: float = 60.0, stop: threading.Event | None = None) -> bool:
+    def start(self, child: Child, timeout_s: float = 60.0, stop: threading.Event | StopFlag | None = None) -> bool:
         """Start ``child`` and wait until it is ready: True; False as soon as ``stop`` is set.
 
         Either way the child is in ``children``, for ``stop()`` to stop with the others.
         """
         child.log_path.parent.mkdir(parents=True, exist_ok=True)
         with open(child.log_path, "ab") as logf:
-            child.proc = subprocess.Popen(
-                child.argv,
-                stdin=subprocess.DEVNULL,
-                stdout=logf,
-                stderr=subprocess.STDOUT,
-                start_new_session=True,
-                preexec_fn=functools.partial(_die_with_parent, os.getpid()),
-                env={**os.environ, **(child.env or {})},
-            )
+            try:
+                child.proc = subprocess.Popen(
+                    child.argv,
+                    stdin=subprocess.DEVNULL,
+                    stdout=logf,
+                    stderr=subprocess.STDOUT,
+                    start_new_session=True,
+                    preexec_fn=functools.partial(_die_with_parent, os.getpid()),
+                    env={**os.environ, **(child.env or {})},
+                )
+            except OSError as exc:  # a console script not installed, not executable: name it, no traceback
+                raise ChildFailed(child.name, f"could not be started: {exc}", child.log_path) from None
         self.children.append(child)
         log.info("started %s (pid %d)", child.name, child.proc.pid)
         deadline = time.monotonic() + timeout_s
         while True:
-            code = child.proc.poll()
-            if code is not None:
-                raise ChildFailed(child.name, f"exited with status {code} while starting", child.log_path)
+            # The ones started before too: a router that dies now would leave this one waiting on it
+            # until its timeout, named as the one at fault.
+            dead = self.first_dead()
+            if dead is not None:
+                during = "starting" if dead is child else f"{child.name} was starting"
+                raise ChildFailed(dead.name, f"exited with status {dead.proc.returncode} while {during}", dead.log_path)
             try:
                 if child.ready():
                     log.info("%s is ready%s", child.name, f": {child.listens}" if child.listens else "")

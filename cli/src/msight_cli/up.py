@@ -21,7 +21,6 @@ import os
 import secrets
 import signal
 import sys
-import threading
 import time
 from datetime import UTC, datetime
 from importlib.metadata import entry_points
@@ -31,8 +30,9 @@ from typing import Any
 import yaml
 
 from msight_cli.ports import DuplicatePortError, PortInUseError, check_free, free_ports, is_listening
+from msight_cli.private import write_private
 from msight_cli.seaweed import PORT_NAMES, RAW_BUCKET, TRAJECTORY_BUCKET, SeaweedPlan, create_buckets, s3_ready
-from msight_cli.stack import Child, ChildFailed, Stack
+from msight_cli.stack import Child, ChildFailed, Stack, StopFlag
 from msight_shared import cli_args
 from msight_shared.site import SiteConfig, find_site, load_site
 
@@ -142,15 +142,6 @@ def _sha256(text: str) -> str:
     return hashlib.sha256(text.encode()).hexdigest()
 
 
-def write_private(path: Path, text: str) -> Path:
-    """Write a file that holds credentials: mode 0600 from its creation (never readable by others)."""
-    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
-    os.fchmod(fd, 0o600)  # an existing file keeps its mode through O_CREAT
-    with os.fdopen(fd, "w") as f:
-        f.write(text)
-    return path
-
-
 def _write_yaml(path: Path, doc: dict[str, Any]) -> Path:
     return write_private(path, yaml.safe_dump(doc, sort_keys=False))
 
@@ -208,9 +199,7 @@ def _run_locked(args: argparse.Namespace, site: SiteConfig, site_path: Path, por
     for d in (logs, conf, run_dir / "spool"):
         d.mkdir(parents=True, exist_ok=True)
 
-    stop = threading.Event()
-    signal.signal(signal.SIGTERM, lambda *_: stop.set())
-    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    stop = _stop_on_signals()
 
     py = sys.executable
     bindir = Path(py).parent
@@ -312,20 +301,24 @@ def _run_locked(args: argparse.Namespace, site: SiteConfig, site_path: Path, por
     return status
 
 
+def _stop_on_signals() -> StopFlag:
+    """A flag that SIGTERM and SIGINT (Ctrl-C) set: the stack then stops in order."""
+    stop = StopFlag()
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    return stop
+
+
 def _cloud_router_config(conf: Path, site_id: str, endpoint: str, logins: dict[str, str]) -> Path:
     """The cloud router's configuration (auth + ACL, as compose's) and its users file, both 0600."""
     import subprocess
 
-    users = conf / "zenoh-cloud-users.txt"
-    users.touch(mode=0o600)
-    users.write_text("".join(f"{user}:{password}\n" for user, password in logins.items()))
+    users = write_private(conf / "zenoh-cloud-users.txt", "".join(f"{user}:{password}\n" for user, password in logins.items()))
     argv = [str(Path(sys.executable).parent / "msight"), "gateway", "zenoh-acl", "--site", site_id,
             "--third-party", THIRD_PARTY_USER, "--listen", endpoint, "--users-file", str(users)]  # fmt: skip
-    out = subprocess.run(argv, capture_output=True, text=True, check=True).stdout
-    path = conf / "zenoh-cloud.json5"
-    path.touch(mode=0o600)
-    path.write_text(out)
-    return path
+    # Its own session, as the children's: a Ctrl-C now is for msight up (a clean stop), not for it.
+    out = subprocess.run(argv, capture_output=True, text=True, check=True, start_new_session=True).stdout
+    return write_private(conf / "zenoh-cloud.json5", out)
 
 
 def _print_ready(
