@@ -112,6 +112,12 @@ def test_up_for_20_seconds_starts_everything_and_leaves_nothing(tmp_path):
             proc.kill()
     assert proc.returncode == 0, err
     assert "stack stopped" in out
+    # The run's summary, from the services' own counters: the demo's lists went all the way through.
+    published = re.search(r"edge-perception: (\d+) vehicle lists published in (\d+) cycles, 0 failed", out)
+    bridge = re.search(r"rsu-bridge: (\d+) lists in, (\d+) SDSM sent as (\d+) Immediate Forward datagrams, 0 dropped", out)
+    accepted = re.search(r"cloud-gateway: (\d+) lists accepted from the edge", out)
+    assert published and bridge and accepted, out
+    assert int(published.group(1)) >= 10 and int(bridge.group(2)) >= 10 and int(accepted.group(1)) >= 1, out
     _assert_all_gone(pids, _ports(tmp_path), log_dir=tmp_path / "logs")
     for part in PARTS:
         assert (tmp_path / "logs" / f"{part}.log").exists()

@@ -291,6 +291,8 @@ def _run_locked(args: argparse.Namespace, site: SiteConfig, site_path: Path, por
             if deadline is not None and time.monotonic() >= deadline:
                 break
             stop.wait(0.5)
+        if stack.first_dead() is None and len(stack.children) == len(plan):
+            sys.stdout.write(_flow_summary(site.id, ports["zenoh_edge"], gateway_url))
     except ChildFailed as exc:
         sys.stderr.write(f"msight: error: {exc}\nmsight: stopping the rest of the stack\n")
         status = 1
@@ -299,6 +301,58 @@ def _run_locked(args: argparse.Namespace, site: SiteConfig, site_path: Path, por
         stack.stop()
     sys.stdout.write(f"stack stopped; logs in {logs}\n")
     return status
+
+
+def _flow_summary(site_id: str, edge_port: int, gateway_url: str) -> str:
+    """What went through the stack, from the services' own counters, printed before it stops: the
+    edge's lists, the RSU bridge's messages, the gateway's accepted lists. A part that does not
+    answer is said so; the summary never stops the stop."""
+    lines = ["", "what went through the stack in this run:"]
+    try:
+        status = _edge_statuses(site_id, edge_port)
+    except Exception as exc:  # noqa: BLE001 - zenoh raises its own types; the stop goes on
+        status = {}
+        log.warning("no status from the edge router: %s", exc)
+    edge, bridge = status.get("edge-perception"), status.get("rsu-bridge")
+    lines.append(f"  edge-perception: {edge['published']} vehicle lists published in {edge['cycles']} cycles"
+                 f", {edge['cycle_errors']} failed" if edge else "  edge-perception: no status answer")  # fmt: skip
+    if bridge:
+        sent = ", ".join(f"{n} {kind.upper()}" for kind, n in sorted(bridge["messages"].items())) or "no messages"
+        lines.append(f"  rsu-bridge: {bridge['lists_in']} lists in, {sent} sent as {bridge['datagrams_sent']} "
+                     f"Immediate Forward datagrams, {bridge['drops']} dropped")  # fmt: skip
+    else:
+        lines.append("  rsu-bridge: no status answer")
+    accepted = _gateway_counter(gateway_url, "msight_gateway_lists_total", site_id, "accepted")
+    lines.append(f"  cloud-gateway: {accepted:.0f} lists accepted from the edge" if accepted is not None
+                 else "  cloud-gateway: no metrics answer")  # fmt: skip
+    return "\n".join(lines) + "\n\n"
+
+
+def _edge_statuses(site_id: str, edge_port: int) -> dict[str, dict]:
+    from msight_shared import keys
+    from msight_shared.zenoh_config import ZenohSettings, open_session
+
+    out: dict[str, dict] = {}
+    with open_session(ZenohSettings(mode="client", connect=[f"tcp/127.0.0.1:{edge_port}"])) as session:
+        for service in ("edge-perception", "rsu-bridge"):
+            for reply in session.get(keys.service_status(site_id, service), timeout=2.0):
+                if reply.ok is not None:
+                    out[service] = json.loads(reply.ok.payload.to_bytes())
+    return out
+
+
+def _gateway_counter(gateway_url: str, name: str, site_id: str, outcome: str) -> float | None:
+    """One sample of the gateway's Prometheus text; 0 when the counter has no such sample yet."""
+    import httpx
+
+    try:
+        text = httpx.get(f"{gateway_url}/metrics", timeout=2.0).text
+    except httpx.HTTPError:
+        return None
+    for line in text.splitlines():
+        if line.startswith(f"{name}{{") and f'site="{site_id}"' in line and f'outcome="{outcome}"' in line:
+            return float(line.rsplit(" ", 1)[1])
+    return 0.0
 
 
 def _stop_on_signals() -> StopFlag:
