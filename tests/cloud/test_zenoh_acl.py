@@ -17,6 +17,7 @@ from cloudkit import Collector
 from msight_cli.ports import free_ports
 from msight_cloud_gateway.zenoh_acl import router_config
 from msight_shared import keys
+from msight_shared.presence import declare_presence, is_alive
 from msight_shared.zenoh_config import ZenohSettings, ZenohUser, open_session
 
 DEPLOY = Path(__file__).resolve().parents[2] / "deploy" / "zenoh" / "cloud-router.json5"
@@ -107,6 +108,30 @@ def test_third_party_subscribes_but_cannot_publish(acl_router):
     finally:
         gateway.close()
         partner.close()
+
+
+def test_third_party_sees_who_is_alive_but_cannot_fake_a_cloud_service(acl_router):
+    """A liveliness token is a publication: a partner's token must not make the archiver look up."""
+    gateway, archiver, partner = (
+        client(acl_router, "gateway"),
+        client(acl_router, "archiver"),
+        client(acl_router, "partner-1"),
+    )
+    try:
+        forged = partner.liveliness().declare_token(keys.alive("cloud", "archiver"))
+        time.sleep(0.5)
+        assert not is_alive(gateway, scope="cloud", service="archiver", timeout_s=1.0)  # refused
+        forged.undeclare()
+        presence = declare_presence(archiver, scope="cloud", service="archiver", version="test")  # kept: dropped = gone
+        time.sleep(0.5)
+        assert is_alive(gateway, scope="cloud", service="archiver", timeout_s=1.0)  # control: a real token is seen
+        assert is_alive(partner, scope="cloud", service="archiver", timeout_s=1.0)  # allowed: who is up
+        replies = partner.get(keys.alive_all("cloud"), timeout=1.0)
+        assert sum(1 for r in replies if r.ok is not None) == 1  # allowed: the presence details
+        presence.undeclare()
+    finally:
+        for session in (gateway, archiver, partner):
+            session.close()
 
 
 def test_edge_publishes_only_under_its_own_site(acl_router):

@@ -42,9 +42,13 @@ def build_acl(
          "messages": ["declare_subscriber"], "key_exprs": [keys.cloud_vehicles_all()]},
         {"id": "third-party-receive", "permission": "allow", "flows": ["egress"],
          "messages": ["put"], "key_exprs": [keys.cloud_vehicles_all()]},
-        {"id": "third-party-presence", "permission": "allow", "flows": ["ingress", "egress"],
-         "messages": ["liveliness_query", "declare_liveliness_subscriber", "liveliness_token", "query", "reply"],
+        # Ask who is alive (ingress) and receive the tokens and replies (egress); never the other
+        # way round: a token or reply of a third party would fake a cloud service's presence.
+        {"id": "third-party-presence-ask", "permission": "allow", "flows": ["ingress"],
+         "messages": ["liveliness_query", "declare_liveliness_subscriber", "query"],
          "key_exprs": [keys.alive_all("cloud")]},
+        {"id": "third-party-presence-receive", "permission": "allow", "flows": ["egress"],
+         "messages": ["liveliness_token", "reply"], "key_exprs": [keys.alive_all("cloud")]},
     ]  # fmt: skip
     subjects: list[dict[str, Any]] = [
         {"id": "cloud-services", "usernames": services},
@@ -53,7 +57,12 @@ def build_acl(
     policies: list[dict[str, Any]] = [
         {"rules": ["cloud-services"], "subjects": ["cloud-services"]},
         {
-            "rules": ["third-party-subscribe", "third-party-receive", "third-party-presence"],
+            "rules": [
+                "third-party-subscribe",
+                "third-party-receive",
+                "third-party-presence-ask",
+                "third-party-presence-receive",
+            ],
             "subjects": ["third-parties"],
         },
     ]
