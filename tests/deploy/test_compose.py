@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import shutil
 import subprocess
 import tomllib
@@ -92,6 +93,28 @@ def test_config_files_exist_and_no_secret_in_compose(resolved):
         for arg in svc.get("command", []):
             if isinstance(arg, str) and arg.startswith("/config/"):
                 assert (DEPLOY / "config" / arg.removeprefix("/config/")).is_file(), f"{name}: {arg}"
+
+
+def test_named_volumes_are_writable_by_the_image_user():
+    """Docker creates a named volume's mount point as root unless the image has it: a service that
+    runs as a non-root USER must make (and own) the folder in its Dockerfile, or it cannot write there."""
+    raw = yaml.safe_load((DEPLOY / "docker-compose.yml").read_text())
+    named = set(raw.get("volumes") or {})
+    checked = 0
+    for name, svc in raw["services"].items():
+        if "build" not in svc:
+            continue
+        dockerfile = (REPO / svc["build"]["dockerfile"]).read_text()
+        user = re.findall(r"^USER (\S+)", dockerfile, re.M)
+        for mount in svc.get("volumes", []):
+            source, target = mount.split(":")[:2]
+            if source not in named or not user or user[-1].split(":")[0] in ("0", "root"):
+                continue
+            runs = [ln for ln in dockerfile.splitlines() if ln.startswith("RUN ") and f"mkdir -p {target}" in ln]
+            owned = any(f"chown {user[-1]} {target}" in ln for ln in runs)
+            assert owned, f"{name}: {target} is not made and owned by {user[-1]} in its Dockerfile"
+            checked += 1
+    assert checked >= 3  # the spools of the gateway, the archiver and the edge
 
 
 def test_stack_comes_up_healthy_where_docker_runs():
