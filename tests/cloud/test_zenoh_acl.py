@@ -153,6 +153,37 @@ def test_edge_publishes_only_under_its_own_site(acl_router):
         edge.close()
 
 
+@pytest.mark.parametrize("acl", [False, True], ids=["control-without-acl", "acl"])
+def test_archiver_recovers_what_it_missed_from_the_gateways_cache(tmp_path, acl):
+    """The archiver's advanced subscriber queries the gateway's publisher cache (zenoh-ext keys
+    <key>/@adv/...); a '**' rule does not cover a '@' chunk, so the ACL must name them."""
+    import zenoh.ext as zext
+
+    from msight_cloud_gateway.fanout import Fanout
+
+    router, endpoint = start_router(tmp_path, acl=acl)
+    gateway = client(endpoint, "gateway")
+    archiver = client(endpoint, "archiver")
+    fanout = Fanout(gateway, cache_samples=100, express=False)
+    try:
+        for seq in range(3):
+            fanout.publish(SITE, f"missed-{seq}".encode())  # the archiver is down
+        time.sleep(0.3)
+        seen = Collector()
+        subscriber = zext.declare_advanced_subscriber(  # as msight_archiver.service subscribes
+            archiver, keys.cloud_vehicles_all(), seen,
+            history=zext.HistoryConfig(detect_late_publishers=True, max_samples=1000),
+            recovery=zext.RecoveryConfig(heartbeat=True),
+        )  # fmt: skip
+        assert received(seen, timeout_s=5.0, want=3) == 3
+        assert seen.payloads == [b"missed-0", b"missed-1", b"missed-2"]
+        subscriber.undeclare()
+    finally:
+        fanout.close()
+        for session in (archiver, gateway, router):
+            session.close()
+
+
 def test_wrong_password_cannot_connect(acl_router):
     with pytest.raises(zenoh.ZError):
         client(acl_router, "partner-1", password="wrong-password")

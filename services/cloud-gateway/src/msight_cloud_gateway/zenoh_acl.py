@@ -37,7 +37,9 @@ def build_acl(
         {"id": "cloud-services", "permission": "allow", "flows": ["ingress", "egress"],
          "messages": ["put", "delete", "declare_subscriber", "query", "declare_queryable", "reply",
                       "liveliness_token", "declare_liveliness_subscriber", "liveliness_query"],
-         "key_exprs": ["**"]},
+         # '**' never matches a '@' chunk: the advanced publishers' caches, heartbeats and
+         # liveliness (zenoh-ext, <key>/@adv/...) that the archiver recovers from need their own.
+         "key_exprs": ["**", "**/@adv/**"]},
         {"id": "third-party-subscribe", "permission": "allow", "flows": ["ingress"],
          "messages": ["declare_subscriber"], "key_exprs": [keys.cloud_vehicles_all()]},
         {"id": "third-party-receive", "permission": "allow", "flows": ["egress"],
