@@ -108,6 +108,12 @@ def test_markdown_and_figure(short_capture, tmp_path: Path) -> None:  # noqa: AN
         (["eval", "prediction", "--seed", "1", "--detector", "truth", "--baselines", "lstm"], "--baselines"),
         (["eval", "tracking", "--seed", "1", "--low-confidence", "0.5"], "--low-confidence"),
         (["eval", "tracking", "--seed", "1", "--low-confidence", "0.01"], "--low-confidence"),
+        # were tracebacks from numpy (negative seed) or the run (a negative sleep), or NaN-drifted cameras
+        (["eval", "tracking", "--seed", "-1", "--detector", "truth"], "--seed"),
+        (["eval", "prediction", "--seed", "1", "--detector", "truth", "--drift-days", "nan"], "--drift-days"),
+        (["eval", "phase1", "--seed", "-3"], "--seed"),
+        (["eval", "phase1", "--seconds", "-1"], "--seconds"),
+        (["eval", "phase1", "--runs", "0"], "--runs"),  # was an empty result with exit status 0
     ],
 )
 def test_eval_commands_refuse_bad_input_in_one_line(argv: list[str], message: str) -> None:

@@ -19,6 +19,7 @@ import sys
 from pathlib import Path
 
 from msight_edge_perception.settings import CONFIDENCE_THRESHOLD, LOW_CONFIDENCE_THRESHOLD
+from msight_shared.cli_args import at_least, non_negative
 
 
 def _cache_default() -> Path:
@@ -28,7 +29,7 @@ def _cache_default() -> Path:
 
 def _common(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--site", default="state-ellsworth", help="site id (sites/<id>/site.yaml) or a path to a site.yaml")
-    parser.add_argument("--seed", type=int, required=True, help="twin render seed (held out from the detector's training seeds)")
+    parser.add_argument("--seed", type=at_least(0), required=True, help="twin render seed (held out from the detector's training seeds)")
     parser.add_argument("--detector", choices=("onnx", "truth"), default="onnx",
                         help="onnx: the YOLOX model (honest path); truth: ABLATION with the twin's truth boxes + noise")  # fmt: skip
     parser.add_argument("--model", type=Path, default=None, help="detector ONNX (default: the shipped model)")
@@ -41,7 +42,7 @@ def _common(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--predictor-model", type=Path, default=None, help="predictor ONNX (default: the shipped model)")
     parser.add_argument("--calibration", choices=("plausible", "auto"), default="plausible",
                         help="twin camera models: plausible stand-ins or the site's calibrations (auto); the detector must have been trained on the rig")  # fmt: skip
-    parser.add_argument("--drift-days", type=float, default=0.0, help="camera creep since calibration (days), on top of the daily sway")
+    parser.add_argument("--drift-days", type=non_negative, default=0.0, help="camera creep since calibration (days), on top of the daily sway")
     parser.add_argument("--trips", default=None, help="comma-separated trip names (default: all eight)")
     parser.add_argument("--no-align", action="store_true", help="skip run-time image alignment")
     parser.add_argument("--full-frames", action="store_true",

@@ -38,22 +38,24 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from msight_shared.cli_args import at_least, non_negative, positive
+
 log = logging.getLogger(__name__)
 NS_PER_MS = 1_000_000
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--site", default="state-ellsworth", help="site id or path to a site.yaml")
-    parser.add_argument("--runs", type=int, default=3, help="service runs (median of their p50s)")
-    parser.add_argument("--seconds", type=float, default=20.0, help="lists collected per run, in seconds")
-    parser.add_argument("--warmup-lists", type=int, default=5, help="lists dropped at the start of each run")
-    parser.add_argument("--align-warmup-s", type=float, default=60.0,
+    parser.add_argument("--runs", type=at_least(1), default=3, help="service runs (median of their p50s)")
+    parser.add_argument("--seconds", type=positive, default=20.0, help="lists collected per run, in seconds")
+    parser.add_argument("--warmup-lists", type=at_least(0), default=5, help="lists dropped at the start of each run")
+    parser.add_argument("--align-warmup-s", type=non_negative, default=60.0,
                         help="wait up to this long for every camera's first alignment update before measuring (0: do not wait)")  # fmt: skip
-    parser.add_argument("--clip-seconds", type=float, default=12.0, help="length of the rendered clip (it loops)")
-    parser.add_argument("--seed", type=int, default=7)
+    parser.add_argument("--clip-seconds", type=positive, default=12.0, help="length of the rendered clip (it loops)")
+    parser.add_argument("--seed", type=at_least(0), default=7)
     parser.add_argument("--model", type=Path, action="append", default=None,
                         help="detector ONNX (repeat to compare variants, runs interleaved; default: shipped, else random weights)")  # fmt: skip
-    parser.add_argument("--threads", type=int, default=2, help="detector onnxruntime threads")
+    parser.add_argument("--threads", type=at_least(1), default=2, help="detector onnxruntime threads")
     parser.add_argument("--mode", action="append", choices=("batched", "on_arrival"), default=None,
                         help="detector mode (repeat to compare; default batched)")  # fmt: skip
     parser.add_argument("--detect", action="append", choices=("windows", "full"), default=None,
