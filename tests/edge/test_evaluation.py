@@ -114,6 +114,9 @@ def test_markdown_and_figure(short_capture, tmp_path: Path) -> None:  # noqa: AN
         (["eval", "phase1", "--seed", "-3"], "--seed"),
         (["eval", "phase1", "--seconds", "-1"], "--seconds"),
         (["eval", "phase1", "--runs", "0"], "--runs"),  # was an empty result with exit status 0
+        # were an all-null result with exit status 0 (no trip of that name: nothing rendered)
+        (["eval", "tracking", "--seed", "1", "--detector", "truth", "--no-cache", "--no-align", "--trips", "probe7,probe99"], "probe99"),
+        (["eval", "prediction", "--seed", "1", "--detector", "truth", "--no-cache", "--no-align", "--trips", ","], "--trips"),
     ],
 )
 def test_eval_commands_refuse_bad_input_in_one_line(argv: list[str], message: str) -> None:

@@ -42,6 +42,10 @@ NS_PER_S = 1_000_000_000
 CACHE_VERSION = 3
 
 
+class EvalError(ValueError):
+    """Bad evaluation input (unknown camera, missing model, ...): one line for the user."""
+
+
 @dataclass(frozen=True)
 class CaptureConfig:
     """What is rendered (everything that changes pixels or timing is in the cache key)."""
@@ -210,6 +214,10 @@ class CaptureBuilder:
         scene = Scene.open(cfg.site_yaml, cfg.seed, cfg.recording, list(CAMERAS), cfg.calibration, 1.0 if cfg.drift else 0.0)
         start_ns = utc_ns(scene.clock(0.0))
         truths, manoeuvres, spans = trip_truths(scene.recording, scene.roadmap.centre_m, start_ns)
+        # A misspelt or empty --trips would render nothing and score all nulls with exit status 0.
+        unknown = [t for t in cfg.trips or () if t not in truths]
+        if cfg.trips is not None and (not cfg.trips or unknown):
+            raise EvalError(f"--trips must name trips among {','.join(truths)}, got {','.join(cfg.trips)!r}")
         cap = Capture(asdict(cfg), start_ns, np.asarray(scene.roadmap.centre_m, float),
                       {c: scene.rig[c].geometry for c in CAMERAS}, {c: scene.rig[c].source for c in CAMERAS},
                       truths, manoeuvres, [])  # fmt: skip

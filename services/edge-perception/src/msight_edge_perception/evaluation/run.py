@@ -7,7 +7,14 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from msight_edge_perception.evaluation.capture import CAMERAS, Capture, CaptureConfig, file_sha256, load_or_build
+from msight_edge_perception.evaluation.capture import (
+    CAMERAS,
+    Capture,
+    CaptureConfig,
+    EvalError,
+    file_sha256,
+    load_or_build,
+)
 from msight_edge_perception.evaluation.replay import (
     TruthNoise,
     describe_noise,
@@ -23,10 +30,6 @@ log = logging.getLogger(__name__)
 # Detections are cached down to this score; the operating threshold (--confidence) applies at replay,
 # so a threshold sweep needs no second render.
 CAPTURE_CONFIDENCE = 0.05
-
-
-class EvalError(ValueError):
-    """Bad evaluation input (unknown camera, missing model, ...): one line for the user."""
 
 
 @dataclass(frozen=True)
