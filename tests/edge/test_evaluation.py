@@ -117,6 +117,9 @@ def test_markdown_and_figure(short_capture, tmp_path: Path) -> None:  # noqa: AN
         # were an all-null result with exit status 0 (no trip of that name: nothing rendered)
         (["eval", "tracking", "--seed", "1", "--detector", "truth", "--no-cache", "--no-align", "--trips", "probe7,probe99"], "probe99"),
         (["eval", "prediction", "--seed", "1", "--detector", "truth", "--no-cache", "--no-align", "--trips", ","], "--trips"),
+        # was a traceback (NotADirectoryError) once the whole evaluation had run
+        (["eval", "tracking", "--seed", "1", "--detector", "truth", "--no-cache", "--no-align", "--trips", "probe7",
+          "--out", "/dev/null/out"], "--out"),
     ],
 )
 def test_eval_commands_refuse_bad_input_in_one_line(argv: list[str], message: str) -> None:

@@ -125,6 +125,21 @@ def test_bad_numbers_and_unknown_motions_are_argument_errors(register, argv, cap
     assert info.value.code == 2 and "error: argument" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize(
+    ("register", "flag", "name"),
+    [(register_calibrate, "--overlay", "a.txt/ov.png"), (register_calibrate, "--overlay", "ov.txt"),
+     (register_eval_geometry, "--markdown", "a.txt/geo.md")],
+)  # fmt: skip
+def test_an_output_that_cannot_be_written_is_an_argument_error(register, flag, name, capsys, tmp_path):
+    """Were tracebacks (FileExistsError; cv2.error 'could not find a writer') after the fit or evaluation."""
+    (tmp_path / "a.txt").write_text("x")
+    parser = argparse.ArgumentParser()
+    register(parser)
+    with pytest.raises(SystemExit) as info:
+        parser.parse_args([flag, str(tmp_path / name)])
+    assert info.value.code == 2 and f"error: argument {flag}" in capsys.readouterr().err
+
+
 def test_motions_parse_to_the_known_models():
     parser = argparse.ArgumentParser()
     register_eval_geometry(parser)

@@ -69,6 +69,8 @@ def test_decode_a_public_vector() -> None:
         (("eval", "latency", "--rate-hz", "0"), b"", 2, b"--rate-hz"),
         (("eval", "latency", "--rate-hz", "-3"), b"", 2, b"--rate-hz"),
         (("eval", "latency", "--loss", "1.5"), b"", 2, b"--loss"),
+        # Was a traceback (FileExistsError) after the whole 20 s run: the histogram's folder is a file.
+        (("eval", "latency", "--out", "/dev/null/phase2.png"), b"", 2, b"--out"),
     ],
 )
 def test_bad_input_is_a_clear_error(args, stdin, code, message, frame) -> None:

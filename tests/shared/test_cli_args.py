@@ -27,3 +27,20 @@ def test_number_types(kind, good, bad):
 
 def test_whole_number_types_give_ints():
     assert isinstance(cli_args.port("8080"), int) and isinstance(cli_args.at_least(0)("5"), int)
+
+
+def test_output_paths_are_checked_before_the_run(tmp_path):
+    """Were tracebacks (FileExistsError, NotADirectoryError) after the whole evaluation had run."""
+    a_file = tmp_path / "a.txt"
+    a_file.write_text("x")
+    assert cli_args.output_file(str(tmp_path / "new" / "deeper" / "x.png")) == tmp_path / "new" / "deeper" / "x.png"
+    assert cli_args.output_dir(str(tmp_path / "new")) == tmp_path / "new"
+    assert cli_args.output_dir(str(tmp_path)) == tmp_path
+    for bad in (a_file / "x.png", tmp_path):  # under a file; a folder, not a file
+        with pytest.raises(argparse.ArgumentTypeError):
+            cli_args.output_file(str(bad))
+    for bad in (a_file, a_file / "out"):
+        with pytest.raises(argparse.ArgumentTypeError):
+            cli_args.output_dir(str(bad))
+    with pytest.raises(argparse.ArgumentTypeError):
+        cli_args.output_file(str(tmp_path / "x.txt"), (".png",))

@@ -10,7 +10,7 @@ import json
 import sys
 from typing import Any
 
-from msight_shared.cli_args import non_negative, positive, probability
+from msight_shared.cli_args import non_negative, output_file, positive, probability
 
 
 def register_encode(parser: argparse.ArgumentParser) -> None:
@@ -172,7 +172,7 @@ def register_latency(parser: argparse.ArgumentParser) -> None:
                         help="emulated radio delay")  # fmt: skip
     parser.add_argument("--loss", type=probability, default=0.0,
                         help="emulated radio loss probability")  # fmt: skip
-    parser.add_argument("--out", default="phase2-latency.png", help="histogram PNG path")
+    parser.add_argument("--out", type=output_file, default="phase2-latency.png", help="histogram PNG path")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON (default: a short table)")
     parser.set_defaults(handler=_latency)
 

@@ -19,7 +19,7 @@ import sys
 from pathlib import Path
 
 from msight_edge_perception.settings import CONFIDENCE_THRESHOLD, LOW_CONFIDENCE_THRESHOLD
-from msight_shared.cli_args import at_least, non_negative
+from msight_shared.cli_args import at_least, non_negative, output_dir
 
 
 def _cache_default() -> Path:
@@ -49,7 +49,7 @@ def _common(parser: argparse.ArgumentParser) -> None:
                         help="detect whole frames, not the service's detection windows (the regions' part of each frame)")  # fmt: skip
     parser.add_argument("--cache-dir", type=Path, default=_cache_default(), help="where rendered detections are cached")
     parser.add_argument("--no-cache", action="store_true")
-    parser.add_argument("--out", type=Path, default=None, help="folder for the Markdown table and the trip figure")
+    parser.add_argument("--out", type=output_dir, default=None, help="folder for the Markdown table and the trip figure")
     parser.add_argument("--json", action="store_true", help="print the result as one JSON line")
 
 

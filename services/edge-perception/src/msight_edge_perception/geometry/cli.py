@@ -11,7 +11,7 @@ import logging
 import sys
 from pathlib import Path
 
-from msight_shared.cli_args import positive
+from msight_shared.cli_args import output_file, positive
 
 log = logging.getLogger(__name__)
 
@@ -29,7 +29,7 @@ def register_calibrate(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--camera", action="append", default=None, help="camera id (repeat for several; default: every camera with a landmark file)")
     parser.add_argument("--report", action="store_true", help="print rmse / leave-one-out rmse / max per camera (from the calibration files; refits in memory if a landmark file changed)")
     parser.add_argument("--json", action="store_true", help="machine-readable output")
-    parser.add_argument("--overlay", type=Path, default=None, help="write a PNG: basemap through the calibration over the reference image, with landmark residuals (needs one --camera)")
+    parser.add_argument("--overlay", type=lambda t: output_file(t, (".png", ".jpg", ".jpeg")), default=None, help="write a PNG: basemap through the calibration over the reference image, with landmark residuals (needs one --camera)")
     parser.add_argument("--residual-scale", type=positive, default=5.0, help="lengthen residual vectors in the overlay by this factor")
     parser.add_argument("--no-write", action="store_true", help="fit but do not write the calibration file")
     parser.set_defaults(handler=run_calibrate)
@@ -39,7 +39,7 @@ def register_eval_geometry(parser: argparse.ArgumentParser) -> None:
     """Evaluate the geometry on real data: calibration, alignment on later views, cross-camera consistency."""
     _common(parser)
     parser.add_argument("--json", action="store_true", help="print the results as JSON")
-    parser.add_argument("--markdown", type=Path, default=None, help="also write the tables as Markdown to this file")
+    parser.add_argument("--markdown", type=output_file, default=None, help="also write the tables as Markdown to this file")
     parser.add_argument("--motions", type=_motions, default="homography,affine,rotation,rotation+centre", help="alignment models to measure, comma separated")
     parser.set_defaults(handler=run_eval_geometry)
 
