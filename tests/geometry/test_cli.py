@@ -125,6 +125,16 @@ def test_bad_numbers_and_unknown_motions_are_argument_errors(register, argv, cap
     assert info.value.code == 2 and "error: argument" in capsys.readouterr().err
 
 
+def test_a_repeated_camera_is_fitted_once(site_copy, capsys, tmp_path):
+    """Was two rows for NE in --json, and '--overlay needs exactly one --camera' for --camera NE --camera NE."""
+    site_yaml, data, _ = site_copy
+    common = ["--site", str(site_yaml), "--data-root", str(data), "--camera", "NE", "--camera", "NE"]
+    code, out = _run(register_calibrate, [*common, "--report", "--json"], capsys)
+    assert code == 0 and [r["camera"] for r in json.loads(out)["cameras"]] == ["NE"]
+    code, _ = _run(register_calibrate, [*common, "--overlay", str(tmp_path / "ov.png")], capsys)
+    assert code == 0 and (tmp_path / "ov.png").is_file()
+
+
 @pytest.mark.parametrize(
     ("register", "flag", "name"),
     [(register_calibrate, "--overlay", "a.txt/ov.png"), (register_calibrate, "--overlay", "ov.txt"),

@@ -69,7 +69,7 @@ def _cameras(site, args: argparse.Namespace, data_root: Path) -> list[str]:  # t
     from msight_edge_perception.geometry.workflow import CameraFiles
 
     if args.camera:
-        return list(args.camera)
+        return list(dict.fromkeys(args.camera))  # a repeated --camera is fitted (and reported) once
     return [c.id for c in site.cameras if CameraFiles.of(site, c.id, data_root).landmarks.exists()]
 
 
