@@ -12,6 +12,7 @@ import pytest
 
 from msight_edge_perception.geometry.cli import register_calibrate, register_eval_geometry
 from msight_shared.camera import load_calibration
+from msight_shared.config_errors import ConfigError
 
 
 def _run(register, argv, capsys) -> tuple[int, str]:
@@ -133,6 +134,15 @@ def test_a_repeated_camera_is_fitted_once(site_copy, capsys, tmp_path):
     assert code == 0 and [r["camera"] for r in json.loads(out)["cameras"]] == ["NE"]
     code, _ = _run(register_calibrate, [*common, "--overlay", str(tmp_path / "ov.png")], capsys)
     assert code == 0 and (tmp_path / "ov.png").is_file()
+
+
+def test_the_overlay_never_overwrites_an_input(site_copy, capsys):
+    site_yaml, data, _ = site_copy
+    ref = data / "standard" / "ne_std.png"
+    before = ref.read_bytes()
+    with pytest.raises(ConfigError, match="--overlay"):
+        _run(register_calibrate, ["--site", str(site_yaml), "--data-root", str(data), "--camera", "NE", "--overlay", str(ref)], capsys)
+    assert ref.read_bytes() == before  # was overwritten by the overlay drawn on it
 
 
 @pytest.mark.parametrize(

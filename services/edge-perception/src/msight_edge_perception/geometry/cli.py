@@ -125,11 +125,16 @@ def _write_overlay(site, files, model, out: Path, residual_scale: float) -> None
     from msight_edge_perception.geometry.landmarks import LandmarkFile, load_basemap_georef, load_yaml_model
     from msight_edge_perception.geometry.overlay import basemap_in_fisheye, draw_landmarks
     from msight_edge_perception.geometry.workflow import read_image
+    from msight_shared.config_errors import ConfigError
 
     cam = model.camera()
-    ref = read_image(files.data_root / model.reference_image)
+    ref_path = files.data_root / model.reference_image
     lf = load_yaml_model(files.landmarks, LandmarkFile) if files.landmarks.exists() else None
     basemap_path = files.data_root / (lf.basemap if lf else "basemap/roundabout_large.jpg")
+    # The overlay is drawn from these images: writing it over one would destroy the real footage.
+    if out.resolve() in {ref_path.resolve(), basemap_path.resolve()}:
+        raise ConfigError(out, "--overlay", "is an input of the overlay (the reference image or the basemap)", "write the overlay to another file")
+    ref = read_image(ref_path)
     georef = load_basemap_georef(basemap_path)
     img = basemap_in_fisheye(cam, ref, read_image(basemap_path), georef, site.enu)
     if model.residuals:
