@@ -75,3 +75,17 @@ def test_real_site_frames_run(tmp_path: Path, synthetic_model: Path, capsys: pyt
             shutil.copy(p, frames / cam / p.name)
     rc, out, _ = run_cli(["--frames", str(frames), "--model", str(synthetic_model), "--json"], capsys)
     assert rc == 0 and json.loads(out)["frame_sets"] == 2
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [["--max-images", "-1"], ["--max-images", "0"], ["--threads", "0"], ["--confidence", "1.5"], ["--confidence", "nan"],
+     ["--preview", "/dev/null/p.png"], ["--preview-dir", "/dev/null/previews"]],
+)  # fmt: skip
+def test_bad_numbers_and_outputs_are_argument_errors(argv: list[str], tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    """--max-images -1 silently dropped the last image; 0 scored nothing; an unwritable preview was a traceback at the end."""
+    parser = argparse.ArgumentParser()
+    cli.register(parser)
+    with pytest.raises(SystemExit) as info:
+        parser.parse_args(["--data", str(tmp_path), *argv])
+    assert info.value.code == 2 and f"error: argument {argv[0]}" in capsys.readouterr().err

@@ -7,6 +7,8 @@ import json
 import sys
 from pathlib import Path
 
+from msight_shared.cli_args import at_least, output_dir, output_file, probability
+
 
 def register(parser: argparse.ArgumentParser) -> None:
     """Detector AP50 / AP50:95 per class on a COCO set (--data), or detections on real frames (--frames)."""
@@ -14,11 +16,11 @@ def register(parser: argparse.ArgumentParser) -> None:
     src.add_argument("--data", type=Path, help="COCO set: a folder with one annotation JSON, or the JSON")
     src.add_argument("--frames", type=Path, help="unlabelled real footage: FOLDER/<camera>/*.jpg")
     parser.add_argument("--model", type=Path, default=None, help="ONNX model (default: the shipped one)")
-    parser.add_argument("--max-images", type=int, default=None, help="evaluate only the first N images / frame sets")
-    parser.add_argument("--threads", type=int, default=2, help="onnxruntime intra-op threads")
-    parser.add_argument("--preview", type=Path, default=None, help="PNG with detections drawn (--data)")
-    parser.add_argument("--preview-dir", type=Path, default=None, help="folder for frame-set previews (--frames)")
-    parser.add_argument("--confidence", type=float, default=0.3, help="operating threshold for --frames counts")
+    parser.add_argument("--max-images", type=at_least(1), default=None, help="evaluate only the first N images / frame sets")
+    parser.add_argument("--threads", type=at_least(1), default=2, help="onnxruntime intra-op threads")
+    parser.add_argument("--preview", type=lambda t: output_file(t, (".png", ".jpg", ".jpeg")), default=None, help="PNG with detections drawn (--data)")
+    parser.add_argument("--preview-dir", type=output_dir, default=None, help="folder for frame-set previews (--frames)")
+    parser.add_argument("--confidence", type=probability, default=0.3, help="operating threshold for --frames counts")
     parser.add_argument("--json", action="store_true", help="print the result as one JSON line")
     parser.set_defaults(handler=_run)
 
