@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import socket
 import threading
 import time
 
@@ -104,3 +105,47 @@ def test_hub_refuses_a_site_without_a_fan_out_key_before_registering():
         assert hub._clients == {} and hub._subscribers == {}
     finally:
         loop.close()
+
+
+def _stream_metric(gateway, name: str) -> float:
+    text = httpx.get(f"{gateway.url}/metrics", timeout=5).text
+    return sum(float(ln.split()[-1]) for ln in text.splitlines() if ln.startswith(name))
+
+
+def _wait(predicate, timeout_s: float = 10.0) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(0.1)
+    return predicate()
+
+
+def _stalled_sse(gateway) -> socket.socket:
+    """An SSE client that never reads: a tiny receive buffer, so the gateway's writes back up."""
+    sock = socket.create_connection(("127.0.0.1", gateway.port))
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
+    request = f"GET /v1/stream?site={SITE_A} HTTP/1.1\r\nHost: 127.0.0.1\r\nX-API-Key: {READER_KEY}\r\n\r\n"
+    sock.sendall(request.encode())
+    return sock
+
+
+def test_a_stalled_sse_client_that_disconnects_is_unregistered(gateway_factory):
+    """A client that stopped reading and then went away stayed registered for good: the gauge
+    said 1, the ghost's queue (up to stream_queue_max lists) was held and every new list of the
+    site counted as dropped, because the event generator was parked at its ``yield`` when the
+    response was cancelled and its ``finally`` never ran."""
+    gw = gateway_factory(stream_queue_max=20)
+    sock = _stalled_sse(gw)
+    assert _wait(lambda: _stream_metric(gw, "msight_gateway_stream_clients{") == 1)
+    seq = 0
+    while _stream_metric(gw, "msight_gateway_stream_dropped_total") < 200:  # its socket is full: it is stalled
+        assert seq < 2000
+        post(gw, SITE_A, EDGE_KEY_A, [make_list(SITE_A, seq + k, n_objects=100) for k in range(50)])
+        seq += 50
+    sock.close()
+    assert _wait(lambda: _stream_metric(gw, "msight_gateway_stream_clients{") == 0), "client still registered"
+    dropped = _stream_metric(gw, "msight_gateway_stream_dropped_total")
+    post(gw, SITE_A, EDGE_KEY_A, [make_list(SITE_A, seq + k) for k in range(10)])
+    time.sleep(0.5)
+    assert _stream_metric(gw, "msight_gateway_stream_dropped_total") == dropped

@@ -18,7 +18,7 @@ from starlette.websockets import WebSocketDisconnect
 
 from msight_cloud_gateway.auth import Role
 from msight_cloud_gateway.deps import API_KEY_HEADER, ReaderDep, StateDep
-from msight_cloud_gateway.fanout import StreamHub
+from msight_cloud_gateway.fanout import StreamClient, StreamHub
 from msight_shared import keys
 from msight_shared.contracts import ID_PATTERN
 
@@ -54,26 +54,36 @@ StreamSite = Annotated[str, Depends(stream_site)]
 HubDep = Annotated[StreamHub, Depends(stream_hub)]
 
 
+async def sse_client(site: StreamSite, reader: ReaderDep, state: StateDep, hub: HubDep) -> AsyncIterator[StreamClient]:
+    """Registered for the request and unregistered by FastAPI when it ends. Not in the event
+    generator: a client that stopped reading parks it at a ``yield``, and when that client went
+    away the response was cancelled there and the generator's ``finally`` never ran."""
+    client = hub.register(site, on_drop=state.metrics.stream_dropped.inc)
+    state.metrics.stream_clients.labels("sse").inc()
+    try:
+        yield client
+    finally:
+        hub.unregister(client)
+        state.metrics.stream_clients.labels("sse").dec()
+
+
+SseClient = Annotated[StreamClient, Depends(sse_client)]
+
+
 @router.get(
     "/v1/stream",
     response_class=EventSourceResponse,
     summary="Live vehicle lists of one site as Server-Sent Events (event: vehicle_list)",
     responses={401: {}, 403: {}, 422: {}, 503: {}},
 )
-async def sse_stream(site: StreamSite, reader: ReaderDep, state: StateDep, hub: HubDep) -> AsyncIterator[ServerSentEvent]:
-    client = hub.register(site, on_drop=state.metrics.stream_dropped.inc)
-    state.metrics.stream_clients.labels("sse").inc()
-    try:
-        while True:
-            try:
-                payload = await asyncio.wait_for(client.queue.get(), timeout=KEEPALIVE_S)
-            except TimeoutError:
-                yield ServerSentEvent(comment="keep-alive")
-                continue
-            yield ServerSentEvent(raw_data=payload.decode(), event="vehicle_list")
-    finally:
-        hub.unregister(client)
-        state.metrics.stream_clients.labels("sse").dec()
+async def sse_stream(client: SseClient) -> AsyncIterator[ServerSentEvent]:
+    while True:
+        try:
+            payload = await asyncio.wait_for(client.queue.get(), timeout=KEEPALIVE_S)
+        except TimeoutError:
+            yield ServerSentEvent(comment="keep-alive")
+            continue
+        yield ServerSentEvent(raw_data=payload.decode(), event="vehicle_list")
 
 
 @router.websocket("/v1/stream")
