@@ -149,3 +149,18 @@ def test_a_stalled_sse_client_that_disconnects_is_unregistered(gateway_factory):
     post(gw, SITE_A, EDGE_KEY_A, [make_list(SITE_A, seq + k) for k in range(10)])
     time.sleep(0.5)
     assert _stream_metric(gw, "msight_gateway_stream_dropped_total") == dropped
+
+
+@pytest.mark.parametrize(("query", "key", "status"), [
+    ("site=../etc", READER_KEY, 422), ("", READER_KEY, 422), ("site=../etc", "wrong", 401), ("", EDGE_KEY_A, 403),
+])  # fmt: skip
+def test_websocket_site_errors_are_the_same_as_sse(gateway, query, key, status):
+    """A malformed or missing ``site`` on the WebSocket was FastAPI's validation close before the
+    key was looked at: an HTTP 403 with an empty body, as if the reader key were wrong."""
+    r = httpx.get(f"{gateway.url}/v1/stream?{query}", headers={"X-API-Key": key}, timeout=5)
+    assert r.status_code == status
+    with pytest.raises(InvalidStatus) as info:
+        ws_connect(f"ws://127.0.0.1:{gateway.port}/v1/stream?{query}", additional_headers={"X-API-Key": key})
+    assert info.value.response.status_code == status
+    if status == 422:
+        assert "site" in json.loads(info.value.response.body)["detail"]

@@ -25,6 +25,11 @@ from msight_shared.contracts import ID_PATTERN
 router = APIRouter(tags=["stream"])
 SiteQuery = Annotated[str, Query(pattern=ID_PATTERN, description="site id")]
 KEEPALIVE_S = 15.0
+_DENIAL_DETAIL = {
+    401: f"missing or unknown API key ({API_KEY_HEADER} header)",
+    403: "the stream API needs a reader key",
+    503: "gateway is starting",
+}
 
 
 def stream_site_problem(site: str) -> str:
@@ -87,15 +92,19 @@ async def sse_stream(client: SseClient) -> AsyncIterator[ServerSentEvent]:
 
 
 @router.websocket("/v1/stream")
-async def ws_stream(websocket: WebSocket, state: StateDep, site: SiteQuery) -> None:
+async def ws_stream(websocket: WebSocket, state: StateDep) -> None:
     """One text message per VehicleList of ``site``; the client sends nothing."""
     principal = state.keyring.lookup(websocket.headers.get(API_KEY_HEADER))
-    problem = stream_site_problem(site)
+    # Read here, not as a Query parameter: FastAPI's validation would close a bad or missing site
+    # before the key is checked, a 403 with no body as if the key were wrong.
+    site = websocket.query_params.get("site", "")
+    problem = stream_site_problem(site)  # a missing site is "" here: an invalid id
     if principal is None or principal.role is not Role.READER or state.hub is None or problem:
         code = 401 if principal is None else (403 if principal.role is not Role.READER else (422 if problem else 503))
         reason = {401: "unauthorized", 403: "forbidden", 422: "malformed", 503: "not_ready"}[code]
         state.metrics.rejected.labels(reason).inc()
-        await websocket.send_denial_response(JSONResponse({"detail": problem or "refused"}, status_code=code))
+        detail = f"site: {problem}" if code == 422 else _DENIAL_DETAIL[code]
+        await websocket.send_denial_response(JSONResponse({"detail": detail}, status_code=code))
         return
     hub = state.hub
     await websocket.accept()
