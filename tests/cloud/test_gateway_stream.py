@@ -164,3 +164,14 @@ def test_websocket_site_errors_are_the_same_as_sse(gateway, query, key, status):
     assert info.value.response.status_code == status
     if status == 422:
         assert "site" in json.loads(info.value.response.body)["detail"]
+
+
+def test_a_stream_of_two_sites_is_refused_not_cut_to_the_last(gateway):
+    """``?site=a&site=b`` streamed site b only, and the client could not tell that site a was
+    missing from its stream."""
+    query = f"site={SITE_A}&site={SITE_B}"
+    r = httpx.get(f"{gateway.url}/v1/stream?{query}", headers={"X-API-Key": READER_KEY}, timeout=5)
+    assert r.status_code == 422 and "one site" in r.json()["detail"]
+    with pytest.raises(InvalidStatus) as info:
+        ws_connect(f"ws://127.0.0.1:{gateway.port}/v1/stream?{query}", additional_headers={"X-API-Key": READER_KEY})
+    assert info.value.response.status_code == 422

@@ -11,7 +11,7 @@ import asyncio
 from collections.abc import AsyncIterator
 from typing import Annotated
 
-from fastapi import APIRouter, Depends, HTTPException, Query, WebSocket, status
+from fastapi import APIRouter, Depends, HTTPException, Query, Request, WebSocket, status
 from fastapi.responses import JSONResponse
 from fastapi.sse import EventSourceResponse, ServerSentEvent
 from starlette.websockets import WebSocketDisconnect
@@ -32,17 +32,20 @@ _DENIAL_DETAIL = {
 }
 
 
-def stream_site_problem(site: str) -> str:
-    """Why ``site`` cannot be streamed ("" if it can): the pattern lets through the reserved id."""
+def stream_site_problem(sites: list[str]) -> str:
+    """Why the query's ``site`` values cannot be streamed ("" if they can): the pattern lets
+    through the reserved id, and a repeated ``site`` would silently stream only the last one."""
+    if len(sites) > 1:
+        return "one site per stream (open a stream for each site)"
     try:
-        keys.cloud_vehicles(site)
+        keys.cloud_vehicles(sites[0] if sites else "")
     except ValueError as exc:
         return str(exc)
     return ""
 
 
-def stream_site(site: SiteQuery) -> str:
-    if problem := stream_site_problem(site):
+def stream_site(site: SiteQuery, request: Request) -> str:
+    if problem := stream_site_problem(request.query_params.getlist("site")):
         raise HTTPException(422, f"site: {problem}")
     return site
 
@@ -97,8 +100,8 @@ async def ws_stream(websocket: WebSocket, state: StateDep) -> None:
     principal = state.keyring.lookup(websocket.headers.get(API_KEY_HEADER))
     # Read here, not as a Query parameter: FastAPI's validation would close a bad or missing site
     # before the key is checked, a 403 with no body as if the key were wrong.
-    site = websocket.query_params.get("site", "")
-    problem = stream_site_problem(site)  # a missing site is "" here: an invalid id
+    sites = websocket.query_params.getlist("site")
+    problem = stream_site_problem(sites)
     if principal is None or principal.role is not Role.READER or state.hub is None or problem:
         code = 401 if principal is None else (403 if principal.role is not Role.READER else (422 if problem else 503))
         reason = {401: "unauthorized", 403: "forbidden", 422: "malformed", 503: "not_ready"}[code]
@@ -108,7 +111,7 @@ async def ws_stream(websocket: WebSocket, state: StateDep) -> None:
         return
     hub = state.hub
     await websocket.accept()
-    client = hub.register(site, on_drop=state.metrics.stream_dropped.inc)
+    client = hub.register(sites[0], on_drop=state.metrics.stream_dropped.inc)
     state.metrics.stream_clients.labels("websocket").inc()
     closed = asyncio.ensure_future(_wait_closed(websocket))
     try:
