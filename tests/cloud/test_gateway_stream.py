@@ -10,7 +10,7 @@ import time
 import httpx
 import pytest
 from cloudkit import EDGE_KEY_A, READER_KEY, SITE_A, SITE_B, make_list, ndjson
-from websockets.exceptions import InvalidStatus
+from websockets.exceptions import ConnectionClosed, InvalidStatus
 from websockets.sync.client import connect as ws_connect
 
 from msight_shared.contracts import VehicleList
@@ -175,3 +175,32 @@ def test_a_stream_of_two_sites_is_refused_not_cut_to_the_last(gateway):
     with pytest.raises(InvalidStatus) as info:
         ws_connect(f"ws://127.0.0.1:{gateway.port}/v1/stream?{query}", additional_headers={"X-API-Key": READER_KEY})
     assert info.value.response.status_code == 422
+
+
+def test_shutdown_ends_open_streams_cleanly(gateway):
+    """With a stream open, a SIGTERM waited out uvicorn's graceful timeout, then cancelled the
+    stream: a cut-off SSE response for the client and an ERROR with a traceback in the log."""
+    ended: list[str] = []
+
+    def read() -> None:
+        try:
+            with httpx.stream("GET", f"{gateway.url}/v1/stream", params={"site": SITE_A},
+                              headers={"X-API-Key": READER_KEY}, timeout=10) as r:  # fmt: skip
+                for _ in r.iter_lines():
+                    pass
+            ended.append("clean")
+        except httpx.HTTPError as exc:
+            ended.append(repr(exc))
+
+    reader = threading.Thread(target=read, daemon=True)
+    reader.start()
+    with ws_connect(f"ws://127.0.0.1:{gateway.port}/v1/stream?site={SITE_A}",
+                    additional_headers={"X-API-Key": READER_KEY}) as ws:  # fmt: skip
+        assert _wait(lambda: _stream_metric(gateway, "msight_gateway_stream_clients{") == 2)
+        gateway.stop()
+        with pytest.raises(ConnectionClosed):
+            ws.recv(timeout=5)
+    reader.join(timeout=10)
+    assert ended == ["clean"]
+    log = gateway.service.log_path.read_text()
+    assert "gateway stopped" in log and "graceful shutdown exceeded" not in log and "Traceback" not in log

@@ -65,6 +65,9 @@ class Fanout:
         self._publishers.clear()
 
 
+END_OF_STREAM = b""  # never a list: the stream routes end on it
+
+
 @dataclass(eq=False)
 class StreamClient:
     site: str
@@ -121,6 +124,14 @@ class StreamHub:
                     sub = self._subscribers.pop(client.site, None)
         if sub is not None:
             _undeclare(sub)
+
+    def end_streams(self) -> None:
+        """Called on the event loop when the server shuts down: each stream ends after what it has
+        queued (``END_OF_STREAM``), so that an open response does not hold the graceful shutdown."""
+        with self._lock:
+            clients = [c for group in self._clients.values() for c in group]
+        for client in clients:
+            client.offer(END_OF_STREAM)
 
     def _on_sample(self, site: str, sample: Any) -> None:
         """zenoh thread: hand the bytes to the loop, which fans them out to the site's clients."""

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import logging
 import sys
+from typing import Any
 
 from msight_shared.config_errors import ConfigError
 
@@ -52,7 +53,7 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as exc:  # e.g. one key hash bound to two sites
         sys.stderr.write(f"msight-cloud-gateway: {args.config}: edge_keys: {exc}. Fix: give each key one site\n")
         return 2
-    uvicorn.run(
+    config = uvicorn.Config(
         app,
         host=settings.http.host,
         port=settings.http.port,
@@ -64,7 +65,23 @@ def main(argv: list[str] | None = None) -> int:
         access_log=False,
         timeout_graceful_shutdown=1,  # then the lifespan flushes: all within the 5 s of SIGTERM
     )
-    return 0
+    server = _server(app, config)
+    server.run()
+    return 0 if server.started else 3  # uvicorn.run's exit status when it could not start (port in use)
+
+
+def _server(app: Any, config: Any) -> Any:
+    """uvicorn's Server that ends the stream API's streams when it starts to shut down: an open
+    SSE response would hold the graceful shutdown until its timeout, then be cut off."""
+    import uvicorn
+
+    class Server(uvicorn.Server):
+        async def shutdown(self, sockets: Any = None) -> None:
+            if (hub := app.state.gw.hub) is not None:
+                hub.end_streams()
+            await super().shutdown(sockets)
+
+    return Server(config)
 
 
 def run() -> None:

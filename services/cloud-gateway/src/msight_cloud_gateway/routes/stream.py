@@ -18,7 +18,7 @@ from starlette.websockets import WebSocketDisconnect
 
 from msight_cloud_gateway.auth import Role
 from msight_cloud_gateway.deps import API_KEY_HEADER, ReaderDep, StateDep
-from msight_cloud_gateway.fanout import StreamClient, StreamHub
+from msight_cloud_gateway.fanout import END_OF_STREAM, StreamClient, StreamHub
 from msight_shared import keys
 from msight_shared.contracts import ID_PATTERN
 
@@ -91,6 +91,8 @@ async def sse_stream(client: SseClient) -> AsyncIterator[ServerSentEvent]:
         except TimeoutError:
             yield ServerSentEvent(comment="keep-alive")
             continue
+        if payload == END_OF_STREAM:  # the gateway is shutting down
+            return
         yield ServerSentEvent(raw_data=payload.decode(), event="vehicle_list")
 
 
@@ -121,7 +123,10 @@ async def ws_stream(websocket: WebSocket, state: StateDep) -> None:
             if getter not in done:
                 getter.cancel()
                 break
-            await websocket.send_text(getter.result().decode())
+            if (payload := getter.result()) == END_OF_STREAM:
+                await websocket.close(status.WS_1001_GOING_AWAY)  # shutting down: reconnect elsewhere or later
+                break
+            await websocket.send_text(payload.decode())
     except WebSocketDisconnect:
         pass
     finally:
