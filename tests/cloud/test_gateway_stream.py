@@ -204,3 +204,25 @@ def test_shutdown_ends_open_streams_cleanly(gateway):
     assert ended == ["clean"]
     log = gateway.service.log_path.read_text()
     assert "gateway stopped" in log and "graceful shutdown exceeded" not in log and "Traceback" not in log
+
+
+def test_hub_registers_nothing_when_zenoh_refuses_the_subscriber(zenoh_router):
+    """A failed declare (the session gone, at shutdown) left the client registered: a ghost that
+    every later list of the site was offered to, and counted as dropped once its queue was full."""
+    import asyncio
+
+    import zenoh
+
+    from msight_cloud_gateway.fanout import StreamHub
+    from msight_shared.zenoh_config import ZenohSettings, open_session
+
+    session = open_session(ZenohSettings(mode="client", connect=[zenoh_router]))
+    session.close()
+    loop = asyncio.new_event_loop()
+    try:
+        hub = StreamHub(session, loop, queue_max=4)
+        with pytest.raises(zenoh.ZError):
+            hub.register(SITE_A)
+        assert hub._clients == {} and hub._subscribers == {}
+    finally:
+        loop.close()

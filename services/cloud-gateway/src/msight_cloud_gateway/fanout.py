@@ -108,7 +108,11 @@ class StreamHub:
             self._clients.setdefault(site, set()).add(client)
             first = site not in self._subscribers
         if first:
-            sub = self._session.declare_subscriber(key, lambda s: self._on_sample(site, s))
+            try:
+                sub = self._session.declare_subscriber(key, lambda s: self._on_sample(site, s))
+            except BaseException:
+                self.unregister(client)  # else a ghost that every later list of the site is offered to
+                raise
             with self._lock:
                 self._subscribers[site] = sub
         return client
