@@ -24,6 +24,19 @@ def test_version_lists_packages(capsys):
     assert "msight-shared 0.1.0" in out and "msight 0.1.0" in out
 
 
+def test_version_prints_a_distribution_found_twice_once(capsys, monkeypatch, tmp_path):
+    # An editable install leaves an egg-info beside the source as well as the dist-info.
+    for where in ("site-packages", "src"):
+        info = tmp_path / where / "msight_dupe-9.9.dist-info"
+        info.mkdir(parents=True)
+        (info / "METADATA").write_text("Metadata-Version: 2.1\nName: msight-dupe\nVersion: 9.9\n")
+        monkeypatch.syspath_prepend(str(tmp_path / where))
+    assert main(["version"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines.count("msight-dupe 9.9") == 1
+    assert len(lines) == len(set(lines))
+
+
 def test_bench_contracts_reports_a_p50():
     out = subprocess.run([MSIGHT, "bench", "contracts", "--runs", "300", "--json"], capture_output=True, text=True, check=True)
     import json

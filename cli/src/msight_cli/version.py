@@ -13,11 +13,14 @@ def register(parser: argparse.ArgumentParser) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
-    rows = sorted(
-        (d.metadata["Name"], d.version)
-        for d in distributions()
-        if (d.metadata["Name"] or "").lower().startswith("msight")
-    )
-    for name, version in rows:
+    # One line per distribution: an editable install's metadata can be found twice (the
+    # site-packages dist-info and an egg-info beside the source); the first on sys.path is the one
+    # importlib.metadata.version() reports.
+    found: dict[str, tuple[str, str]] = {}
+    for d in distributions():
+        name = d.metadata["Name"] or ""
+        if name.lower().startswith("msight"):
+            found.setdefault(name.lower().replace("_", "-"), (name, d.version))
+    for name, version in sorted(found.values()):
         sys.stdout.write(f"{name} {version}\n")
     return 0
