@@ -33,6 +33,14 @@ def test_environment_fills_fields(tmp_path: Path, site_path: Path, monkeypatch) 
     assert s.sdsm.max_objects == 12 and s.formats == ["sdsm", "bsm"]
 
 
+def test_environment_overrides_the_file(tmp_path: Path, site_path: Path, monkeypatch) -> None:
+    monkeypatch.setenv("MSIGHT_RSU_BRIDGE_SDSM__MAX_OBJECTS", "32")
+    monkeypatch.setenv("MSIGHT_RSU_BRIDGE_STATUS_INTERVAL_S", "7")
+    s = load_settings(write(tmp_path, f"site: {site_path}\nsdsm: {{max_objects: 10, psid: 1}}\nstatus_interval_s: 5\n"))
+    assert s.sdsm.max_objects == 32 and s.status_interval_s == 7.0
+    assert s.sdsm.psid == 1  # the file's other fields of the same block stay
+
+
 @pytest.mark.parametrize(
     ("text", "field"),
     [

@@ -11,7 +11,7 @@ from typing import Annotated, Any, Literal
 
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, ValidationInfo, field_validator
-from pydantic_settings import BaseSettings, SettingsConfigDict
+from pydantic_settings import BaseSettings, PydanticBaseSettingsSource, SettingsConfigDict
 
 from msight_rsu_bridge.immediate_forward import MAX_PAYLOAD_BYTES
 from msight_rsu_bridge.sdsm import MIN_MESSAGE_BYTES
@@ -101,6 +101,19 @@ class Settings(BaseSettings):
     bsm: BsmSettings = Field(default_factory=BsmSettings)
     measurement: MeasurementSettings | None = None
     status_interval_s: Annotated[float, Field(gt=0.0)] = 10.0
+
+    @classmethod
+    def settings_customise_sources(
+        cls,
+        settings_cls: type[BaseSettings],
+        init_settings: PydanticBaseSettingsSource,
+        env_settings: PydanticBaseSettingsSource,
+        dotenv_settings: PydanticBaseSettingsSource,
+        file_secret_settings: PydanticBaseSettingsSource,
+    ) -> tuple[PydanticBaseSettingsSource, ...]:
+        # The environment overrides the file, as in every other service (load_yaml_model): a
+        # deployment changes one field without editing the mounted YAML.
+        return env_settings, init_settings, dotenv_settings, file_secret_settings
 
     @field_validator("formats")
     @classmethod
