@@ -141,3 +141,26 @@ def test_traffic_minutes_out_of_range(tmp_path, capsys):
     assert main(["sim", "traffic", "--seed", "1", "--minutes", "500", "--out", str(tmp_path / "r.npz")]) == 2
     assert "minutes must be" in capsys.readouterr().err
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("argv", [
+    ["sim", "render", "--seed", "1", "--seconds", "1", "--out", "{file}"],
+    ["sim", "render", "--seed", "1", "--seconds", "1", "--out", "{file}/sub"],
+    ["sim", "render", "--seed", "1", "--seconds", "1", "--preview", "{dir}"],
+    ["sim", "render", "--seed", "1", "--seconds", "1", "--preview", "{dir}/p.txt"],
+    ["sim", "dataset", "--images", "1", "--seed", "1", "--out", "{file}"],
+    ["sim", "trips", "--out", "{dir}"],
+    ["sim", "trips", "--out", "{file}/t.csv.gz"],
+    ["sim", "traffic", "--seed", "1", "--minutes", "1", "--out", "{dir}"],
+    ["sim", "traffic", "--seed", "1", "--minutes", "1", "--out", "{dir}/r.npz", "--trips-out", "{file}/t.csv.gz"],
+])
+def test_unusable_output_path_is_an_argument_error(tmp_path, capsys, argv):
+    """An output that is a file where a folder is needed (or the other way round) is refused when the
+    arguments are parsed, not a traceback after the work (or, for traffic, after the SUMO run)."""
+    (tmp_path / "f").write_text("x")
+    argv = [a.format(file=tmp_path / "f", dir=tmp_path) for a in argv]
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    assert exc.value.code == 2
+    assert "error: argument --" in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["f"]

@@ -13,6 +13,8 @@ import sys
 from collections.abc import Callable
 from pathlib import Path
 
+from msight_shared.cli_args import output_dir, output_file
+
 log = logging.getLogger("msight.sim")
 
 
@@ -59,8 +61,8 @@ def register_traffic(parser: argparse.ArgumentParser) -> None:
     _site_arg(parser)
     parser.add_argument("--seed", type=int, required=True)
     parser.add_argument("--minutes", type=float, required=True, help="recorded duration (after a 2 min warm-up)")
-    parser.add_argument("--out", type=Path, required=True, help="recording file (.npz)")
-    parser.add_argument("--trips-out", type=Path, default=None, help="also write the probe trips' 50 Hz truth here (.csv.gz)")
+    parser.add_argument("--out", type=output_file, required=True, help="recording file (.npz)")
+    parser.add_argument("--trips-out", type=output_file, default=None, help="also write the probe trips' 50 Hz truth here (.csv.gz)")
     parser.set_defaults(handler=_guard(_traffic))
 
 
@@ -89,7 +91,7 @@ def register_trips(parser: argparse.ArgumentParser) -> None:
     """Write the probe trips' 50 Hz RTK-like truth from a recording (default: the shipped one)."""
     _site_arg(parser)
     parser.add_argument("--recording", type=Path, default=None)
-    parser.add_argument("--out", type=Path, required=True, help="output .csv.gz")
+    parser.add_argument("--out", type=output_file, required=True, help="output .csv.gz")
     parser.set_defaults(handler=_guard(_trips))
 
 
@@ -119,13 +121,13 @@ def register_render(parser: argparse.ArgumentParser) -> None:
     _site_arg(parser)
     parser.add_argument("--seed", type=int, required=True)
     parser.add_argument("--seconds", type=float, required=True)
-    parser.add_argument("--out", type=Path, default=None, help="output folder (one sub-folder per camera)")
+    parser.add_argument("--out", type=output_dir, default=None, help="output folder (one sub-folder per camera)")
     parser.add_argument("--start", type=float, default=0.0, help="offset into the recording, seconds")
     parser.add_argument("--fps", type=float, default=5.0, help="frames per second per camera (<= 10)")
     parser.add_argument("--cameras", default=None, help="comma-separated camera ids (default: all)")
     parser.add_argument("--recording", type=Path, default=None, help="default: the shipped sites/<site>/twin/traffic.npz")
     parser.add_argument("--mp4", action="store_true", help="also write <CAM>.mp4")
-    parser.add_argument("--preview", type=Path, default=None, help="tile the four views with the truth drawn into this PNG")
+    parser.add_argument("--preview", type=lambda t: output_file(t, (".png", ".jpg", ".jpeg")), default=None, help="tile the four views with the truth drawn into this PNG")
     parser.add_argument("--no-truth", action="store_true", help="frames only (faster)")
     parser.add_argument("--jpeg-quality", type=int, default=90)
     parser.add_argument("--calibration", choices=("auto", "plausible"), default="auto")
@@ -154,7 +156,7 @@ def register_dataset(parser: argparse.ArgumentParser) -> None:
     _site_arg(parser)
     parser.add_argument("--images", type=int, required=True)
     parser.add_argument("--seed", type=int, required=True)
-    parser.add_argument("--out", type=Path, required=True)
+    parser.add_argument("--out", type=output_dir, required=True)
     parser.add_argument("--recording", type=Path, default=None)
     parser.add_argument("--calibration", choices=("auto", "plausible"), default="auto")
     parser.add_argument("--overwrite", action="store_true")
