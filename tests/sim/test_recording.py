@@ -85,6 +85,7 @@ def _npy(arr: np.ndarray) -> bytes:
     (lambda m: m.__setitem__("s_x_cm.npy", _npy(np.zeros(3, np.float64))), "must be int32"),
     (lambda m: m.__setitem__("meta.json", json.dumps({**json.loads(m["meta.json"]), "schema": "x/0"}).encode()), "schema"),
     (lambda m: m.pop("meta.json"), "not a twin recording"),
+    (lambda m: m.__setitem__("meta.json", b"[1, 2]"), "meta.json is not a JSON object"),
     (lambda m: m.__setitem__("s_heading_cdeg.npy", _npy(np.full(len(np.load(io.BytesIO(m["s_heading_cdeg.npy"]))), 40000, np.uint16))), "heading"),
 ])
 def test_bad_recordings_are_refused_with_the_reason(tmp_path, change, message):
@@ -99,6 +100,25 @@ def test_not_a_zip_is_refused(tmp_path):
     p.write_bytes(b"hello")
     with pytest.raises(RecordingError, match="unreadable"):
         load_recording(p)
+
+
+def test_damaged_compressed_data_is_refused_naming_the_file(tmp_path, capsys):
+    """A bit-rotten or badly copied recording whose deflate stream is broken (zlib.error, not a
+    BadZipFile) was a traceback from every command that reads it."""
+    from msight_cli.main import main
+
+    data = bytearray(SHIPPED.read_bytes())
+    with zipfile.ZipFile(SHIPPED) as zf:
+        info = zf.getinfo("s_x_cm.npy")
+    h = info.header_offset  # local header: 30 bytes, then the name and the extra field (lengths at 26 and 28)
+    start = h + 30 + int.from_bytes(data[h + 26:h + 28], "little") + int.from_bytes(data[h + 28:h + 30], "little")
+    data[start:start + 8] = b"\xff" * 8
+    bad = tmp_path / "bad.npz"
+    bad.write_bytes(bytes(data))
+    with pytest.raises(RecordingError, match="unreadable"):
+        load_recording(bad)
+    assert main(["sim", "trips", "--recording", str(bad), "--out", str(tmp_path / "t.csv.gz")]) == 2
+    assert f"{bad}: unreadable recording" in capsys.readouterr().err
 
 
 def test_invalid_recording_is_not_written(tmp_path, recording):

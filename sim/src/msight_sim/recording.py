@@ -13,6 +13,7 @@ import io
 import json
 import math
 import zipfile
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -208,12 +209,14 @@ def load_recording(path: Path) -> Recording:
             if "meta.json" not in names:
                 raise RecordingError(f"{path}: no meta.json: not a twin recording")
             meta = json.loads(zf.read("meta.json"))
+            if not isinstance(meta, dict):
+                raise RecordingError(f"{path}: meta.json is not a JSON object: not a twin recording")
             arrays = {}
             for n in names - {"meta.json"}:
                 arrays[n.removesuffix(".npy")] = np.load(io.BytesIO(zf.read(n)), allow_pickle=False)
     except FileNotFoundError:
         raise RecordingError(f"{path}: recording not found") from None
-    except (zipfile.BadZipFile, json.JSONDecodeError, ValueError, OSError) as exc:
+    except (zipfile.BadZipFile, zlib.error, EOFError, json.JSONDecodeError, ValueError, OSError) as exc:
         if isinstance(exc, RecordingError):
             raise
         raise RecordingError(f"{path}: unreadable recording: {exc}") from None
