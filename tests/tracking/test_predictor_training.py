@@ -9,7 +9,9 @@ from __future__ import annotations
 import argparse
 import io
 import json
+import re
 import zipfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -96,6 +98,37 @@ def test_twin_recording_reader(tmp_path):
     assert np.allclose(traj.xy_m[:3, 0], [0.0, 1.0, 2.0])
     assert traj.heading_deg[0] == pytest.approx(90.0)  # CCW from east 0 -> clockwise from north 90
     assert traj.heading_deg[3] == pytest.approx(0.0)
+
+
+def _unreadable_recordings(tmp_path):
+    """A missing file, a cut-off download, a plain ``np.savez`` file (no meta.json), a directory."""
+    cut = tmp_path / "cut.npz"
+    cut.write_bytes((Path(__file__).resolve().parents[2] / "sites/state-ellsworth/twin/traffic.npz").read_bytes()[:50_000])
+    plain = tmp_path / "plain.npz"
+    np.savez(plain, s_frame=np.zeros(3, np.uint32))
+    return [tmp_path / "missing.npz", cut, plain, tmp_path]
+
+
+def test_unreadable_recording_is_a_value_error_naming_the_file(tmp_path):
+    for path in _unreadable_recordings(tmp_path):
+        with pytest.raises(ValueError, match=f"^{re.escape(str(path))}: "):
+            load_twin_recording(path)
+
+
+def test_unreadable_recording_is_a_clear_error_of_both_commands(tmp_path, capsys, caplog):
+    """``msight train predictor`` and ``python -m msight_train.predictor.quantize`` on a recording
+    that is not one: one error line naming the file and exit status 2, not a traceback."""
+    from msight_cli.main import main
+    from msight_train.predictor import quantize
+
+    for path in _unreadable_recordings(tmp_path):
+        caplog.clear()
+        assert main(["train", "predictor", "--recording", str(path), "--out", str(tmp_path / "p.onnx"),
+                     "--report", str(tmp_path / "r.json"), "--minutes", "0.01"]) == 2  # fmt: skip
+        assert str(path) in caplog.text
+        assert quantize.main(["--recording", str(path), "--model", str(tmp_path / "p.onnx")]) == 2
+        assert str(path) in capsys.readouterr().err
+    assert not (tmp_path / "p.onnx").exists()
 
 
 def test_positional_mapping_is_2l_plus_1_per_value():

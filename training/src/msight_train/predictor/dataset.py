@@ -17,6 +17,7 @@ from __future__ import annotations
 import io
 import json
 import zipfile
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -75,14 +76,25 @@ class Trajectories:
 def load_twin_recording(path: Path) -> Trajectories:
     """Read the twin's traffic recording (zip of .npy arrays + meta.json)."""
     path = Path(path)
-    with zipfile.ZipFile(path) as zf:
-        meta = json.loads(zf.read("meta.json"))
-        if meta.get("schema") != TWIN_SCHEMA:
-            raise ValueError(f"{path}: schema {meta.get('schema')!r}, expected {TWIN_SCHEMA!r}")
-        if abs(float(meta.get("dt_s", 0.0)) - SOURCE_DT_S) > 1e-9:
-            raise ValueError(f"{path}: dt_s {meta.get('dt_s')} is not {SOURCE_DT_S}")
-        a = {n.removesuffix(".npy"): np.load(io.BytesIO(zf.read(n)), allow_pickle=False)
-             for n in zf.namelist() if n.endswith(".npy")}  # fmt: skip
+    try:
+        with zipfile.ZipFile(path) as zf:
+            if "meta.json" not in zf.namelist():
+                raise ValueError(f"{path}: no meta.json: not a twin recording")
+            meta = json.loads(zf.read("meta.json"))
+            if not isinstance(meta, dict):
+                raise ValueError(f"{path}: meta.json is not a JSON object: not a twin recording")
+            if meta.get("schema") != TWIN_SCHEMA:
+                raise ValueError(f"{path}: schema {meta.get('schema')!r}, expected {TWIN_SCHEMA!r}")
+            if abs(float(meta.get("dt_s", 0.0)) - SOURCE_DT_S) > 1e-9:
+                raise ValueError(f"{path}: dt_s {meta.get('dt_s')} is not {SOURCE_DT_S}")
+            a = {n.removesuffix(".npy"): np.load(io.BytesIO(zf.read(n)), allow_pickle=False)
+                 for n in zf.namelist() if n.endswith(".npy")}  # fmt: skip
+    except FileNotFoundError:
+        raise ValueError(f"{path}: recording not found") from None
+    except (zipfile.BadZipFile, zlib.error, EOFError, OSError) as exc:  # cut off, damaged, a folder
+        raise ValueError(f"{path}: unreadable recording: {exc}") from None
+    except ValueError as exc:  # bad JSON, a pickled array, the checks above
+        raise ValueError(str(exc) if str(exc).startswith(f"{path}: ") else f"{path}: unreadable recording: {exc}") from None
     need = ("s_frame", "s_obj", "s_x_cm", "s_y_cm", "s_heading_cdeg", "obj_class")
     missing = [k for k in need if k not in a]
     if missing:

@@ -192,8 +192,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--held-out", type=float, default=0.2, help="as in training (default: %(default)s)")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
-    _, _, tests, _ = load_scenes(PipelineOptions(recordings=args.recording, held_out=args.held_out))
-    report = write_int8_copy(args.model, tests["truth"])
+    try:
+        _, _, tests, _ = load_scenes(PipelineOptions(recordings=args.recording, held_out=args.held_out))
+        report = write_int8_copy(args.model, tests["truth"])
+    except (ValueError, FileNotFoundError) as exc:
+        sys.stderr.write(f"{parser.prog}: error: {exc}\n")
+        return 2
     sys.stdout.write(json.dumps(report, indent=1) + "\n")
     return 0 if report["written"] else 1
 
