@@ -199,6 +199,27 @@ def test_cli_registers_arguments():
         parser.parse_args([])  # a data source is required
 
 
+@pytest.mark.parametrize("argv", [
+    ["--minutes", "0"], ["--minutes", "-1"], ["--minutes", "nan"],  # 0 steps: an untrained export (default: the shipped file)
+    ["--synthetic-minutes", "-1"], ["--synthetic-minutes", "nan"], ["--held-out", "1.5"],
+    ["--out", "{file}/p.onnx"], ["--out", "{dir}"], ["--out", "{dir}/p.txt"], ["--report", "{dir}"],
+    ["--threads", "0"], ["--batch-scenes", "0"], ["--d-ff", "0"], ["--tracked-seeds", "-1"], ["--tracked-phases", "0"],
+    ["--seed", "-1"], ["--lr", "nan"], ["--lr", "0"], ["--noise-max-m", "-0.1"], ["--offset-noise-max-m", "nan"],
+])
+def test_cli_refuses_bad_numbers_and_paths_when_parsing(tmp_path, argv):
+    """Checked at parse time (exit status 2): before, --minutes 0 or nan ran no training step and
+    exported the untrained network, by default over the shipped predictor.onnx."""
+    from msight_train.predictor.cli import register
+
+    (tmp_path / "f").write_text("x")
+    parser = argparse.ArgumentParser()
+    register(parser)
+    base = ["--recording", "r.npz"] if argv[0] != "--synthetic-minutes" else []
+    with pytest.raises(SystemExit) as exc:
+        parser.parse_args(base + [a.format(file=tmp_path / "f", dir=tmp_path) for a in argv])
+    assert exc.value.code == 2
+
+
 def test_context_only_objects_are_never_targets():
     traj = line_trajectories()
     scenes = build_scenes(traj, anchor_stride=1, context_only=np.array([1]))

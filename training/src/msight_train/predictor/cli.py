@@ -10,32 +10,35 @@ import json
 import logging
 from pathlib import Path
 
+from msight_shared.cli_args import at_least, non_negative, number, output_file, positive
+
 log = logging.getLogger(__name__)
+fraction = number("a fraction in (0, 1)", lambda v: 0 < v < 1)
 
 
 def register(parser: argparse.ArgumentParser) -> None:
     src = parser.add_mutually_exclusive_group(required=True)
     src.add_argument("--recording", type=Path, action="append",
                      help="twin traffic recording (.npz, msight-twin-recording/1); repeat for several")  # fmt: skip
-    src.add_argument("--synthetic-minutes", type=float, help="simulate this much synthetic roundabout traffic instead")
-    parser.add_argument("--out", type=Path, help="ONNX file to write (default: the edge's models/predictor.onnx)")
-    parser.add_argument("--report", type=Path, default=Path(".msight/train/predictor-report.json"),
+    src.add_argument("--synthetic-minutes", type=positive, help="simulate this much synthetic roundabout traffic instead")
+    parser.add_argument("--out", type=lambda t: output_file(t, (".onnx",)), help="ONNX file to write (default: the edge's models/predictor.onnx)")
+    parser.add_argument("--report", type=output_file, default=Path(".msight/train/predictor-report.json"),
                         help="JSON report: data, training log, held-out comparison (default: %(default)s, git-ignored)")  # fmt: skip
-    parser.add_argument("--minutes", type=float, default=12.0, help="training wall-time budget (default: 12)")
-    parser.add_argument("--held-out", type=float, default=0.2, help="last fraction of the traffic held out for the test")
-    parser.add_argument("--noise-max-m", type=float, default=0.3, help="history noise std upper bound in training")
-    parser.add_argument("--offset-noise-max-m", type=float, default=0.0,
+    parser.add_argument("--minutes", type=positive, default=12.0, help="training wall-time budget (default: 12)")
+    parser.add_argument("--held-out", type=fraction, default=0.2, help="last fraction of the traffic held out for the test")
+    parser.add_argument("--noise-max-m", type=non_negative, default=0.3, help="history noise std upper bound in training")
+    parser.add_argument("--offset-noise-max-m", type=non_negative, default=0.0,
                         help="std upper bound of one offset per object over its whole history (a tracker's bias)")
-    parser.add_argument("--d-ff", type=int, default=512, help="MLP width of each encoder layer")
-    parser.add_argument("--n-freq", type=int, default=6, help="positional-mapping frequencies L")
-    parser.add_argument("--tracked-seeds", type=int, default=0,
+    parser.add_argument("--d-ff", type=at_least(1), default=512, help="MLP width of each encoder layer")
+    parser.add_argument("--n-freq", type=at_least(1), default=6, help="positional-mapping frequencies L")
+    parser.add_argument("--tracked-seeds", type=at_least(0), default=0,
                         help="also train on the tracker's histories of simulated detections (this many noise seeds x 4 phases)")  # fmt: skip
-    parser.add_argument("--tracked-phases", type=int, default=4, help="replays per seed (phases of the 10 Hz clock)")
+    parser.add_argument("--tracked-phases", type=at_least(1), default=4, help="replays per seed (phases of the 10 Hz clock)")
     parser.add_argument("--init-from", type=Path, help="fine-tune an exported predictor.onnx instead of starting afresh")
-    parser.add_argument("--lr", type=float, default=4e-4, help="peak learning rate (fine-tuning: lower, e.g. 1.5e-4)")
-    parser.add_argument("--batch-scenes", type=int, default=8, help="scenes per optimiser step")
-    parser.add_argument("--threads", type=int, default=1, help="torch threads (1: the CPU is shared)")
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--lr", type=positive, default=4e-4, help="peak learning rate (fine-tuning: lower, e.g. 1.5e-4)")
+    parser.add_argument("--batch-scenes", type=at_least(1), default=8, help="scenes per optimiser step")
+    parser.add_argument("--threads", type=at_least(1), default=1, help="torch threads (1: the CPU is shared)")
+    parser.add_argument("--seed", type=at_least(0), default=0)
     parser.add_argument("--no-int8", action="store_true",
                         help="do not write the int8 copy (<out>_int8.onnx) that the edge runs by default")
     parser.set_defaults(handler=run)
