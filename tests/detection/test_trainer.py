@@ -72,6 +72,21 @@ def test_cli_arguments_and_errors(tiny_set: Path, tmp_path: Path, capsys: pytest
     assert bad.handler(bad) == 2 and "data set not found" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("argv", [
+    ["--max-minutes", "nan"],  # elapsed > nan is never true: the budget was silently ignored
+    ["--max-minutes", "0"], ["--max-minutes", "-5"],
+    ["--max-images", "-1"],  # [:-1] dropped the last image silently
+    ["--max-images", "0"], ["--threads", "0"], ["--threads", "-2"], ["--lr", "nan"], ["--lr", "0"],
+    ["--seed", "-1"],
+])
+def test_cli_refuses_bad_numbers_when_parsing(tiny_set: Path, argv: list[str]) -> None:
+    parser = argparse.ArgumentParser()
+    cli.register(parser)
+    with pytest.raises(SystemExit) as exc:
+        parser.parse_args(["--data", str(tiny_set), *argv])
+    assert exc.value.code == 2
+
+
 def test_export_from_checkpoint_at_another_size(tiny_set: Path, tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     from msight_edge_perception.detection.detector import DetectorSettings, OnnxDetector
 

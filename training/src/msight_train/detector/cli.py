@@ -7,6 +7,8 @@ import json
 import sys
 from pathlib import Path
 
+from msight_shared.cli_args import at_least, positive
+
 
 def register(parser: argparse.ArgumentParser) -> None:
     """Train the YOLOX-nano detector on a COCO data set (CPU or CUDA), resumable; exports ONNX."""
@@ -17,17 +19,17 @@ def register(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--img-size", type=int, default=640, help="square input size, a multiple of 32")
     parser.add_argument("--epochs", type=int, default=150)
     parser.add_argument("--batch", type=int, default=8)
-    parser.add_argument("--lr", type=float, default=1e-3)
-    parser.add_argument("--max-images", type=int, default=None, help="use only the first N training images")
+    parser.add_argument("--lr", type=positive, default=1e-3)
+    parser.add_argument("--max-images", type=at_least(1), default=None, help="use only the first N training images")
     parser.add_argument("--device", default="auto", help="auto (CUDA when present), cpu, cuda, cuda:1 ...")
-    parser.add_argument("--threads", type=int, default=None, help="torch CPU threads")
-    parser.add_argument("--max-minutes", type=float, default=None, help="stop after the epoch past this wall time")
+    parser.add_argument("--threads", type=at_least(1), default=None, help="torch CPU threads")
+    parser.add_argument("--max-minutes", type=positive, default=None, help="stop after the epoch past this wall time")
     parser.add_argument("--cache", action="store_true", help="keep letterboxed images in memory")
     parser.add_argument("--crop", type=int, default=None, help="train on random CROP x CROP parts of the letterboxed image")
     parser.add_argument("--resume", action="store_true", help="continue from OUT/last.pt")
     parser.add_argument("--init-onnx", type=Path, default=None,
                         help="start from an exported model (e.g. the shipped ONNX) instead of from scratch")  # fmt: skip
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--seed", type=at_least(0), default=0)
     parser.add_argument("--export-from", type=Path, default=None, help="only export this checkpoint to ONNX (--out FILE)")
     parser.add_argument("--export-hw", default=None, help="export input size HxW, e.g. 480x640 (default: IMG_SIZE square)")
     parser.set_defaults(handler=_run)
