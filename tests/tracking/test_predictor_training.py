@@ -9,7 +9,9 @@ from __future__ import annotations
 import argparse
 import io
 import json
+import re
 import zipfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -98,6 +100,37 @@ def test_twin_recording_reader(tmp_path):
     assert traj.heading_deg[3] == pytest.approx(0.0)
 
 
+def _unreadable_recordings(tmp_path):
+    """A missing file, a cut-off download, a plain ``np.savez`` file (no meta.json), a directory."""
+    cut = tmp_path / "cut.npz"
+    cut.write_bytes((Path(__file__).resolve().parents[2] / "sites/state-ellsworth/twin/traffic.npz").read_bytes()[:50_000])
+    plain = tmp_path / "plain.npz"
+    np.savez(plain, s_frame=np.zeros(3, np.uint32))
+    return [tmp_path / "missing.npz", cut, plain, tmp_path]
+
+
+def test_unreadable_recording_is_a_value_error_naming_the_file(tmp_path):
+    for path in _unreadable_recordings(tmp_path):
+        with pytest.raises(ValueError, match=f"^{re.escape(str(path))}: "):
+            load_twin_recording(path)
+
+
+def test_unreadable_recording_is_a_clear_error_of_both_commands(tmp_path, capsys, caplog):
+    """``msight train predictor`` and ``python -m msight_train.predictor.quantize`` on a recording
+    that is not one: one error line naming the file and exit status 2, not a traceback."""
+    from msight_cli.main import main
+    from msight_train.predictor import quantize
+
+    for path in _unreadable_recordings(tmp_path):
+        caplog.clear()
+        assert main(["train", "predictor", "--recording", str(path), "--out", str(tmp_path / "p.onnx"),
+                     "--report", str(tmp_path / "r.json"), "--minutes", "0.01"]) == 2  # fmt: skip
+        assert str(path) in caplog.text
+        assert quantize.main(["--recording", str(path), "--model", str(tmp_path / "p.onnx")]) == 2
+        assert str(path) in capsys.readouterr().err
+    assert not (tmp_path / "p.onnx").exists()
+
+
 def test_positional_mapping_is_2l_plus_1_per_value():
     x = torch.tensor([[0.25, -0.5]])
     out = positional_mapping(x, 3)
@@ -164,6 +197,27 @@ def test_cli_registers_arguments():
     assert args.handler is not None and args.synthetic_minutes == 1.0 and args.minutes == 0.5
     with pytest.raises(SystemExit):
         parser.parse_args([])  # a data source is required
+
+
+@pytest.mark.parametrize("argv", [
+    ["--minutes", "0"], ["--minutes", "-1"], ["--minutes", "nan"],  # 0 steps: an untrained export (default: the shipped file)
+    ["--synthetic-minutes", "-1"], ["--synthetic-minutes", "nan"], ["--held-out", "1.5"],
+    ["--out", "{file}/p.onnx"], ["--out", "{dir}"], ["--out", "{dir}/p.txt"], ["--report", "{dir}"],
+    ["--threads", "0"], ["--batch-scenes", "0"], ["--d-ff", "0"], ["--tracked-seeds", "-1"], ["--tracked-phases", "0"],
+    ["--seed", "-1"], ["--lr", "nan"], ["--lr", "0"], ["--noise-max-m", "-0.1"], ["--offset-noise-max-m", "nan"],
+])
+def test_cli_refuses_bad_numbers_and_paths_when_parsing(tmp_path, argv):
+    """Checked at parse time (exit status 2): before, --minutes 0 or nan ran no training step and
+    exported the untrained network, by default over the shipped predictor.onnx."""
+    from msight_train.predictor.cli import register
+
+    (tmp_path / "f").write_text("x")
+    parser = argparse.ArgumentParser()
+    register(parser)
+    base = ["--recording", "r.npz"] if argv[0] != "--synthetic-minutes" else []
+    with pytest.raises(SystemExit) as exc:
+        parser.parse_args(base + [a.format(file=tmp_path / "f", dir=tmp_path) for a in argv])
+    assert exc.value.code == 2
 
 
 def test_context_only_objects_are_never_targets():
