@@ -141,6 +141,24 @@ def test_failed_update_keeps_the_previous_transform_and_reports_it(standard):
     assert not st.converged and st.failures == 1 and "keeping the previous transform" in st.message
 
 
+def test_an_update_that_raises_is_counted_and_keeps_the_previous_transform(standard):
+    # A frame OpenCV refuses (here one channel as (h, w, 1)) raised cv2.error out of update_now:
+    # the service's alignment loop only logged it, and the camera status went on saying converged.
+    std, cam = standard
+    good = to_gray(cv2.warpPerspective(std, _warp(cam, 0.7, (6.0, 3.0)), (1280, 960)))
+    cfg = AlignmentConfig(coarse_search=False, exclude_vegetation=False, median_frames=1, sample_every=1)
+    bg = BackgroundAligner(EccAligner(std, cfg, cam.circle, cam))
+    bg.submit(good)
+    assert bg.update_now().alignment is not None
+    kept = bg.current()
+    bg.submit(good[..., None])
+    res = bg.update_now()
+    assert res is not None and res.alignment is None
+    assert bg.current() is kept
+    st = bg.status()
+    assert not st.converged and st.failures == 1 and "keeping the previous transform" in st.message
+
+
 def test_background_worker_updates_and_stops(standard):
     std, cam = standard
     frame = cv2.warpPerspective(std, _warp(cam, 0.5, (4.0, -4.0)), (1280, 960))

@@ -725,7 +725,22 @@ class BackgroundAligner:
         return self._state.current
 
     def update_now(self) -> EccResult | None:
-        """One alignment update from the buffered frames; None when no frame was submitted yet."""
+        """One alignment update from the buffered frames; None when no frame was submitted yet.
+
+        Never raises: whatever one update throws (cv2.error on a frame OpenCV refuses) is a failure
+        like any other, counted and shown in ``status()``; the service's loop calls this directly.
+        """
+        try:
+            return self._update()
+        except Exception as exc:
+            log.exception("alignment update crashed; keeping the previous transform")
+            with self._lock:
+                self._state.failures += 1
+                self._state.consecutive_failures += 1
+                self._state.message = f"alignment update crashed ({type(exc).__name__}, see log); keeping the previous transform"
+            return EccResult(None, None, f"alignment update crashed: {exc}", 0.0)
+
+    def _update(self) -> EccResult | None:
         frames = list(self._frames)
         if not frames:
             return None
@@ -781,14 +796,7 @@ class BackgroundAligner:
 
     def _run(self) -> None:
         while not self._stop.wait(self.cfg.interval_s):
-            try:
-                self.update_now()
-            except Exception:  # the worker must survive anything one update throws
-                log.exception("alignment update crashed; keeping the previous transform")
-                with self._lock:
-                    self._state.failures += 1
-                    self._state.consecutive_failures += 1
-                    self._state.message = "alignment update crashed (see log); keeping the previous transform"
+            self.update_now()  # never raises: a crashed update is counted there
 
     def start(self) -> None:
         if self._thread is not None:
