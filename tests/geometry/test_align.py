@@ -204,6 +204,15 @@ def test_temporal_median_removes_a_moving_vehicle(standard):
     assert np.abs(med.astype(int) - base.astype(int)).max() <= 1
 
 
+def test_a_mirrored_view_is_refused(standard):
+    # No camera motion mirrors the image; ECC matched a mirrored frame exactly (correlation 1.0,
+    # centre shift 0, |det| 1) and the mirror was accepted as "converged".
+    std, cam = standard
+    aligner = EccAligner(std, AlignmentConfig(exclude_vegetation=False), cam.circle, cam)
+    res = aligner.align(to_gray(std[:, ::-1].copy()))
+    assert res.alignment is None and "mirror" in res.message
+
+
 def test_alignment_shift_and_identity():
     a = Alignment.identity()
     assert a.shift_px((640.0, 480.0)) == 0.0

@@ -454,7 +454,10 @@ class EccAligner:
         if shift > self.cfg.max_shift_px:
             return f"shift {shift:.1f} px beyond {self.cfg.max_shift_px} px"
         j = a.frame_to_standard[:2, :2] / a.frame_to_standard[2, 2]
-        scale = math.sqrt(abs(np.linalg.det(j)))
+        det = float(np.linalg.det(j))
+        if det <= 0.0:  # no camera motion mirrors the view (|det| alone passed a mirror at scale 1)
+            return f"mirrored or singular transform (det {det:.3f})"
+        scale = math.sqrt(det)
         if abs(scale - 1.0) > self.cfg.max_scale_change:
             return f"scale change {scale:.3f} beyond +-{self.cfg.max_scale_change}"
         threshold = self.cfg.min_correlation if threshold is None else threshold
