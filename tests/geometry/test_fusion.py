@@ -58,6 +58,18 @@ def test_two_vehicles_side_by_side_at_the_border_stay_two():
     assert sorted(len(s) for s in out.sources) == [2, 2]
 
 
+def test_a_group_never_spans_more_than_the_gate():
+    # Two cars queued 5 m apart where four quarters meet, each seen by two cameras. The merge
+    # joined groups through any one pair within the gate, so NW's far estimate of the first car
+    # (1.7 m off) bridged to SW's of the second: one object instead of two.
+    rois = {"NE": ROIS["NE"], "NW": ROIS["NW"], "SW": -ROIS["NE"], "SE": -ROIS["NW"]}
+    per = {"NE": _det(np.array([[0.5, 2.0]])), "NW": _det(np.array([[0.5, 0.3]])),
+           "SW": _det(np.array([[0.5, -2.0]])), "SE": _det(np.array([[0.5, -3.0]]))}
+    out = fuse(per, rois)
+    assert len(out) == 2
+    assert sorted(sorted(c for c, _ in s) for s in out.sources) == [["NE", "NW"], ["SE", "SW"]]
+
+
 def test_one_camera_never_merges_with_itself_and_classes_gate():
     per = {"NE": _det(np.array([[5.0, 20.0], [5.8, 20.0]])), "NW": CameraDetections.empty()}
     assert len(fuse(per, ROIS)) == 2

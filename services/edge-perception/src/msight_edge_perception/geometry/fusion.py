@@ -7,7 +7,8 @@ on the other side), so a crossing vehicle flickers. Here:
 1. each camera keeps its valid detections inside its region grown by ``margin_m`` (a band across
    the border, where both cameras may see the vehicle);
 2. detections of different cameras closer than ``gate_m`` (ground metres; same class when
-   ``same_class``) are merged greedily, nearest pairs first, never two of one camera in a group;
+   ``same_class``) are merged greedily, nearest pairs first, never two of one camera in a group,
+   every two members of a group within ``gate_m`` of each other;
 3. a group is kept if one of its members is inside its own camera's region; a group made only of
    band detections is kept unless a kept group lies within ``2 * gate_m`` (the owner camera saw
    it, just not close enough to gate): it covers the owner camera missing the vehicle;
@@ -221,6 +222,10 @@ def fuse(per_camera: dict[str, CameraDetections], rois: dict[str, Polygon], sett
             continue
         cams_a = {camidx[m] for m in members[a]}
         if any(camidx[m] in cams_a for m in members[b]):
+            continue
+        # Every pair within the gate, not just this one: a chain through a third camera's
+        # estimate merged two queued vehicles up to 3 gates apart into one.
+        if not allowed[np.ix_(sorted(members[a]), sorted(members[b]))].all():
             continue
         members[a] |= members.pop(b)
         for m in members[a]:
