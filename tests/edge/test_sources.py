@@ -135,6 +135,32 @@ def test_folder_replay_skips_and_counts_corrupt_and_vanished_files(tmp_path: Pat
     assert files[2].name in src.counters.last_error
 
 
+def _huge_png() -> bytes:
+    """A PNG whose header declares 60000 x 60000 pixels: OpenCV refuses it with cv2.error, not None."""
+    import struct
+    import zlib
+
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+
+    ihdr = struct.pack(">IIBBBBB", 60000, 60000, 8, 2, 0, 0, 0)
+    return b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr) + chunk(b"IDAT", zlib.compress(b"\0" * 100)) + chunk(b"IEND", b"")
+
+
+def test_a_frame_declaring_a_huge_picture_is_skipped_not_raised(tmp_path: Path) -> None:
+    """cv2.error (not a ValueError) escaped the folder source and ended the camera's reader thread:
+    the camera stayed down until the service was restarted."""
+    with pytest.raises(ValueError, match="could not be decoded"):
+        decode_frame(_huge_png(), None)
+    d = _folder(tmp_path, n=3)
+    files = sorted(d.iterdir())
+    files[1].rename(files[1].with_suffix(".png")).write_bytes(_huge_png())
+    src = FolderSource("NE", d, fps=100.0, loop=False)
+    frames = _take(src, 10)
+    assert [f.index for f in frames] == [0, 2]
+    assert src.counters.frames_skipped == 1 and "could not be decoded" in src.counters.last_error
+
+
 def test_folder_without_frames_is_a_clear_error(tmp_path: Path) -> None:
     with pytest.raises(FileNotFoundError, match="no frames"):
         FolderSource("NE", tmp_path / "missing", fps=5.0)

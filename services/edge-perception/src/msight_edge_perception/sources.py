@@ -111,7 +111,10 @@ def decode_frame(data: bytes, expected_hw: tuple[int, int] | None) -> np.ndarray
     if data[:2] == b"\xff\xd8" and not _jpeg_ends_after_its_image(data):
         # libjpeg decodes a truncated file with a grey bottom and only a warning: refuse it here.
         raise ValueError("truncated JPEG (no end-of-image marker)")
-    img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
+    try:
+        img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
+    except cv2.error as exc:  # e.g. a header declaring more pixels than OpenCV allows: not a frame either
+        raise ValueError(f"frame could not be decoded ({getattr(exc, 'err', exc)})") from exc
     if img is None:
         raise ValueError("frame could not be decoded")
     check_frame(img, expected_hw)
