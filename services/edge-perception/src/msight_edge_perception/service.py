@@ -120,6 +120,9 @@ def frame_set(rings: Mapping[str, list[Frame]], max_skew_ns: int,
 class CameraWorker:
     """Reads one camera in its own thread: newest frames, clock check, aligner feed, status."""
 
+    restart_initial_s = 0.5  # back-off before a source that raised is restarted
+    restart_max_s = 10.0
+
     def __init__(self, camera_id: str, source: Source | None, clock: ClockGuard, problem: str = "") -> None:
         self.camera_id = camera_id
         self.source = source
@@ -130,6 +133,9 @@ class CameraWorker:
         self.detect_error = ""
         self.detect_error_ns: int | None = None
         self.last_used_index = -1
+        self.reader_errors = 0  # frames whose handling raised + source restarts
+        self.reader_error = ""
+        self.reader_error_ns: int | None = None
         self._ring: deque[Frame] = deque(maxlen=RING_FRAMES)
         self._lock = threading.Lock()
         self._thread: threading.Thread | None = None
@@ -142,17 +148,43 @@ class CameraWorker:
         self._thread.start()
 
     def _loop(self, stop: threading.Event) -> None:
-        try:
-            for frame in self.source.frames(stop):  # type: ignore[union-attr]
-                frame.capture_ns = self.clock.correct(frame.capture_ns, frame.arrival_ns)
-                with self._lock:
-                    self._ring.append(frame)
-                if self.aligner is not None:
-                    self.aligner.submit(frame.image_bgr)
-                self.on_frame(frame)
-        except Exception as exc:  # a broken source must not take the service down
-            log.exception("camera %s: source failed", self.camera_id)
-            self.problems["source"] = f"source failed: {exc}"
+        """Reads until ``stop`` (or a source without loop ends). What one frame's handling raises is
+        counted and the next frame read; a source that raises is restarted after a back-off (it
+        used to end this thread: the camera stayed down until the service restarted)."""
+        backoff = self.restart_initial_s
+        base, last = 0, -1  # a restarted source counts from 0 again: its frames go on after the last one
+        while not stop.is_set():
+            try:
+                for frame in self.source.frames(stop):  # type: ignore[union-attr]
+                    backoff = self.restart_initial_s
+                    frame.index += base
+                    last = frame.index
+                    try:
+                        self._take(frame)
+                    except Exception as exc:  # one frame's problem, not the camera's
+                        log.exception("camera %s: handling frame %d failed", self.camera_id, frame.index)
+                        self._error(f"frame {frame.index} failed: {exc}")
+                return  # the source ended (a folder or file without loop)
+            except Exception as exc:  # a broken source must not end the camera for good
+                log.exception("camera %s: source failed; restarting it in %.1f s", self.camera_id, backoff)
+                self._error(f"source failed: {exc}; restarted")
+                with self.counters.lock:
+                    self.counters.reconnects += 1
+            base = last + 1
+            stop.wait(backoff)
+            backoff = min(backoff * 2.0, self.restart_max_s)
+
+    def _take(self, frame: Frame) -> None:
+        frame.capture_ns = self.clock.correct(frame.capture_ns, frame.arrival_ns)
+        with self._lock:
+            self._ring.append(frame)
+        if self.aligner is not None:
+            self.aligner.submit(frame.image_bgr)
+        self.on_frame(frame)
+
+    def _error(self, message: str) -> None:
+        self.reader_errors += 1
+        self.reader_error, self.reader_error_ns = message[:300], time.time_ns()
 
     def frames(self) -> list[Frame]:
         with self._lock:
@@ -182,6 +214,8 @@ class CameraWorker:
         parts = [p for p in self.problems.values() if p]
         if recent(err_ns):
             parts.append(f"skipped: {last_error}")
+        if recent(self.reader_error_ns):
+            parts.append(f"reader: {self.reader_error}")
         if recent(self.detect_error_ns):
             parts.append(f"detector: {self.detect_error}")
         if recent(self.clock.message_ns):
@@ -467,7 +501,8 @@ class EdgeService:
             with w.counters.lock:
                 sc = w.counters
                 cameras[cid] = {"frames_in": sc.frames_in, "frames_skipped": sc.frames_skipped,
-                                "reconnects": sc.reconnects, "last_error": sc.last_error}  # fmt: skip
+                                "reconnects": sc.reconnects, "last_error": sc.last_error,
+                                "reader_errors": w.reader_errors}  # fmt: skip
         return {"site": self.site.id, "detector": self.detector_name, "predictor": self.predictor_name,
                 "cycles": c.cycles, "published": c.published, "cycle_errors": c.cycle_errors, "overruns": c.overruns,
                 "frames_dropped_skew": c.frames_dropped_skew, "last_error": c.last_error,
