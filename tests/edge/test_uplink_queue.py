@@ -7,6 +7,7 @@ import errno
 import json
 import os
 import threading
+import time
 from collections.abc import Iterator
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
@@ -211,3 +212,23 @@ def test_a_corrupt_cursor_offset_resends_from_the_oldest_segment(tmp_path, offse
     q = open_queue(tmp_path, segment_max_lines=1000)
     assert drain(q) == [item(0), item(1), item(2)]  # whole lines, none lost
     q.close()
+
+
+def test_a_sender_error_outside_the_network_is_counted_and_the_sender_goes_on(fake_gateway, tmp_path):
+    """A key with a character HTTP headers cannot carry raised UnicodeEncodeError in the sender
+    thread, which ended it silently: lists piled up on disk, no failure was ever counted."""
+    spool = tmp_path / "edge-spool"
+    settings = UplinkSettings(url=fake_gateway.url, api_key="edge-key-ключ-0123456789", spool_dir=spool,
+                              retry_initial_s=0.05, retry_max_s=0.1)  # fmt: skip
+    up = Uplink(settings, site=SITE)
+    up.start()
+    try:
+        up.submit_raw(item(0))
+        deadline = time.monotonic() + 5
+        while up.stats.send_failures < 2 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert up._thread.is_alive(), "the sender thread died"
+        assert up.stats.send_failures >= 2, "each failed try is counted"
+    finally:
+        up.close()
+    assert drain(open_queue(spool)) == [item(0)], "the unsent list stays queued for the next start"

@@ -374,6 +374,11 @@ class Uplink:
             except OSError as exc:  # committing a dropped list failed: it is retried, harmlessly
                 log.error("uplink: cannot advance the queue: %s", exc)
                 delay = self.settings.retry_initial_s
+            except Exception:  # anything else (a key headers cannot carry): counted, retried slowly, never fatal
+                log.exception("uplink: sending failed")
+                self._reset_connection()
+                self.stats.send_failures += 1
+                delay = self.settings.retry_max_s
             if delay is None:
                 backoff = self.settings.retry_initial_s
                 continue
