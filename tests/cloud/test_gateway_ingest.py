@@ -295,3 +295,22 @@ def test_batch_media_type_is_case_insensitive_and_a_compressed_body_is_415(gatew
                                  "Content-Encoding": "gzip"})  # fmt: skip
     assert zipped.status_code == 415 and "uncompressed" in zipped.json()["detail"], zipped.text
     assert metric(gateway, "msight_gateway_rejected_total", reason="unsupported_encoding") == before + 1
+
+
+def test_a_client_that_never_finishes_its_headers_is_cut_off(gateway_factory):
+    """Slowloris: uvicorn has no timeout for a request's headers, so a client that sends part of
+    a request line (no key needed) held its connection, a file descriptor, for ever."""
+    import socket
+
+    gw = gateway_factory(header_timeout_s=1.0)
+    with socket.create_connection(("127.0.0.1", gw.port), timeout=10) as fresh, \
+         socket.create_connection(("127.0.0.1", gw.port), timeout=10) as reused:  # fmt: skip
+        fresh.sendall(b"POST /v1/sites/site-a/vehicle-lists HTTP/1.1\r\nHost: x\r\n")
+        reused.sendall(b"GET /healthz HTTP/1.1\r\nHost: x\r\n\r\n")
+        assert reused.recv(4096).startswith(b"HTTP/1.1 200")
+        reused.sendall(b"GET /hea")  # a keep-alive connection stalling in its next request
+        t0 = time.monotonic()
+        assert fresh.recv(4096) == b""
+        assert reused.recv(4096) == b""
+        assert time.monotonic() - t0 < 5.0
+    assert httpx.get(f"{gw.url}/healthz").status_code == 200

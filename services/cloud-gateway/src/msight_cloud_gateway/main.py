@@ -58,7 +58,7 @@ def main(argv: list[str] | None = None) -> int:
         host=settings.http.host,
         port=settings.http.port,
         loop="auto",
-        http="auto",
+        http=_header_timeout_protocol(settings.header_timeout_s),
         ws=settings.ws_implementation,
         ws_max_size=settings.max_ws_message_bytes + 1024,
         log_level=settings.log_level.lower(),
@@ -68,6 +68,48 @@ def main(argv: list[str] | None = None) -> int:
     server = _server(app, config)
     server.run()
     return 0 if server.started else 3  # uvicorn.run's exit status when it could not start (port in use)
+
+
+def _header_timeout_protocol(timeout_s: float) -> Any:
+    """uvicorn's httptools protocol that closes a connection whose request headers are not all in
+    ``timeout_s`` after it opened or its request began: uvicorn has no such timeout, and a client
+    that sent part of a request line (no key needed) held its connection and descriptor for ever."""
+    from uvicorn.protocols.http.httptools_impl import HttpToolsProtocol
+
+    class Protocol(HttpToolsProtocol):
+        _header_timer: Any = None
+
+        def _arm(self) -> None:
+            if self._header_timer is None:
+                self._header_timer = self.loop.call_later(timeout_s, self._headers_too_slow)
+
+        def _disarm(self) -> None:
+            if self._header_timer is not None:
+                self._header_timer.cancel()
+                self._header_timer = None
+
+        def _headers_too_slow(self) -> None:
+            self._header_timer = None
+            if not self.transport.is_closing():
+                self.transport.close()
+
+        def connection_made(self, transport: Any) -> None:
+            super().connection_made(transport)
+            self._arm()
+
+        def connection_lost(self, exc: Exception | None) -> None:
+            self._disarm()
+            super().connection_lost(exc)
+
+        def on_message_begin(self) -> None:
+            self._arm()
+            super().on_message_begin()
+
+        def on_headers_complete(self) -> None:
+            self._disarm()
+            super().on_headers_complete()
+
+    return Protocol
 
 
 def _server(app: Any, config: Any) -> Any:

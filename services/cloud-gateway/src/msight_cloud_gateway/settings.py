@@ -77,6 +77,8 @@ class Settings(BaseModel):
     max_batch_lists: Annotated[int, Field(ge=1, le=10_000)] = 500
     max_ws_message_bytes: Annotated[int, Field(ge=1024, le=64 * 2**20)] = 2 * 2**20
     max_future_skew_s: Annotated[float, Field(gt=0.0)] = 300.0
+    # A connection whose request headers are not all in by then is closed (slowloris).
+    header_timeout_s: Annotated[float, Field(gt=0.0, le=300.0)] = 10.0
 
     # Processes that validate request bodies beside the event loop (0: validate inline). One
     # worker lets the gateway use a second core; more only help with more idle cores.
