@@ -29,6 +29,8 @@ BAD = [
     ("cloud-gateway", {"http": {"host": "127.0.0.1", "port": 0}}, "http.port"),
     ("cloud-gateway", {"edge_keys": [{"site": "a", "key_sha256": "not-hex"}]}, "edge_keys[0].key_sha256"),
     ("cloud-gateway", {"s3": {**S3, "secret_key": "changeme"}}, "s3.secret_key"),
+    # Reserved: its lists were acked and stored under site=cloud, but every fan-out of them failed.
+    ("cloud-gateway", {"edge_keys": [{"site": "cloud", "key_sha256": "0" * 64}]}, "edge_keys[0].site"),
     ("cloud-gateway", {"typo_field": 1}, "typo_field"),
     ("archiver", {"flush_interval_s": -1}, "flush_interval_s"),
     ("archiver", {"s3": {"endpoint": "ftp://x", "access_key": "a1", "secret_key": "b1"}}, "s3.endpoint"),

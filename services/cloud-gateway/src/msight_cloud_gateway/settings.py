@@ -14,6 +14,7 @@ from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, SecretStr, field_validator
 
+from msight_shared import keys
 from msight_shared.config_errors import ConfigError, load_yaml_model
 from msight_shared.contracts import ID_PATTERN
 from msight_shared.zenoh_config import ZenohSettings
@@ -58,6 +59,13 @@ class EdgeKey(BaseModel):
     model_config = ConfigDict(extra="forbid")
     site: SiteId
     key_sha256: Sha256Hex
+
+    @field_validator("site")
+    @classmethod
+    def _not_reserved(cls, site: str) -> str:
+        if site == keys.CLOUD:  # the pattern lets it through; no fan-out key can name it
+            raise ValueError(f"{keys.CLOUD!r} is reserved for the cloud's own services, not a site id")
+        return site
 
 
 class Settings(BaseModel):
