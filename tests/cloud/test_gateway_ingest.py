@@ -314,3 +314,18 @@ def test_a_client_that_never_finishes_its_headers_is_cut_off(gateway_factory):
         assert reused.recv(4096) == b""
         assert time.monotonic() - t0 < 5.0
     assert httpx.get(f"{gw.url}/healthz").status_code == 200
+
+
+def test_a_batch_body_that_stalls_is_refused_408(gateway_factory):
+    """An edge that sent its headers and then stalled mid-body held its request for ever."""
+    import socket
+
+    gw = gateway_factory(body_timeout_s=1.0)
+    head = (f"POST /v1/sites/{SITE_A}/vehicle-lists HTTP/1.1\r\nHost: x\r\nX-API-Key: {EDGE_KEY_A}\r\n"
+            f"Content-Type: application/x-ndjson\r\nContent-Length: {len(GOOD)}\r\n\r\n").encode()  # fmt: skip
+    with socket.create_connection(("127.0.0.1", gw.port), timeout=10) as sock:
+        sock.sendall(head + GOOD[:10])
+        t0 = time.monotonic()
+        assert sock.recv(4096).startswith(b"HTTP/1.1 408")
+        assert time.monotonic() - t0 < 5.0
+    assert metric(gw, "msight_gateway_rejected_total", reason="body_timeout") == 1.0

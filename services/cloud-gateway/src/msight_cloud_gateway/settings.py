@@ -87,6 +87,8 @@ class Settings(BaseModel):
     max_future_skew_s: Annotated[float, Field(gt=0.0)] = 300.0
     # A connection whose request headers are not all in by then is closed (slowloris).
     header_timeout_s: Annotated[float, Field(gt=0.0, le=300.0)] = 10.0
+    # A batch body not all in by then is refused with 408 (8 MiB at 1 Mbit/s takes ~70 s).
+    body_timeout_s: Annotated[float, Field(gt=0.0, le=3600.0)] = 120.0
 
     # Processes that validate request bodies beside the event loop (0: validate inline). One
     # worker lets the gateway use a second core; more only help with more idle cores.

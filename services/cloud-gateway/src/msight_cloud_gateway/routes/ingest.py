@@ -1,7 +1,8 @@
 """Edge ingest: the HTTP batch endpoint and the WebSocket stream. Only edge keys may use them.
 
 Refusals: unknown key 401; reader key, or an edge key for another site 403; body over
-``max_body_bytes`` (or more than ``max_batch_lists`` lists) 413; a compressed body
+``max_body_bytes`` (or more than ``max_batch_lists`` lists) 413; a body not all in within
+``body_timeout_s`` 408; a compressed body
 (Content-Encoding) 415; anything malformed 422, and a list stamped too far in the future 422
 with ``X-MSight-Reason: clock_skew`` (resend it once the edge clock is fixed; do not drop it). A refusal stores nothing and is counted in
 ``msight_gateway_rejected_total{reason}``.
@@ -69,7 +70,7 @@ async def read_limited(request: Request, limit: int) -> bytes:
     "/v1/sites/{site}/vehicle-lists",
     response_model=IngestResult,
     openapi_extra=_BATCH_BODY,
-    responses={401: {}, 403: {}, 413: {}, 415: {}, 422: {}},
+    responses={401: {}, 403: {}, 408: {}, 413: {}, 415: {}, 422: {}},
     summary="Ingest a batch of vehicle lists (idempotent on site and seq)",
 )
 async def post_vehicle_lists(
@@ -88,7 +89,11 @@ async def post_vehicle_lists(
         coding = request.headers.get("content-encoding", "identity").strip().lower()
         if coding not in ("", "identity"):
             raise BadInput(415, "unsupported_encoding", f"Content-Encoding {coding!r}: send the body uncompressed")
-        body = await read_limited(request, s.max_body_bytes)
+        try:
+            async with asyncio.timeout(s.body_timeout_s):
+                body = await read_limited(request, s.max_body_bytes)
+        except TimeoutError:  # a stalled sender would hold the request (and its connection) for ever
+            raise BadInput(408, "body_timeout", f"body not received within {s.body_timeout_s:g} s") from None
         media_type = request.headers.get("content-type", "").split(";")[0].strip().lower()  # case-insensitive
         kind = "ndjson" if media_type == NDJSON else "json"
         items = await validator.validate(kind, body, max_lists=s.max_batch_lists)
