@@ -307,7 +307,10 @@ def test_a_client_that_never_finishes_its_headers_is_cut_off(gateway_factory):
          socket.create_connection(("127.0.0.1", gw.port), timeout=10) as reused:  # fmt: skip
         fresh.sendall(b"POST /v1/sites/site-a/vehicle-lists HTTP/1.1\r\nHost: x\r\n")
         reused.sendall(b"GET /healthz HTTP/1.1\r\nHost: x\r\n\r\n")
-        assert reused.recv(4096).startswith(b"HTTP/1.1 200")
+        answer = b""
+        while not answer.endswith(b"}"):  # the whole response: headers and body may come apart
+            answer += reused.recv(4096)
+        assert answer.startswith(b"HTTP/1.1 200")
         reused.sendall(b"GET /hea")  # a keep-alive connection stalling in its next request
         t0 = time.monotonic()
         assert fresh.recv(4096) == b""
