@@ -14,6 +14,7 @@ from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, SecretStr, field_validator
 
+from msight_shared import keys
 from msight_shared.config_errors import ConfigError, load_yaml_model
 from msight_shared.contracts import ID_PATTERN
 from msight_shared.zenoh_config import ZenohSettings
@@ -59,6 +60,13 @@ class EdgeKey(BaseModel):
     site: SiteId
     key_sha256: Sha256Hex
 
+    @field_validator("site")
+    @classmethod
+    def _not_reserved(cls, site: str) -> str:
+        if site == keys.CLOUD:  # the pattern lets it through; no fan-out key can name it
+            raise ValueError(f"{keys.CLOUD!r} is reserved for the cloud's own services, not a site id")
+        return site
+
 
 class Settings(BaseModel):
     model_config = ConfigDict(extra="forbid")
@@ -77,6 +85,10 @@ class Settings(BaseModel):
     max_batch_lists: Annotated[int, Field(ge=1, le=10_000)] = 500
     max_ws_message_bytes: Annotated[int, Field(ge=1024, le=64 * 2**20)] = 2 * 2**20
     max_future_skew_s: Annotated[float, Field(gt=0.0)] = 300.0
+    # A connection whose request headers are not all in by then is closed (slowloris).
+    header_timeout_s: Annotated[float, Field(gt=0.0, le=300.0)] = 10.0
+    # A batch body not all in by then is refused with 408 (8 MiB at 1 Mbit/s takes ~70 s).
+    body_timeout_s: Annotated[float, Field(gt=0.0, le=3600.0)] = 120.0
 
     # Processes that validate request bodies beside the event loop (0: validate inline). One
     # worker lets the gateway use a second core; more only help with more idle cores.
