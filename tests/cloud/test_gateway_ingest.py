@@ -332,3 +332,21 @@ def test_a_batch_body_that_stalls_is_refused_408(gateway_factory):
         assert sock.recv(4096).startswith(b"HTTP/1.1 408")
         assert time.monotonic() - t0 < 5.0
     assert metric(gw, "msight_gateway_rejected_total", reason="body_timeout") == 1.0
+
+
+def test_a_request_whose_headers_are_in_outlives_the_header_timeout(gateway_factory):
+    """The header timer stops once the headers are complete (uvicorn's ``on_headers_complete``):
+    a body that trickles in for longer than ``header_timeout_s`` is still taken. Had a uvicorn
+    release renamed that hook, every request (and every open stream) would be cut after it."""
+    import socket
+
+    gw = gateway_factory(header_timeout_s=1.0)
+    head = (f"POST /v1/sites/{SITE_A}/vehicle-lists HTTP/1.1\r\nHost: x\r\nX-API-Key: {EDGE_KEY_A}\r\n"
+            f"Content-Type: application/x-ndjson\r\nContent-Length: {len(GOOD)}\r\n\r\n").encode()  # fmt: skip
+    with socket.create_connection(("127.0.0.1", gw.port), timeout=10) as sock:
+        sock.sendall(head)
+        for k in range(5):  # the body over 2.5 s, 2.5 header timeouts
+            time.sleep(0.5)
+            sock.sendall(GOOD[k * len(GOOD) // 5 : (k + 1) * len(GOOD) // 5])
+        answer = sock.recv(65536)
+    assert answer.startswith(b"HTTP/1.1 200"), answer[:200]
