@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import os
+import time
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -28,3 +30,16 @@ def pid_exists(pid: int) -> bool:
 
 def requires_real_site() -> pytest.MarkDecorator:
     return pytest.mark.skipif(not REAL_SITE.is_dir(), reason=f"real-site data not found at {REAL_SITE}")
+
+
+def wait_for(predicate: Callable[[], object], timeout_s: float = 30.0, step_s: float = 0.05) -> bool:
+    """Poll ``predicate`` until it is true (True) or ``timeout_s`` passes (its last answer).
+
+    The generous default only lengthens a failing wait; callers that expect a quick answer pass
+    their own bound."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(step_s)
+    return bool(predicate())

@@ -12,6 +12,7 @@ from cloudkit import EDGE_KEY_A, EDGE_KEY_B, SITE_A, SITE_B, Service, list_objec
 
 from msight_shared import keys
 from msight_shared.presence import is_alive
+from tests.support import wait_for
 
 HOUR_NS = 3600 * 10**9
 BUCKET = "msight-trajectories"
@@ -22,15 +23,6 @@ def post(gw, site, key, lists):
                    headers={"X-API-Key": key, "Content-Type": "application/x-ndjson"}, timeout=10)  # fmt: skip
     assert r.status_code == 200, r.text
     return r.json()
-
-
-def wait_for(predicate, timeout_s: float = 30.0) -> bool:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if predicate():
-            return True
-        time.sleep(0.2)
-    return predicate()
 
 
 @pytest.fixture

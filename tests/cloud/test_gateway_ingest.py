@@ -18,17 +18,9 @@ from websockets.sync.client import connect as ws_connect
 
 from msight_shared import keys
 from msight_shared.contracts import VehicleList
+from tests.support import wait_for
 
 NDJSON = {"Content-Type": "application/x-ndjson"}
-
-
-def wait_for(predicate, timeout_s: float = 10.0, step_s: float = 0.05) -> bool:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if predicate():
-            return True
-        time.sleep(step_s)
-    return predicate()
 
 
 def post(gw, site: str, body: bytes, key: str | None, content_type: str = "application/x-ndjson") -> httpx.Response:

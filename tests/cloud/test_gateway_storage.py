@@ -10,6 +10,7 @@ from botocore.exceptions import ClientError
 from cloudkit import EDGE_KEY_A, EDGE_KEY_B, SITE_A, SITE_B, Weed, list_objects, make_list, ndjson
 
 from msight_shared.contracts import VehicleList
+from tests.support import wait_for
 
 MINUTE_NS = 60 * 10**9
 
@@ -34,15 +35,6 @@ def stored_lists(weed: Weed, prefix: str = "raw/") -> tuple[list[str], list[Vehi
 def spool_empty(gw) -> bool:
     text = httpx.get(f"{gw.url}/metrics", timeout=5).text
     return "msight_gateway_spool_segments 0.0" in text
-
-
-def wait_for(predicate, timeout_s: float = 20.0) -> bool:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if predicate():
-            return True
-        time.sleep(0.1)
-    return predicate()
 
 
 def past_minute(k: int) -> int:

@@ -14,6 +14,7 @@ from websockets.exceptions import ConnectionClosed, InvalidStatus
 from websockets.sync.client import connect as ws_connect
 
 from msight_shared.contracts import VehicleList
+from tests.support import wait_for
 
 
 def post(gw, site, key, lists):
@@ -112,15 +113,6 @@ def _stream_metric(gateway, name: str) -> float:
     return sum(float(ln.split()[-1]) for ln in text.splitlines() if ln.startswith(name))
 
 
-def _wait(predicate, timeout_s: float = 10.0) -> bool:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if predicate():
-            return True
-        time.sleep(0.1)
-    return predicate()
-
-
 def _stalled_sse(gateway) -> socket.socket:
     """An SSE client that never reads: a tiny receive buffer, so the gateway's writes back up."""
     sock = socket.create_connection(("127.0.0.1", gateway.port))
@@ -137,14 +129,14 @@ def test_a_stalled_sse_client_that_disconnects_is_unregistered(gateway_factory):
     response was cancelled and its ``finally`` never ran."""
     gw = gateway_factory(stream_queue_max=20)
     sock = _stalled_sse(gw)
-    assert _wait(lambda: _stream_metric(gw, "msight_gateway_stream_clients{") == 1)
+    assert wait_for(lambda: _stream_metric(gw, "msight_gateway_stream_clients{") == 1)
     seq = 0
     while _stream_metric(gw, "msight_gateway_stream_dropped_total") < 200:  # its socket is full: it is stalled
         assert seq < 2000
         post(gw, SITE_A, EDGE_KEY_A, [make_list(SITE_A, seq + k, n_objects=100) for k in range(50)])
         seq += 50
     sock.close()
-    assert _wait(lambda: _stream_metric(gw, "msight_gateway_stream_clients{") == 0), "client still registered"
+    assert wait_for(lambda: _stream_metric(gw, "msight_gateway_stream_clients{") == 0), "client still registered"
     dropped = _stream_metric(gw, "msight_gateway_stream_dropped_total")
     post(gw, SITE_A, EDGE_KEY_A, [make_list(SITE_A, seq + k) for k in range(10)])
     time.sleep(0.5)
@@ -196,7 +188,7 @@ def test_shutdown_ends_open_streams_cleanly(gateway):
     reader.start()
     with ws_connect(f"ws://127.0.0.1:{gateway.port}/v1/stream?site={SITE_A}",
                     additional_headers={"X-API-Key": READER_KEY}) as ws:  # fmt: skip
-        assert _wait(lambda: _stream_metric(gateway, "msight_gateway_stream_clients{") == 2)
+        assert wait_for(lambda: _stream_metric(gateway, "msight_gateway_stream_clients{") == 2)
         gateway.stop()
         with pytest.raises(ConnectionClosed):
             ws.recv(timeout=5)

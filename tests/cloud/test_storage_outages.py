@@ -18,6 +18,7 @@ from msight_archiver.settings import Settings
 from msight_cli.ports import free_ports
 from msight_shared import keys
 from msight_shared.presence import is_alive
+from tests.support import wait_for
 
 HOUR_NS = 3600 * 10**9
 BUCKET = "msight-trajectories"
@@ -31,15 +32,6 @@ def own_weed(tmp_path):
         yield server
     finally:
         server.stop()
-
-
-def wait_for(predicate, timeout_s: float = 30.0) -> bool:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if predicate():
-            return True
-        time.sleep(0.2)
-    return predicate()
 
 
 def rows(weed: Weed, prefix: str) -> int:

@@ -14,6 +14,7 @@ from msight_cli.ports import free_ports
 from msight_edge_perception.uplink import DiskQueue, QueueClosed, Uplink, UplinkSettings, wait_drained
 from msight_shared import keys
 from msight_shared.contracts import VehicleList
+from tests.support import wait_for
 
 
 def uplink_for(port: int, spool, **extra) -> Uplink:
@@ -29,15 +30,6 @@ def subscribe(session) -> Collector:
     session.declare_subscriber(keys.cloud_vehicles(SITE_A), seen)
     time.sleep(0.5)
     return seen
-
-
-def wait_for(predicate, timeout_s: float = 20.0) -> bool:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if predicate():
-            return True
-        time.sleep(0.05)
-    return predicate()
 
 
 def seqs(seen: Collector) -> list[int]:

@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import threading
-import time
 from pathlib import Path
 
 from msight_edge_perception.service import CameraWorker
 from msight_edge_perception.sources import ClockGuard, FolderSource
 from msight_shared.contracts import CameraState
 from tests.edge.test_sources import _folder
+from tests.support import wait_for
 
 
 class _FailsOnce(FolderSource):
@@ -25,15 +25,6 @@ class _FailsOnce(FolderSource):
             yield f
 
 
-def _wait(pred, timeout_s: float = 10.0) -> bool:  # noqa: ANN001
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if pred():
-            return True
-        time.sleep(0.02)
-    return False
-
-
 def test_a_source_that_raises_is_restarted_counted_and_shown(tmp_path: Path) -> None:
     src = _FailsOnce("NE", _folder(tmp_path, n=12), fps=50.0, loop=False)
     w = CameraWorker("NE", src, ClockGuard())
@@ -42,7 +33,7 @@ def test_a_source_that_raises_is_restarted_counted_and_shown(tmp_path: Path) -> 
     stop = threading.Event()
     w.start(stop)
     try:
-        assert _wait(lambda: len(seen) >= 5 + 12), f"the camera never delivered again after one failure: {seen}"
+        assert wait_for(lambda: len(seen) >= 5 + 12), f"the camera never delivered again after one failure: {seen}"
         st = w.status("s", timeout_s=3.0, recent_s=10.0)
         assert st.state == CameraState.DEGRADED and "reader bug" in st.message
         assert src.counters.reconnects == 1 and src.calls == 2
@@ -65,7 +56,7 @@ def test_a_frame_callback_that_raises_does_not_end_the_reader(tmp_path: Path) ->
     stop = threading.Event()
     w.start(stop)
     try:
-        assert _wait(lambda: len(seen) >= 10), f"the reader stopped after the callback raised: {seen}"
+        assert wait_for(lambda: len(seen) >= 10), f"the reader stopped after the callback raised: {seen}"
         assert seen == list(range(len(seen))), "the replay goes on where it was (no restart from frame 0)"
         st = w.status("s", timeout_s=3.0, recent_s=10.0)
         assert st.state == CameraState.DEGRADED and "subscriber bug" in st.message

@@ -14,6 +14,7 @@ from msight_rsu_bridge.immediate_forward import ImmediateForward
 from msight_rsu_bridge.listener import V2XListener
 from msight_rsu_bridge.measurement import LatencyMatcher, digest, pack_record, unpack_record
 from msight_rsu_bridge.sdsm import SdsmEncoder
+from tests.support import wait_for
 
 from .conftest import ORIGIN, make_list, make_object
 
@@ -27,15 +28,6 @@ def datagram(payload: bytes, msg_type: str = "SDSM") -> bytes:
     return ImmediateForward(
         msg_type=msg_type, psid=0x8010, priority=7, tx_mode="CONT", tx_channel=183, payload=payload
     ).to_datagram()
-
-
-def wait_for(predicate, timeout_s: float = 5.0) -> bool:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if predicate():
-            return True
-        time.sleep(0.01)
-    return predicate()
 
 
 def send(addr, data: bytes) -> None:

@@ -19,17 +19,9 @@ from msight_rsu_bridge.listener import V2XListener
 from msight_rsu_bridge.phase2 import wait_alive
 from msight_rsu_bridge.service import SERVICE, status_key
 from msight_shared import keys
+from tests.support import wait_for
 
 from .conftest import SITE_ID, free_port, make_list, random_objects
-
-
-def wait_for(predicate, timeout_s: float = 10.0) -> bool:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if predicate():
-            return True
-        time.sleep(0.02)
-    return predicate()
 
 
 @pytest.fixture()
