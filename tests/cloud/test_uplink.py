@@ -160,27 +160,34 @@ def test_disk_queue_refuses_multi_line_items(tmp_path, line):
     q.close()
 
 
+class _JsonGateway(BaseHTTPRequestHandler):
+    """A stand-in gateway's handler: ``reply`` answers JSON; no request log on stderr."""
+
+    def reply(self, status: int, body: bytes) -> None:
+        self.send_response(status)
+        self.send_header("Content-Type", "application/json")
+        self.send_header("Content-Length", str(len(body)))
+        self.end_headers()
+        self.wfile.write(body)
+
+    def log_message(self, *args) -> None:  # quiet
+        pass
+
+
 def test_close_during_a_hanging_post_leaves_the_queue_to_the_sender(tmp_path):
     """close() returns after its timeout while a POST hangs; the queue is not closed under the
     sender, which consumes what the gateway then acknowledges and closes the queue on its way out."""
     received: list[bytes] = []
     arrived, answer = threading.Event(), threading.Event()
 
-    class SlowGateway(BaseHTTPRequestHandler):
+    class SlowGateway(_JsonGateway):
         def do_POST(self) -> None:  # noqa: N802 - http.server's name
             body = self.rfile.read(int(self.headers["Content-Length"]))
             received.append(body)
             arrived.set()
             answer.wait(10)
             out = json.dumps({"accepted": body.count(b"\n"), "duplicate": 0, "results": []}).encode()
-            self.send_response(200)
-            self.send_header("Content-Type", "application/json")
-            self.send_header("Content-Length", str(len(out)))
-            self.end_headers()
-            self.wfile.write(out)
-
-        def log_message(self, *args) -> None:  # quiet
-            pass
+            self.reply(200, out)
 
     server = ThreadingHTTPServer(("127.0.0.1", 0), SlowGateway)
     threading.Thread(target=server.serve_forever, daemon=True).start()
@@ -217,21 +224,14 @@ def test_a_smaller_batch_after_413_is_sent_at_once_not_after_a_backoff(tmp_path)
     here 10 s, up to ``retry_max_s``.)"""
     sizes: list[int] = []
 
-    class SmallGateway(BaseHTTPRequestHandler):
+    class SmallGateway(_JsonGateway):
         def do_POST(self) -> None:  # noqa: N802 - http.server's name
             body = self.rfile.read(int(self.headers["Content-Length"]))
             n = body.count(b"\n")
             sizes.append(n)
             status, out = (413, b'{"detail":"too many"}') if n > 1 else (200, json.dumps(
                 {"accepted": n, "duplicate": 0, "results": []}).encode())  # fmt: skip
-            self.send_response(status)
-            self.send_header("Content-Type", "application/json")
-            self.send_header("Content-Length", str(len(out)))
-            self.end_headers()
-            self.wfile.write(out)
-
-        def log_message(self, *args) -> None:  # quiet
-            pass
+            self.reply(status, out)
 
     server = ThreadingHTTPServer(("127.0.0.1", 0), SmallGateway)
     threading.Thread(target=server.serve_forever, daemon=True).start()
