@@ -201,3 +201,33 @@ def test_a_stray_file_is_left_alone_and_leftover_temporaries_are_removed(tmp_pat
 def test_segment_name_parse_refuses_what_is_not_a_segment(stem):
     with pytest.raises(ValueError, match="not a segment name"):
         SegmentName.parse(stem)
+
+
+def test_a_segment_being_closed_is_still_pending(tmp_path, monkeypatch):
+    """A segment is closed outside the lock (fsync, index, rename into ready/). ``pending`` read
+    0 in that window, and the gateway's spool gauge told a waiter all was in storage while the
+    segment had not even reached ready/ (a restart test then found its last lists missing)."""
+    import threading
+
+    s = spool(tmp_path)
+    t = (time.time_ns() // MINUTE_NS - 5) * MINUTE_NS
+    vl = make_list(SITE_A, 1, n_objects=1, t_ns=t)
+    s.append(SITE_A, vl.capture_time_ns, 1, vl.to_wire())
+    entered, release = threading.Event(), threading.Event()
+    real_fsync = os.fsync
+
+    def slow_fsync(fd: int) -> None:  # holds the close in its window, as a slow disk does
+        entered.set()
+        release.wait(5)
+        real_fsync(fd)
+
+    monkeypatch.setattr(spool_module.os, "fsync", slow_fsync)
+    closer = threading.Thread(target=s.close_all)
+    closer.start()
+    try:
+        assert entered.wait(5)
+        assert s.pending()[0] >= 1, "a segment on its way to ready/ was not pending"
+    finally:
+        release.set()
+        closer.join(5)
+    assert s.pending()[0] == 1 and len(s.ready_segments()) == 1

@@ -19,6 +19,7 @@ Writes use unbuffered ``os.write`` (a gateway crash loses nothing it acked); ``f
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import os
@@ -136,6 +137,9 @@ class Spool:
             d.mkdir(parents=True, exist_ok=True)
         self._lock = threading.Lock()
         self._open: dict[tuple[str, int], _OpenSegment] = {}
+        # Segments taken out of ``_open`` and being closed outside the lock (fsync, index, rename):
+        # id -> bytes. ``pending`` counts them, else it read 0 while one was on its way to ready/.
+        self._closing: dict[int, int] = {}
         self._parts: dict[tuple[str, int], int] = {}
         self.ready_event = threading.Event()
         self._strays: set[Path] = set()  # files in ready/ that are no segment, logged once each
@@ -224,7 +228,7 @@ class Spool:
                 if seg is None:
                     if len(self._open) >= self.max_open:
                         oldest = min(self._open.values(), key=lambda s: s.last_write_mono)
-                        finished.append(self._open.pop((oldest.name.site, oldest.minute)))
+                        finished.append(self._take((oldest.name.site, oldest.minute)))
                     seg = self._new_segment(site, minute)
                 self._write_line(seg, line)
                 seg.size_bytes += len(line)
@@ -233,10 +237,10 @@ class Spool:
                 seg.index.append(capture_time_ns)
                 seg.last_write_mono = time.monotonic()
                 if seg.size_bytes >= self.max_segment_bytes:
-                    finished.append(self._open.pop((site, minute)))
+                    finished.append(self._take((site, minute)))
         finally:  # a segment evicted before a failed write is still closed, not leaked
             for done in finished:
-                self._finish(done)
+                self._close_taken(done)
 
     def _write_line(self, seg: _OpenSegment, line: bytes) -> None:
         """Write the whole line or nothing: the resend of a failed list must not stick to its torn bytes."""
@@ -277,17 +281,16 @@ class Spool:
                 for key, s in self._open.items()
                 if now_ns >= (s.minute + 1) * MINUTE_NS + int(grace_s * 1e9) and mono - s.last_write_mono >= idle_s
             ]
-            segs = [self._open.pop(k) for k in due]
+            segs = [self._take(k) for k in due]
         for seg in segs:
-            self._finish(seg)
+            self._close_taken(seg)
         return len(segs)
 
     def close_all(self) -> int:
         with self._lock:
-            segs = list(self._open.values())
-            self._open.clear()
+            segs = [self._take(k) for k in list(self._open)]
         for seg in segs:
-            self._finish(seg)
+            self._close_taken(seg)
         return len(segs)
 
     def fsync_open(self) -> None:
@@ -298,6 +301,19 @@ class Spool:
                 os.fsync(fd)
             finally:
                 os.close(fd)
+
+    def _take(self, key: tuple[str, int]) -> _OpenSegment:
+        """Under ``_lock``: take an open segment out to be closed by ``_close_taken`` (outside it)."""
+        seg = self._open.pop(key)
+        self._closing[id(seg)] = seg.size_bytes
+        return seg
+
+    def _close_taken(self, seg: _OpenSegment) -> None:
+        try:
+            self._finish(seg)
+        finally:
+            with self._lock:
+                self._closing.pop(id(seg), None)
 
     def _finish(self, seg: _OpenSegment) -> None:
         os.fsync(seg.fd)
@@ -327,11 +343,13 @@ class Spool:
 
     def pending(self) -> tuple[int, int]:
         """(segments, bytes) not yet in storage, open ones included."""
-        count, size = 0, 0
+        # Open and closing ones first, then ready/: a segment that moves on in between is counted
+        # twice for a moment, never missed (a 0 here while it moved told waiters all was stored).
+        with self._lock:
+            count = len(self._open) + len(self._closing)
+            size = sum(s.size_bytes for s in self._open.values()) + sum(self._closing.values())
         for p in self.ready_segments():
             count += 1
-            size += p.stat().st_size
-        with self._lock:
-            count += len(self._open)
-            size += sum(s.size_bytes for s in self._open.values())
+            with contextlib.suppress(FileNotFoundError):  # uploaded meanwhile
+                size += p.stat().st_size
         return count, size
